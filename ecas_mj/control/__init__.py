@@ -1,0 +1,1 @@
+"""Path-tracking controllers for the MuJoCo scooter: MPC and baselines."""

@@ -1,0 +1,1 @@
+"""The MuJoCo world: scooter, sidewalk, replayed pedestrians, rendering."""
