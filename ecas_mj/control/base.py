@@ -1,0 +1,100 @@
+"""The Tracker protocol every path-tracking controller implements, its status, and load_tracker()."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+from ecas_mj.types import Command, EgoState
+
+
+@dataclass(frozen=True)
+class ControlStatus:
+    """What a tracker did at its last step."""
+
+    mode: str  # "ok": nominal; "shifted": replaying the previous plan after a failed solve; "stop": controlled stop
+    solve_ms: float = float("nan")  # ms, wall time of the optimiser call (NaN for a tracker without one)
+    solver_status: str = ""  # the solver's own return status, e.g. "Solve_Succeeded"
+    iterations: int = 0  # optimiser iterations of the last solve
+    failures: int = 0  # consecutive failed (or timed-out) solves up to this step
+    message: str = ""  # why a fallback was taken
+
+
+@runtime_checkable
+class Tracker(Protocol):
+    """Follows a reference path: ``step(ego, reference) -> Command`` once per control period.
+
+    ``reference`` has the fields of ``ecas_mj.planning.reference.Reference`` (xy, yaw, speed, s,
+    ...); ``status`` describes the last step; ``reset()`` forgets all internal state.
+    """
+
+    name: str
+    status: ControlStatus
+
+    def step(self, ego: EgoState, reference) -> Command: ...
+
+    def reset(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class ActuationLimits:
+    """Hard limits every tracker keeps its commands inside (the eKFV and the scooter's hardware)."""
+
+    max_steer: float = 0.35  # rad, |kinematic steering demand| (0.35 rad: a 2.4 m radius at L = 0.87 m)
+    max_steer_rate: float = 0.8  # rad/s, |rate of change of the steering demand|
+    max_accel: float = 1.5  # m/s^2, strongest acceleration demand
+    max_decel: float = 3.5  # m/s^2, strongest braking demand (the eKFV asks at least 3.5 m/s^2 of the brakes)
+    max_speed: float = 20 / 3.6  # m/s, the eKFV's 20 km/h
+
+    def __post_init__(self) -> None:
+        for name in ("max_steer", "max_steer_rate", "max_accel", "max_decel", "max_speed"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"ActuationLimits.{name} must be positive and finite, got {value}")
+
+
+def clip(value: float, lo: float, hi: float) -> float:
+    return min(max(value, lo), hi)
+
+
+def checked_command(command: Command, last_steer: float, limits: ActuationLimits, dt: float) -> Command:
+    """The command made safe: finite, inside the actuator limits and the steering-rate limit.
+
+    A non-finite field is not passed on: accel becomes a firm brake, steer holds ``last_steer``.
+    """
+    steer = command.steer if math.isfinite(command.steer) else last_steer
+    accel = command.accel if math.isfinite(command.accel) else -limits.max_decel
+    if not math.isfinite(last_steer):
+        last_steer = 0.0
+    step = limits.max_steer_rate * dt
+    steer = clip(clip(steer, last_steer - step, last_steer + step), -limits.max_steer, limits.max_steer)
+    accel = clip(accel, -limits.max_decel, limits.max_accel)
+    speed = command.speed
+    if speed is not None:
+        speed = clip(speed, 0.0, limits.max_speed) if math.isfinite(speed) else 0.0
+    return Command(accel=float(accel), steer=float(steer), speed=None if speed is None else float(speed))
+
+
+def available_trackers() -> list[str]:
+    return ["mpc", "pure-pursuit", "stanley"]
+
+
+def load_tracker(name: str, params=None, config=None, control_dt: float = 0.05) -> Tracker:
+    """A tracker by name; ``params`` the VehicleParams (default: the identified ones), ``config`` its own config."""
+    from ecas_mj.control.vehicle_model import load_vehicle_params
+
+    params = params if params is not None else load_vehicle_params()
+    if name == "mpc":
+        from ecas_mj.control.mpc import MPCConfig, MPCController
+
+        return MPCController(params, config or MPCConfig(), control_dt=control_dt)
+    if name == "pure-pursuit":
+        from ecas_mj.control.pure_pursuit import PurePursuit, PurePursuitConfig
+
+        return PurePursuit(params, config or PurePursuitConfig(), control_dt=control_dt)
+    if name == "stanley":
+        from ecas_mj.control.stanley import Stanley, StanleyConfig
+
+        return Stanley(params, config or StanleyConfig(), control_dt=control_dt)
+    raise ValueError(f"unknown controller {name!r}; choose from {available_trackers()}")

@@ -1,0 +1,158 @@
+"""Where the ego is along a reference path: windowed projection, and sampling the path by arc length.
+
+Shared by every tracker and by the tracking metrics, so that all of them measure the same error.
+A reference here is anything with the fields of ``ecas_mj.planning.reference.Reference``:
+``xy`` (M, 2) world-frame points [m], ``yaw`` (M,) [rad], ``speed`` (M,) [m/s], ``s`` (M,) arc
+length [m]. Beyond its ends the path continues straight along its end tangents, so that a horizon
+reaching past the goal still sees a sensible target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The closest point of the path to a query point."""
+
+    s: float  # m, arc length of the foot point (may lie before 0 or past the end)
+    x: float  # m, foot point, world frame
+    y: float  # m
+    yaw: float  # rad, path heading at the foot point
+    lateral: float  # m, signed distance of the query point from the path, positive = left of it
+    speed: float  # m/s, reference speed at the foot point
+    index: int  # segment index (into xy[index] -> xy[index + 1])
+
+
+def check_reference(ref) -> None:
+    """Raise a ValueError naming the field when ``ref`` cannot be tracked."""
+    xy, s = np.asarray(ref.xy), np.asarray(ref.s)
+    m = len(xy)
+    if xy.ndim != 2 or xy.shape[1] != 2 or m < 2:
+        raise ValueError(f"reference.xy must have shape (M >= 2, 2), got {xy.shape}")
+    for name in ("yaw", "speed", "s"):
+        arr = np.asarray(getattr(ref, name))
+        if arr.shape != (m,):
+            raise ValueError(f"reference.{name} must have shape ({m},), got {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"reference.{name} holds a non-finite value")
+    if not np.isfinite(xy).all():
+        raise ValueError("reference.xy holds a non-finite value")
+    if np.any(np.diff(s) <= 0):
+        raise ValueError(f"reference.s must increase strictly (first bad index {int(np.argmax(np.diff(s) <= 0)) + 1})")
+
+
+def unwrapped_yaw(ref) -> np.ndarray:
+    """The reference heading (M,) [rad] without 2*pi jumps, cached on the reference object."""
+    cache = _YAW_CACHE.get(id(ref))
+    if cache is not None and cache[0] is ref:
+        return cache[1]
+    yaw = np.unwrap(np.asarray(ref.yaw, dtype=float))
+    if len(_YAW_CACHE) > 64:
+        _YAW_CACHE.clear()
+    _YAW_CACHE[id(ref)] = (ref, yaw)
+    return yaw
+
+
+_YAW_CACHE: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def project(ref, point: np.ndarray, s_hint: float | None = None, back: float = 2.0, ahead: float = 6.0) -> Projection:
+    """Project ``point`` (2,) [m] onto the path.
+
+    With ``s_hint`` [m] only the part of the path from ``s_hint - back`` to ``s_hint + ahead`` is
+    searched, which keeps the progress from jumping to another branch where a path crosses itself
+    (figure 8); without it the whole path is searched.
+    """
+    xy = np.asarray(ref.xy, dtype=float)
+    s = np.asarray(ref.s, dtype=float)
+    p = np.asarray(point, dtype=float)
+    if s_hint is None:
+        lo, hi = 0, len(xy) - 1
+    else:
+        lo = max(int(np.searchsorted(s, s_hint - back)) - 1, 0)
+        hi = min(int(np.searchsorted(s, s_hint + ahead)) + 1, len(xy) - 1)
+        hi = max(hi, lo + 1)
+    a, b = xy[lo:hi], xy[lo + 1:hi + 1]
+    seg = b - a
+    seg_len2 = np.einsum("ij,ij->i", seg, seg)
+    t = np.einsum("ij,ij->i", p - a, seg) / np.maximum(seg_len2, 1e-12)
+    # the first and last segments extend beyond the path's ends (straight continuation)
+    t_lo = np.zeros_like(t)
+    t_hi = np.ones_like(t)
+    if lo == 0:
+        t_lo[0] = -np.inf
+    if hi == len(xy) - 1:
+        t_hi[-1] = np.inf
+    t = np.clip(t, t_lo, t_hi)
+    foot = a + t[:, None] * seg
+    d2 = np.einsum("ij,ij->i", p - foot, p - foot)
+    k = int(np.argmin(d2))
+    i = lo + k
+    seg_len = math.sqrt(seg_len2[k])
+    s_foot = s[i] + t[k] * (s[i + 1] - s[i])
+    yaw = unwrapped_yaw(ref)
+    tk = min(max(t[k], 0.0), 1.0)
+    yaw_foot = yaw[i] + tk * (yaw[i + 1] - yaw[i])
+    tangent = seg[k] / max(seg_len, 1e-12)
+    rel = p - foot[k]
+    lateral = float(tangent[0] * rel[1] - tangent[1] * rel[0])
+    speed = np.asarray(ref.speed, dtype=float)
+    v = speed[i] + tk * (speed[i + 1] - speed[i])
+    return Projection(float(s_foot), float(foot[k, 0]), float(foot[k, 1]), float(yaw_foot), lateral, float(v), i)
+
+
+def sample(ref, s_query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Path at arc lengths ``s_query`` (K,) [m] -> x, y, yaw (unwrapped), speed, each (K,).
+
+    Past the ends the path continues straight along the end tangent at the end speed.
+    """
+    sq = np.asarray(s_query, dtype=float)
+    xy = np.asarray(ref.xy, dtype=float)
+    s = np.asarray(ref.s, dtype=float)
+    yaw = unwrapped_yaw(ref)
+    speed = np.asarray(ref.speed, dtype=float)
+    x = np.interp(sq, s, xy[:, 0])
+    y = np.interp(sq, s, xy[:, 1])
+    th = np.interp(sq, s, yaw)
+    v = np.interp(sq, s, speed)
+    before, after = sq < s[0], sq > s[-1]
+    if before.any():
+        d = xy[1] - xy[0]
+        d = d / np.linalg.norm(d)
+        x[before] = xy[0, 0] + (sq[before] - s[0]) * d[0]
+        y[before] = xy[0, 1] + (sq[before] - s[0]) * d[1]
+    if after.any():
+        d = xy[-1] - xy[-2]
+        d = d / np.linalg.norm(d)
+        x[after] = xy[-1, 0] + (sq[after] - s[-1]) * d[0]
+        y[after] = xy[-1, 1] + (sq[after] - s[-1]) * d[1]
+    return x, y, th, v
+
+
+def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0) -> np.ndarray:
+    """Arc lengths (K+1,) [m] of the reference at the stage boundaries of steps ``dts`` (K,) [s].
+
+    Each step advances by the reference speed there (at least ``min_speed`` m/s), so the window
+    is where the vehicle should be at each stage if it rode the speed profile from s0 [m].
+    """
+    dts = np.asarray(dts, dtype=float)
+    out = np.empty(len(dts) + 1)
+    out[0] = s0
+    speed = np.asarray(ref.speed, dtype=float)
+    s = np.asarray(ref.s, dtype=float)
+    for k, dt in enumerate(dts):
+        # trapezoid on the speed profile, one fixed-point pass
+        v0 = max(float(np.interp(out[k], s, speed)), min_speed)
+        v1 = max(float(np.interp(out[k] + v0 * dt, s, speed)), min_speed)
+        out[k + 1] = out[k] + 0.5 * (v0 + v1) * dt
+    return out
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi

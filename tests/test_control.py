@@ -1,0 +1,205 @@
+"""The control layer on the kinematic plant: model, paths, trackers, the MPC's limits and its fallback."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ecas_mj.control.base import ActuationLimits, checked_command, load_tracker
+from ecas_mj.control.kinematic_sim import KinematicSim
+from ecas_mj.control.mpc import SOLVERS, MPCConfig, MPCController
+from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
+from ecas_mj.control.progress import project
+from ecas_mj.control.tracking import TrackingConfig, run_tracking
+from ecas_mj.control.vehicle_model import IDCMD, IV, IX, IY, IYAW, VehicleParams, initial_state, simulate
+from ecas_mj.types import Command, EgoState
+
+# a plant with lags like the scooter's, known exactly (the controllers are told the same)
+PARAMS = VehicleParams(wheelbase=0.87, steer_gain=1.0, steer_tau=0.2, accel_tau=0.1)
+
+
+def test_model_drives_the_kinematic_circle():
+    # constant steering 0.2 rad from rest-free start: radius L / tan(delta), yaw rate v tan(delta) / L
+    delta, v, t = 0.2, 3.0, 4.0
+    z0 = initial_state(0, 0, 0, v, delta=delta)
+    traj = simulate(VehicleParams(wheelbase=0.87), z0, np.tile([delta, 0.0], (int(t / 0.05), 1)), 0.05)
+    radius = 0.87 / math.tan(delta)
+    # centre of the circle at (0, R); every point lies on it
+    r = np.hypot(traj[:, IX], traj[:, IY] - radius)
+    np.testing.assert_allclose(r, radius, atol=1e-6)
+    np.testing.assert_allclose(traj[-1, IYAW], v * math.tan(delta) / 0.87 * t, rtol=1e-9)
+
+
+def test_model_steering_lag_reaches_its_gain():
+    p = VehicleParams(wheelbase=0.87, steer_gain=0.8, steer_tau=0.25)
+    traj = simulate(p, initial_state(0, 0, 0, 3.0), np.tile([0.1, 0.0], (60, 1)), 0.05)  # 3 s = 12 tau
+    assert traj[-1, 4] == pytest.approx(0.08, abs=1e-5)
+    assert traj[5, 4] == pytest.approx(0.08 * (1 - math.exp(-0.25 / 0.25)), rel=0.01)  # one tau after the step
+
+
+@pytest.mark.parametrize("name", PATHS)
+def test_builtin_paths_are_smooth_and_start_at_the_origin(name):
+    ref = builtin_path(name, 3.0)
+    np.testing.assert_allclose(ref.xy[0], [0.0, 0.0], atol=1e-12)
+    assert np.diff(ref.s).max() < 0.06
+    # no kinks: heading changes by less than 0.5 deg per sample, curvature below the steering limit's
+    assert np.abs(np.diff(ref.yaw)).max() < math.radians(0.5)
+    assert np.abs(ref.curvature).max() < math.tan(ActuationLimits().max_steer) / 0.87
+    np.testing.assert_allclose(ref.t[-1], ref.s[-1] / 3.0, rtol=1e-9)
+
+
+def test_circle_curvature_and_figure8_crossing():
+    circle = builtin_path("circle", 3.0)
+    mid = (circle.s > 8) & (circle.s < 50)
+    np.testing.assert_allclose(circle.curvature[mid], 1 / 8.0, rtol=2e-3)
+    fig8 = builtin_path("figure8", 3.0)
+    # the two lobes turn opposite ways by the same amount: the heading comes back
+    assert fig8.yaw[-1] == pytest.approx(fig8.yaw[0], abs=1e-3)
+
+
+def test_csv_reader_reads_and_names_bad_lines(tmp_path):
+    good = tmp_path / "p.csv"
+    good.write_text("x,y,speed\n0,0,2\n5,0,2\n10,1,3\n")
+    ref = read_path_csv(good, default_speed=1.0)
+    assert ref.s[-1] == pytest.approx(5 + math.hypot(5, 1), rel=1e-6)
+    assert ref.speed[0] == 2.0 and ref.speed[-1] == 3.0
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y\n0,0\n1,zero\n")
+    with pytest.raises(ValueError, match=r"bad\.csv:3"):
+        read_path_csv(bad, 1.0)
+    cols = tmp_path / "cols.csv"
+    cols.write_text("0,0\n1,0,2,9\n")
+    with pytest.raises(ValueError, match=r"cols\.csv:2: expected 2 or 3"):
+        read_path_csv(cols, 1.0)
+    with pytest.raises(FileNotFoundError, match="missing.csv"):
+        read_path_csv(tmp_path / "missing.csv", 1.0)
+
+
+def test_projection_keeps_to_its_branch_on_the_figure8():
+    ref = builtin_path("figure8", 3.0)
+    crossing = ref.xy[0] + 5.0 * np.array([1, 1]) / math.sqrt(2)  # the lead-in ends at the crossing
+    # near the crossing the path passes twice; the hint decides which pass is meant
+    first = project(ref, crossing, s_hint=5.0)
+    later_s = ref.s[np.argmin(np.where(ref.s > 20, np.hypot(*(ref.xy - crossing).T), np.inf))]
+    second = project(ref, crossing, s_hint=later_s)
+    assert first.s == pytest.approx(5.0, abs=0.05)
+    assert second.s == pytest.approx(later_s, abs=0.05)
+
+
+def _run(controller: str, path: str, speed: float, **cfg):
+    tracker = load_tracker(controller, PARAMS, MPCConfig(**cfg) if cfg else None)
+    plant = KinematicSim(PARAMS)
+    return run_tracking(tracker, plant, builtin_path(path, speed), path, "kinematic", TrackingConfig())
+
+
+def test_mpc_tracks_the_lane_change_better_than_the_baselines():
+    mpc = _run("mpc", "lane-change", 3.0)
+    pp = _run("pure-pursuit", "lane-change", 3.0)
+    st = _run("stanley", "lane-change", 3.0)
+    assert mpc.completed and pp.completed and st.completed
+    assert mpc.cross_track_rms_m < 0.01  # the model is exact here: only the horizon limits it
+    assert mpc.cross_track_rms_m < 0.6 * min(pp.cross_track_rms_m, st.cross_track_rms_m)
+    assert mpc.speed_rms_mps < 0.01
+    assert mpc.solve_ms is not None and mpc.solve_ms["n"] == mpc.steps
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_every_solver_solves_the_same_problem(solver):
+    ref = builtin_path("s-curve", 3.0)
+    ego = EgoState(t=0.0, x=2.0, y=0.3, yaw=0.2, speed=2.5)
+    reference = MPCController(PARAMS, MPCConfig(solver="ipopt", timeout=10.0))
+    other = MPCController(PARAMS, MPCConfig(solver=solver, timeout=10.0))
+    a, b = reference.step(ego, ref), other.step(ego, ref)
+    assert other.status.mode == "ok", other.status
+    np.testing.assert_allclose([b.steer, b.accel], [a.steer, a.accel], atol=2e-3)
+
+
+def test_mpc_keeps_its_hard_limits():
+    cfg = MPCConfig(timeout=10.0)
+    mpc = MPCController(PARAMS, cfg)
+    ref = builtin_path("lane-change", 5.0)
+    # far off the path to the right, pointing away, slow: wants full left steer and full throttle
+    ego = EgoState(t=0.0, x=3.0, y=-2.0, yaw=-0.6, speed=1.0)
+    cmd = mpc.step(ego, ref)
+    lim = cfg.limits
+    assert mpc.status.mode == "ok"
+    z = mpc.plan.z
+    assert np.all(np.abs(z[1:, IDCMD]) <= lim.max_steer + 1e-6)
+    assert np.all(np.abs(np.diff(z[:, IDCMD])) <= lim.max_steer_rate * mpc.stage_dt + 1e-6)
+    assert np.all(z[1:, IV] <= lim.max_speed + 1e-6)
+    assert abs(cmd.steer) <= lim.max_steer_rate * 0.05 + 1e-9  # from a straight handlebar, one period of rate
+    assert cmd.steer > 0 and cmd.accel > 0
+
+
+def test_infeasible_solve_falls_back_to_the_shifted_plan_then_stops():
+    cfg = MPCConfig(timeout=10.0, max_shift_time=0.3, stop_decel=2.0)
+    mpc = MPCController(PARAMS, cfg)
+    ref = builtin_path("straight", 4.0)
+    ok = mpc.step(EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=4.0), ref)
+    assert mpc.status.mode == "ok"
+    plan = mpc.plan
+    # an impossible state: 12 m/s cannot get under the 5.56 m/s bound within a stage at 3.5 m/s^2
+    commands, modes = [], []
+    for k in range(1, 10):
+        t = k * 0.05
+        commands.append(mpc.step(EgoState(t=t, x=4.0 * t, y=0.0, yaw=0.0, speed=12.0), ref))
+        modes.append(mpc.status.mode)
+        assert mpc.status.failures == k
+        assert mpc.status.message
+    assert modes[:6] == ["shifted"] * 6 and modes[6:] == ["stop"] * 3
+    for k, cmd in enumerate(commands[:6], start=1):  # replaying exactly what the plan held then
+        steer, accel = plan.demand_at(k * 0.05)
+        assert cmd.steer == pytest.approx(steer, abs=1e-9) and cmd.accel == pytest.approx(accel, abs=1e-9)
+    for cmd in commands[6:]:
+        assert cmd.accel == pytest.approx(-2.0) and cmd.speed == 0.0
+        assert all(math.isfinite(v) for v in (cmd.steer, cmd.accel))
+    # once the state is feasible again it recovers
+    mpc.step(EgoState(t=0.5, x=2.0, y=0.0, yaw=0.0, speed=4.0), ref)
+    assert mpc.status.mode == "ok" and mpc.status.failures == 0
+    assert ok.accel == pytest.approx(0.0, abs=0.05)
+
+
+def test_solver_exception_and_non_finite_state_fall_back(monkeypatch):
+    mpc = MPCController(PARAMS, MPCConfig(timeout=10.0))
+    ref = builtin_path("straight", 3.0)
+
+    def broken(**kwargs):
+        raise RuntimeError("simulated solver crash")
+
+    monkeypatch.setattr(mpc, "_solver", broken)
+    mpc._solver.stats = lambda: {}  # type: ignore[attr-defined]
+    cmd = mpc.step(EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=3.0), ref)
+    assert mpc.status.mode == "stop" and "simulated solver crash" in mpc.status.message
+    assert cmd.accel == pytest.approx(-mpc.config.stop_decel)
+    cmd = mpc.step(EgoState(t=0.05, x=float("nan"), y=0.0, yaw=0.0, speed=3.0), ref)
+    assert mpc.status.mode == "stop" and "non-finite" in mpc.status.message
+    assert math.isfinite(cmd.steer) and math.isfinite(cmd.accel)
+
+
+def test_timeout_counts_as_failure():
+    mpc = MPCController(PARAMS, MPCConfig(timeout=1e-6))  # no solve is that fast
+    cmd = mpc.step(EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=3.0), builtin_path("straight", 3.0))
+    assert mpc.status.mode == "stop" and "timeout" in mpc.status.message
+    assert cmd.accel < 0
+
+
+def test_checked_command_never_passes_nan_or_limits():
+    lim = ActuationLimits()
+    cmd = checked_command(Command(accel=float("nan"), steer=float("inf"), speed=float("nan")), 0.1, lim, 0.05)
+    assert cmd.accel == -lim.max_decel and cmd.steer == pytest.approx(0.1) and cmd.speed == 0.0
+    cmd = checked_command(Command(accel=9.0, steer=-1.0, speed=30.0), 0.0, lim, 0.05)
+    assert cmd.accel == lim.max_accel and cmd.steer == pytest.approx(-lim.max_steer_rate * 0.05)
+    assert cmd.speed == pytest.approx(lim.max_speed)
+
+
+def test_kinematic_sim_brakes_to_a_stop_not_backwards():
+    sim = KinematicSim(VehicleParams(wheelbase=0.87))
+    sim.reset(0, 0, 0, 3.0)
+    sim.apply(Command(accel=-3.5, steer=0.0))
+    for _ in range(1000):  # 2 s
+        sim.step()
+    ego = sim.ego_state()
+    assert ego.speed == 0.0
+    assert ego.x == pytest.approx(3.0**2 / (2 * 3.5), rel=1e-3)
