@@ -66,11 +66,29 @@ def _constant_velocity(k: int) -> Callable[..., Predictor]:
     return make
 
 
-# name -> factory(split) ; learned models register theirs here as they land
+def _learned(model: str) -> Callable[..., Predictor]:
+    def make(split: str | None = None) -> Predictor:
+        from ecas_mj.prediction.sr_lstm import SRLSTMPredictor
+        from ecas_mj.prediction.train import load_model, weights_path
+
+        if split is None:
+            raise ValueError(f"{model} needs split= (the leave-one-out split it was trained for: eth, hotel, univ, zara1, zara2)")
+        path = weights_path(model, split)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no shipped {model} weights for split {split!r}; train them with "
+                                    f"`ecas-mj predict train --model {model} --split {split}`")
+        return SRLSTMPredictor(load_model(path), name=model)
+
+    return make
+
+
+# name -> factory(split)
 _REGISTRY: dict[str, Callable[..., Predictor]] = {
     "cv": _constant_velocity(1),
     "cv-avg2": _constant_velocity(2),
     "cv-avg3": _constant_velocity(3),
+    "lstm": _learned("lstm"),
+    "sr-lstm": _learned("sr-lstm"),
 }
 
 

@@ -22,6 +22,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
     ev.set_defaults(func=_eval)
 
+    tr = sub.add_parser("train", help="train SR-LSTM or the vanilla LSTM on a split (checkpoints every epoch, resumes)")
+    tr.add_argument("--model", default="sr-lstm", choices=["sr-lstm", "lstm"])
+    tr.add_argument("--split", required=True, choices=list(SPLITS))
+    tr.add_argument("--epochs", type=int, default=None, help="epochs (default: the TrainConfig default)")
+    tr.add_argument("--out", type=Path, default=None, help="weights file (default: the shipped ecas_mj/prediction/weights/MODEL_SPLIT.pt)")
+    tr.add_argument("--checkpoint", type=Path, default=None, help="resume file (default: OUT with suffix .ckpt)")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for this small model on 2 cores)")
+    tr.add_argument("--data-dir", default=None, help="ETH/UCY directory (default: $ECAS_MJ_DATA)")
+    tr.add_argument("--no-test", action="store_true", help="skip the final test-set scoring")
+    tr.set_defaults(func=_train)
+
 
 def _eval(args: argparse.Namespace) -> int:
     from rich.console import Console
@@ -44,4 +56,23 @@ def _eval(args: argparse.Namespace) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + "\n")
         console.print(f"wrote {args.json}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch
+
+    from ecas_mj.prediction.train import TrainConfig, train
+
+    torch.set_num_threads(args.threads)
+    cfg = TrainConfig(model=args.model, split=args.split, seed=args.seed)
+    if args.epochs is not None:
+        cfg = TrainConfig(**{**cfg.__dict__, "epochs": args.epochs})
+    record = train(cfg, out=args.out, data_dir=args.data_dir, checkpoint=args.checkpoint, evaluate_test=not args.no_test)
+    val = record["val"]
+    print(f"{args.model} {args.split}: chosen epoch {record['chosen_epoch']}/{record['epochs']}, "
+          f"val ADE/FDE {val['ade']:.3f}/{val['fde']:.3f} m, train time {record['train_seconds']:.0f} s")
+    for key in ("test_min_agents_2", "test_min_agents_1"):
+        if key in record:
+            print(f"  {key}: ADE/FDE {record[key]['ade']:.3f}/{record[key]['fde']:.3f} m (n={record[key]['n']})")
     return 0

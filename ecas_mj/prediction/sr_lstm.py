@@ -1,0 +1,263 @@
+"""SR-LSTM (Zhang et al., CVPR 2019): an LSTM whose cell states are refined from the neighbours'.
+
+Notation of the paper (section 3): for pedestrian i at step t, the LSTM gives hidden state h_i,
+cell state c_i and output gate o_i; the states-refinement (SR) module refines c_i from the hidden
+states h_j of its neighbours j through *social-aware information selection*: a pedestrian-wise
+attention a_ij and an element-wise motion gate g_ij, both conditioned on the relative position
+p_i - p_j. With ``refine_passes = 0`` the same code path is the vanilla LSTM of the paper's
+ablation.
+
+Choices of ours, each documented where it is computed:
+- Inputs are step offsets (velocities, m per 0.4 s), scaled by ``offset_scale``; the output is the
+  *change* of the offset from the current one (so an output of zero is constant velocity). The
+  output layer starts at zero, so an untrained model is exactly the constant-velocity predictor
+  and training learns the corrections. The official code feeds positions relative to the last
+  observed one and regresses positions.
+- Training rolls the 12 predicted steps out on the model's own outputs (as it is tested) and
+  minimises the mean Euclidean error of the predicted positions (the ADE it is scored on), plus
+  the one-step offset error over the observed steps.
+- All pedestrians of a batch are processed together; neighbour pairs are an edge list (i, j) of
+  pedestrians of the same window, masked per step to those present and within ``radius``; the
+  attention softmax runs over each i's edges with scatter operations. No Python loop over
+  pedestrians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+
+
+@dataclass(frozen=True)
+class SRLSTMConfig:
+    """Sizes and constants of the model (the official configuration where it has one)."""
+
+    hidden: int = 64  # LSTM hidden and cell size
+    input_embed: int = 32  # offset embedding size
+    rel_embed: int = 32  # relative-position embedding size
+    attention_hidden: int = 32  # hidden units of the attention scorer
+    refine_passes: int = 2  # SR passes per step (SR-LSTM-2); 0 = vanilla LSTM
+    dropout: float = 0.1  # on the embeddings, training only
+    radius: float = 10.0  # m, neighbours within |dx| <= radius and |dy| <= radius
+    offset_scale: float = 0.5  # m per step, divides the input offsets
+    rel_scale: float = 5.0  # m, divides the relative positions before their embedding
+    heading_frame: bool = True  # express each pedestrian's inputs, outputs and relative positions in
+    # its own frame (x along its last observed direction of motion): rotation invariant by construction
+
+
+class LSTMCell(nn.Module):
+    """A standard LSTM cell that also returns its output gate (needed by the refinement)."""
+
+    def __init__(self, inp: int, hidden: int):
+        super().__init__()
+        self.hidden = hidden
+        self.linear = nn.Linear(inp + hidden, 4 * hidden)
+        with torch.no_grad():  # forget-gate bias 1 (official initialisation)
+            self.linear.bias.zero_()
+            self.linear.bias[hidden : 2 * hidden] = 1.0
+
+    def forward(self, x, h, c):
+        gates = self.linear(torch.cat([x, h], dim=-1))
+        i, f, g, o = gates.chunk(4, dim=-1)
+        i, f, o = torch.sigmoid(i), torch.sigmoid(f), torch.sigmoid(o)
+        c = f * c + i * torch.tanh(g)  # c_t = f ⊙ c_{t-1} + i ⊙ g
+        h = o * torch.tanh(c)  # h_t = o ⊙ tanh(c_t)
+        return h, c, o
+
+
+class StatesRefinement(nn.Module):
+    """One SR pass: c_i' = c_i + W_n Σ_j a_ij (g_ij ⊙ h_j),  h_i' = o_i ⊙ tanh(c_i')."""
+
+    def __init__(self, cfg: SRLSTMConfig):
+        super().__init__()
+        hid, rel, att = cfg.hidden, cfg.rel_embed, cfg.attention_hidden
+        self.hid = hid
+        self.rel = nn.Linear(2, rel)  # r_ij = ReLU(W_r (p_i - p_j) + b_r)
+        # The motion gate g_ij = σ(W_g [r_ij; h_i; h_j] + b_g) (64 units) and the attention score
+        # e_ij = w_a · ReLU(W_a [r_ij; h_i; h_j] + b_a) (32 hidden units) both act on z_ij =
+        # [r_ij; h_i; h_j]. Their matrices are split by the three parts of z_ij and stacked, so the
+        # h_i and h_j parts are computed once per pedestrian and gathered per pair: identical
+        # maths, far fewer per-pair operations.
+        self.pair_r = nn.Linear(rel, hid + att)  # [W_g; W_a] acting on r_ij, with [b_g; b_a]
+        self.pair_i = nn.Linear(hid, hid + att, bias=False)  # ... on h_i
+        self.pair_j = nn.Linear(hid, hid + att, bias=False)  # ... on h_j
+        self.att_out = nn.Linear(att, 1, bias=False)  # w_a
+        self.message = nn.Linear(hid, hid, bias=False)  # W_n
+        self.rel_scale = cfg.rel_scale
+
+    def forward(self, h, c, o, rel, src, dst):
+        """h, c, o: (B, H); rel: (E, 2) p_i - p_j [m] of the active pairs j=src -> i=dst."""
+        n = h.shape[0]
+        if src.numel() == 0:
+            return h, c
+        r = torch.relu(self.rel(rel / self.rel_scale))  # r_ij
+        pre = self.pair_r(r) + self.pair_i(h)[dst] + self.pair_j(h)[src]  # (E, 64 + 32)
+        g = torch.sigmoid(pre[:, : self.hid])  # motion gate g_ij, element-wise over the 64 units
+        e = self.att_out(torch.relu(pre[:, self.hid :])).squeeze(-1)  # attention score e_ij
+        # a_ij = exp(e_ij) / Σ_k exp(e_ik): softmax over the neighbours of i (scatter over dst)
+        e_max = torch.full((n,), float("-inf"), dtype=e.dtype).scatter_reduce(0, dst, e, reduce="amax")
+        w = torch.exp(e - e_max[dst])
+        denom = torch.zeros(n, dtype=w.dtype).index_add(0, dst, w)
+        a = w / denom[dst]
+        pooled = torch.zeros_like(h).index_add(0, dst, a[:, None] * g * h[src])  # Σ_j a_ij g_ij ⊙ h_j
+        c = c + self.message(pooled)  # refined cell state c_i'
+        h = o * torch.tanh(c)  # refined hidden state h_i'
+        return h, c
+
+
+class SRLSTM(nn.Module):
+    """SR-LSTM over a batch of windows; ``refine_passes = 0`` is the vanilla LSTM."""
+
+    def __init__(self, cfg: SRLSTMConfig = SRLSTMConfig()):
+        super().__init__()
+        self.cfg = cfg
+        self.embed = nn.Linear(2, cfg.input_embed)  # e_i = ReLU(W_e Δp_i + b_e)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.cell = LSTMCell(cfg.input_embed, cfg.hidden)
+        self.refine = nn.ModuleList([StatesRefinement(cfg) for _ in range(cfg.refine_passes)])
+        self.out = nn.Linear(cfg.hidden, 2)  # Δv_{t+1} = W_o h_t'
+        with torch.no_grad():  # start as constant velocity
+            self.out.weight.zero_()
+            self.out.bias.zero_()
+
+    def _step(self, offset, pos, h, c, src, dst, active, frame):
+        """One step for everyone: world offset (B, 2) and position (B, 2) in, next world offset out.
+
+        ``frame`` (B, 2, 2): columns are each pedestrian's local x and y axes in the world frame.
+        """
+        local = torch.einsum("bij,bi->bj", frame, offset)  # R_i^T v_i
+        x = self.drop(torch.relu(self.embed(local / self.cfg.offset_scale)))  # e_i = ReLU(W_e v_i + b_e)
+        h, c, o = self.cell(x, h, c)
+        if self.refine:
+            s, d = src[active], dst[active]  # only the pairs that are neighbours at this step
+            rel = torch.einsum("eij,ei->ej", frame[d], pos[d] - pos[s])  # p_i - p_j in i's frame
+            for sr in self.refine:
+                h, c = sr(h, c, o, rel, s, d)
+        delta = torch.einsum("bij,bj->bi", frame, self.out(h)) * self.cfg.offset_scale
+        next_offset = offset + delta  # v_{t+1} = v_t + R_i W_o h_i'
+        return next_offset, h, c
+
+    def forward(self, history: torch.Tensor, window: torch.Tensor, n_future: int = PRED_LEN):
+        """history (B, 8, 2) m with NaN where absent, window (B,) int -> dict of
+
+        ``future`` (B, n_future, 2) predicted positions [m] and ``obs_offsets`` (B, 7, 2), the one-step
+        predictions of offsets 1..7 made at observed steps 0..6 (NaN-free; mask them yourself).
+        """
+        b = history.shape[0]
+        present = ~torch.isnan(history[..., 0])  # (B, 8)
+        pos_all = torch.nan_to_num(history, nan=0.0)
+        offsets = torch.zeros_like(pos_all)
+        both = present[:, 1:] & present[:, :-1]
+        offsets[:, 1:] = torch.where(both[..., None], pos_all[:, 1:] - pos_all[:, :-1], 0.0)
+        src, dst = candidate_pairs(window)
+        frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
+            torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
+        hid = self.cfg.hidden
+        h = history.new_zeros(b, hid)
+        c = history.new_zeros(b, hid)
+        obs_pred = []
+        next_offset = offsets[:, 0]
+        for t in range(OBS_LEN):
+            active = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame)
+            keep = present[:, t : t + 1]
+            h = torch.where(keep, h_new, h)
+            c = torch.where(keep, c_new, c)
+            next_offset = nxt
+            if t < OBS_LEN - 1:
+                obs_pred.append(nxt)
+        # prediction: the neighbour set is frozen at the last observed step, relative positions
+        # come from the predictions (as in the official code)
+        frozen = neighbour_mask(pos_all[:, -1], present[:, -1], src, dst, self.cfg.radius)
+        pos = pos_all[:, -1]
+        future = []
+        for k in range(n_future):
+            pos = pos + next_offset
+            future.append(pos)
+            if k == n_future - 1:
+                break
+            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame)
+        return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
+
+
+def heading_frames(offsets: torch.Tensor, present: torch.Tensor, min_step: float = 0.02) -> torch.Tensor:
+    """(B, 8, 2) offsets, (B, 8) presence -> (B, 2, 2) rotations whose first column is the direction
+    of the last two observed offsets' sum; the world frame where the pedestrian moved less than
+    ``min_step`` m (standing: no direction to trust)."""
+    both = present[:, 1:] & present[:, :-1]  # offsets 1..7 that are real
+    steps = torch.where(both[..., None], offsets[:, 1:], 0.0)
+    # the last two real offsets of each pedestrian
+    rank = torch.cumsum(both.flip(1).to(torch.int64), dim=1).flip(1)  # 1 = last real offset
+    recent = ((rank >= 1) & (rank <= 2) & both)[..., None]
+    direction = (steps * recent).sum(dim=1)
+    norm = torch.linalg.vector_norm(direction, dim=-1, keepdim=True)
+    moving = norm > min_step
+    ux = torch.where(moving, direction / norm.clamp_min(1e-9), torch.tensor([1.0, 0.0], dtype=offsets.dtype))
+    uy = torch.stack([-ux[:, 1], ux[:, 0]], dim=-1)
+    return torch.stack([ux, uy], dim=-1)  # columns: local x, local y
+
+
+def candidate_pairs(window: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """All ordered pairs (j -> i), i != j, of rows in the same window; rows of a window contiguous."""
+    window = window.to(torch.long)
+    if window.numel() == 0:
+        empty = torch.zeros(0, dtype=torch.long)
+        return empty, empty
+    _, counts = torch.unique_consecutive(window, return_counts=True)
+    starts = torch.cumsum(counts, 0) - counts
+    src_parts, dst_parts = [], []
+    # one vectorised block per distinct window size (few), not per pedestrian
+    for size in torch.unique(counts).tolist():
+        if size < 2:
+            continue
+        sel = starts[counts == size]
+        ii, jj = torch.meshgrid(torch.arange(size), torch.arange(size), indexing="ij")
+        off = ii != jj
+        ii, jj = ii[off], jj[off]
+        dst_parts.append((sel[:, None] + ii[None]).reshape(-1))
+        src_parts.append((sel[:, None] + jj[None]).reshape(-1))
+    if not src_parts:
+        empty = torch.zeros(0, dtype=torch.long)
+        return empty, empty
+    return torch.cat(src_parts), torch.cat(dst_parts)
+
+
+def neighbour_mask(pos, present, src, dst, radius: float) -> torch.Tensor:
+    """(E,) bool: both present and |dx|, |dy| <= radius (the official neighbourhood)."""
+    d = (pos[dst] - pos[src]).abs()
+    return present[src] & present[dst] & (d[:, 0] <= radius) & (d[:, 1] <= radius)
+
+
+def config_dict(cfg: SRLSTMConfig) -> dict:
+    return asdict(cfg)
+
+
+class SRLSTMPredictor:
+    """The Predictor protocol on a trained SR-LSTM (inference mode, dropout off, 1 thread friendly)."""
+
+    def __init__(self, model: SRLSTM, name: str = "sr-lstm"):
+        self.model = model.eval()
+        self.name = name
+
+    def predict_windows(self, history: np.ndarray, window: np.ndarray) -> np.ndarray:
+        from ecas_mj.prediction.base import check_history
+        from ecas_mj.prediction.constant_velocity import ConstantVelocity
+
+        history = check_history(history)
+        with torch.inference_mode():
+            out = self.model(torch.as_tensor(history, dtype=torch.float32), torch.as_tensor(window))["future"]
+        out = out.numpy().astype(np.float64)
+        gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
+        if gone.any():
+            out[gone] = ConstantVelocity().predict(history[gone])
+        return out
+
+    def predict(self, history: np.ndarray) -> np.ndarray:
+        """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2)."""
+        history = np.asarray(history, dtype=np.float64)
+        return self.predict_windows(history, np.zeros(history.shape[0], dtype=np.int64))
