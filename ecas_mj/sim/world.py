@@ -1,0 +1,378 @@
+"""The MuJoCo world: ground, kerbs around the drivable area, the scooter with rider, mocap pedestrians.
+
+Composed with ``dm_control.mjcf`` from ``assets/scooter/scooter.xml`` and compiled once into a raw
+``mujoco.MjModel`` / ``mujoco.MjData`` pair; stepping is raw ``mujoco.mj_step`` for speed.
+
+Pedestrians are mocap bodies (a capsule body of ``radius`` and a head): their contacts with the
+scooter and rider are real MuJoCo contacts (a mocap body has infinite mass, so a pedestrian that
+walks into the scooter pushes it). A pedestrian that is not present is parked ``hidden_depth``
+below the floor, where nothing can touch it and no camera sees it (its geoms never collide with the
+ground: contact bits, see constants.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from ecas_mj.sim import constants as C
+from ecas_mj.types import EgoState
+
+
+@dataclass(frozen=True)
+class PedestrianConfig:
+    """Shape of one mocap pedestrian (a standing adult)."""
+
+    radius: float = 0.27  # m, body capsule radius (shoulder half-width, 0.25-0.3 m)
+    height: float = 1.72  # m, top of the head above the ground
+    head_radius: float = 0.11  # m
+    hidden_depth: float = 20.0  # m below the floor where an absent pedestrian is parked
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything the world is built from except the drivable area and the pedestrian count."""
+
+    physics_dt: float = 0.002  # s, MuJoCo timestep
+    integrator: str = "implicitfast"  # MuJoCo integrator (implicit in the actuator and joint damping)
+    air_density: float = 1.225  # kg/m^3, for MuJoCo's inertia-box drag on the rider and scooter
+    kerb_height: float = 0.12  # m, a sidewalk kerb
+    kerb_width: float = 0.25  # m, thickness of the kerb outside each edge of the area
+    ground_margin: float = 10.0  # m of floor beyond the drivable area's bounding box
+    pedestrian: PedestrianConfig = field(default_factory=PedestrianConfig)
+    offscreen_size: tuple[int, int] = (1280, 720)  # px, largest frame a Renderer may ask for
+    foot_down_below: float = 1.0  # m/s, reset_scooter puts the foot on the ground below this speed
+    foot_lean: float = -0.07  # rad, rider lean (negative = right, over the support foot) with the foot down
+    foot_preload: float = 0.0  # m, extension of the support leg past first ground contact
+
+
+def box_area(xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:
+    """An axis-aligned box as a counter-clockwise polygon (4, 2) [m]."""
+    if not (xmax > xmin and ymax > ymin):
+        raise ValueError(f"box area needs xmax > xmin and ymax > ymin, got ({xmin}, {ymin}, {xmax}, {ymax})")
+    return np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], dtype=float)
+
+
+def as_polygon(area) -> np.ndarray:
+    """A drivable area as a counter-clockwise convex polygon (K, 2) [m].
+
+    ``area`` is a (K, 2) array of vertices (either orientation) or a 4-tuple (xmin, ymin, xmax, ymax).
+    """
+    arr = np.asarray(area, dtype=float)
+    if arr.shape == (4,):
+        return box_area(*arr)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
+        raise ValueError(f"drivable area must be (K>=3, 2) vertices or (xmin, ymin, xmax, ymax), got shape {arr.shape}")
+    edges = np.roll(arr, -1, axis=0) - arr
+    cross = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    if np.all(cross < 0):
+        arr, cross = arr[::-1].copy(), -cross[::-1]
+    if not np.all(cross > 0):
+        raise ValueError("drivable area polygon is not strictly convex (or has repeated vertices)")
+    return arr
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def _pedestrian_rgba(i: int) -> list[float]:
+    palette = [(0.80, 0.33, 0.10), (0.20, 0.55, 0.30), (0.55, 0.25, 0.60), (0.85, 0.70, 0.15),
+               (0.25, 0.45, 0.75), (0.65, 0.15, 0.20), (0.35, 0.35, 0.35), (0.10, 0.60, 0.65)]
+    r, g, b = palette[i % len(palette)]
+    return [r, g, b, 1.0]
+
+
+def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig()) -> mjcf.RootElement:
+    """The world's MJCF (not compiled): arena, kerbs, attached scooter, mocap pedestrians, cameras."""
+    poly = as_polygon(area)
+    cfg = config
+    arena = mjcf.RootElement(model="ecas_world")
+    arena.compiler.angle = "radian"
+    arena.compiler.autolimits = True
+    arena.option.timestep = cfg.physics_dt
+    arena.option.integrator = cfg.integrator
+    arena.option.density = cfg.air_density
+    arena.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    arena.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    arena.visual.headlight.specular = [0.0, 0.0, 0.0]
+    getattr(arena.visual, "global").offwidth = int(cfg.offscreen_size[0])
+    getattr(arena.visual, "global").offheight = int(cfg.offscreen_size[1])
+    arena.visual.quality.offsamples = 0  # no multisampling: about 10x faster on a CPU renderer
+    arena.visual.map.znear = 0.01
+    arena.visual.map.zfar = 200.0
+
+    arena.asset.add("texture", name="skybox", type="skybox", builtin="gradient",
+                    rgb1=[0.6, 0.75, 0.9], rgb2=[0.95, 0.95, 1.0], width=256, height=1536)
+    arena.asset.add("texture", name="paving", type="2d", builtin="checker", mark="edge",
+                    rgb1=[0.62, 0.62, 0.60], rgb2=[0.57, 0.57, 0.55], markrgb=[0.45, 0.45, 0.44],
+                    width=256, height=256)
+    arena.asset.add("material", name="paving", texture="paving", texuniform=True, texrepeat=[1, 1])
+    arena.asset.add("material", name="kerb", rgba=[0.78, 0.76, 0.72, 1.0])
+    arena.asset.add("material", name="outside", rgba=[0.36, 0.38, 0.36, 1.0])
+
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    centre = (lo + hi) / 2
+    half = (hi - lo) / 2 + cfg.ground_margin
+    world_bits = dict(contype=C.BIT_GROUND, conaffinity=C.BIT_GROUND)
+    arena.worldbody.add("light", name="sun", pos=[centre[0], centre[1], 20.0], dir=[0.2, 0.3, -1.0], directional=True)
+    arena.worldbody.add("geom", name="floor", type="plane", pos=[centre[0], centre[1], 0.0],
+                        size=[half[0], half[1], 0.05], material="paving", friction=[0.8, 0.005, 0.0001], **world_bits)
+    # kerbs: one box outside each edge, long enough to close the corners
+    for i, (p, q) in enumerate(zip(poly, np.roll(poly, -1, axis=0))):
+        edge = q - p
+        length = float(np.linalg.norm(edge))
+        tangent = edge / length
+        outward = np.array([tangent[1], -tangent[0]])  # counter-clockwise polygon: right of the edge
+        mid = (p + q) / 2 + outward * cfg.kerb_width / 2
+        arena.worldbody.add("geom", name=f"kerb_{i}", type="box", material="kerb",
+                            pos=[mid[0], mid[1], cfg.kerb_height / 2],
+                            size=[length / 2 + cfg.kerb_width, cfg.kerb_width / 2, cfg.kerb_height / 2],
+                            quat=_yaw_quat(math.atan2(tangent[1], tangent[0])), **world_bits)
+
+    # --- scooter + rider ---------------------------------------------------------------------------
+    scooter = mjcf.from_path(str(C.SCOOTER_XML))
+    deck = scooter.find("body", C.DECK)
+    deck.freejoint.remove()  # the attachment frame carries the free joint instead
+    for key in list(scooter.keyframe.key):
+        key.remove()
+    # MuJoCo wants mass on the body that owns the free joint: move the deck's inertial to the frame
+    inertial = deck.inertial
+    deck_pos = np.asarray(deck.pos, dtype=float)
+    frame_inertial = dict(pos=(deck_pos + np.asarray(inertial.pos, float)).tolist(), mass=inertial.mass,
+                          fullinertia=list(inertial.fullinertia))
+    inertial.remove()
+    # chase camera behind the rider (an attachment frame takes no camera: renamed "chase" at compile)
+    deck.add("camera", name="chase", mode="track", pos=[-3.2, 0.0, 1.9], xyaxes=[0, -1, 0, 0.45, 0, 1])
+    frame = arena.worldbody.attach(scooter)
+    frame.add("freejoint", name="root")  # dm_control names it "scooter/root/": renamed at compile
+    frame.add("inertial", **frame_inertial)
+
+    # --- pedestrians: mocap bodies, parked under the floor until set_pedestrians ----------------
+    ped = cfg.pedestrian
+    body_top = ped.height - 2 * ped.head_radius - 0.03
+    for i in range(n_pedestrians):
+        body = arena.worldbody.add("body", name=f"ped_{i}", mocap=True, pos=[0.0, 0.0, -ped.hidden_depth])
+        bits = dict(contype=C.BIT_PEDESTRIAN, conaffinity=0, group=1)
+        body.add("geom", name=f"ped_{i}_body", type="capsule", size=[ped.radius],
+                 fromto=[0, 0, ped.radius, 0, 0, body_top - ped.radius * 0.5], rgba=_pedestrian_rgba(i), **bits)
+        body.add("geom", name=f"ped_{i}_head", type="sphere", size=[ped.head_radius],
+                 pos=[0.04, 0, ped.height - ped.head_radius], rgba=[0.85, 0.66, 0.53, 1.0], **bits)
+        # a nose marks the facing direction in a top view (visual only)
+        body.add("geom", name=f"ped_{i}_nose", type="box", size=[0.1, 0.05, 0.04],
+                 pos=[ped.radius * 0.6, 0, body_top - 0.25], rgba=[0.1, 0.1, 0.1, 1.0],
+                 contype=0, conaffinity=0, group=1)
+
+    # --- top-down camera over the whole area (fovy 45 deg, 4:3 frames) -------------------------
+    extent = max((hi - lo)[0] / (4 / 3), (hi - lo)[1]) + 2.0
+    height = extent / 2 / math.tan(math.radians(22.5))
+    arena.worldbody.add("camera", name="top", pos=[centre[0], centre[1], height], xyaxes=[1, 0, 0, 0, 1, 0], fovy=45)
+    return arena
+
+
+def compile_mjcf(root: mjcf.RootElement) -> mujoco.MjModel:
+    """Compile an mjcf tree to a raw MjModel (with its assets); the scooter's chase camera is named "chase"."""
+    spec = mujoco.MjSpec.from_string(root.to_xml_string(), root.get_assets())
+    camera = spec.camera(C.SCOOTER_PREFIX + "chase")
+    if camera is not None:
+        camera.name = "chase"
+    root_joint = spec.joint(C.SCOOTER_PREFIX + "root/")
+    if root_joint is not None:
+        root_joint.name = C.SCOOTER_PREFIX + "root"
+    return spec.compile()
+
+
+class World:
+    """The compiled world with named accessors; step with ``step()`` or raw ``mujoco.mj_step``."""
+
+    def __init__(self, model: mujoco.MjModel, area: np.ndarray, n_pedestrians: int, config: WorldConfig):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.area = area  # (K, 2) counter-clockwise drivable polygon [m]
+        self.n_pedestrians = n_pedestrians
+        self.config = config
+        P = C.SCOOTER_PREFIX
+        m = model
+        root = m.joint(P + "root")
+        self.qadr_root = int(root.qposadr[0])  # free joint qpos: x y z qw qx qy qz
+        self.vadr_root = int(root.dofadr[0])  # free joint qvel: vx vy vz (world) wx wy wz (body)
+        self.body_frame = int(m.body(P).id)
+        self.body_deck = int(m.body(P + C.DECK).id)
+        self.body_rider = int(m.body(P + C.RIDER).id)
+        self.body_leg = int(m.body(P + C.SUPPORT_LEG).id)
+
+        def jq(name):
+            return int(m.joint(P + name).qposadr[0])
+
+        def jv(name):
+            return int(m.joint(P + name).dofadr[0])
+
+        self.q_steer, self.v_steer = jq(C.STEER_JOINT), jv(C.STEER_JOINT)
+        self.q_lean, self.v_lean = jq(C.LEAN_JOINT), jv(C.LEAN_JOINT)
+        self.q_foot, self.v_foot = jq(C.FOOT_JOINT), jv(C.FOOT_JOINT)
+        self.q_front, self.v_front = jq(C.FRONT_WHEEL), jv(C.FRONT_WHEEL)
+        self.q_rear, self.v_rear = jq(C.REAR_WHEEL), jv(C.REAR_WHEEL)
+        self.act_motor = int(m.actuator(P + C.ACT_MOTOR).id)
+        self.act_front_brake = int(m.actuator(P + C.ACT_FRONT_BRAKE).id)
+        self.act_rear_brake = int(m.actuator(P + C.ACT_REAR_BRAKE).id)
+        self.act_steer = int(m.actuator(P + C.ACT_STEER).id)
+        self.act_lean = int(m.actuator(P + C.ACT_LEAN).id)
+        self.act_foot = int(m.actuator(P + C.ACT_FOOT).id)
+        self.geom_support_foot = int(m.geom(P + C.SUPPORT_FOOT_GEOM).id)
+        self.geom_floor = int(m.geom("floor").id)
+        # geoms of the scooter and the rider (bodies in the scooter's subtree)
+        scooter_bodies = {b for b in range(m.nbody) if self._in_subtree(b, self.body_frame)}
+        self._scooter_geom = np.array([m.geom_bodyid[g] in scooter_bodies for g in range(m.ngeom)])
+        # pedestrians: mocap ids and geom ids
+        self.ped_mocap = np.array([int(m.body_mocapid[m.body(f"ped_{i}").id]) for i in range(n_pedestrians)], dtype=int)
+        self._ped_of_geom = np.full(m.ngeom, -1)
+        for i in range(n_pedestrians):
+            for g in np.nonzero(m.geom_bodyid == m.body(f"ped_{i}").id)[0]:
+                self._ped_of_geom[g] = i
+        self._ped_visible = np.zeros(n_pedestrians, dtype=bool)
+        self.reset_scooter(0.0, 0.0, 0.0)
+
+    def _in_subtree(self, body: int, root: int) -> bool:
+        while body != 0:
+            if body == root:
+                return True
+            body = int(self.model.body_parentid[body])
+        return False
+
+    # --- time --------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def step(self) -> None:
+        """One physics step (``config.physics_dt``)."""
+        mujoco.mj_step(self.model, self.data)
+
+    # --- scooter -----------------------------------------------------------------------------------
+    def foot_ground_extension(self, lean: float) -> float:
+        """Support-leg extension [m] that puts the foot on the ground, scooter upright, rider lean [rad]."""
+        # rider_lean turns about -x (positive = left): the rider frame's z of a rider-frame vector v
+        # is v_y * sin(-lean)... written out for the rotation by -lean about +x
+        s, c = math.sin(-lean), math.cos(-lean)
+        p0, a = C.FOOT_CENTRE_0, C.FOOT_AXIS
+        z0 = p0[1] * s + p0[2] * c
+        za = a[1] * s + a[2] * c
+        return (C.FOOT_RADIUS - C.RIDER_HINGE_HEIGHT - z0) / za
+
+    def reset_scooter(self, x: float, y: float, yaw: float, speed: float = 0.0, foot_down: bool | None = None) -> None:
+        """Put the scooter upright at rear-axle point (x, y) [m], heading yaw [rad], forward speed [m/s].
+
+        Resets the scooter's joints, velocities and controls and the time to 0; pedestrians keep their poses.
+        ``foot_down`` None: the support foot is on the ground when ``speed < config.foot_down_below``.
+        """
+        m, d = self.model, self.data
+        mocap_pos, mocap_quat = d.mocap_pos.copy(), d.mocap_quat.copy()
+        mujoco.mj_resetData(m, d)
+        d.mocap_pos[:], d.mocap_quat[:] = mocap_pos, mocap_quat
+        if foot_down is None:
+            foot_down = speed < self.config.foot_down_below
+        q = self.qadr_root
+        d.qpos[q : q + 3] = [x, y, 0.0]
+        d.qpos[q + 3 : q + 7] = _yaw_quat(yaw)
+        v = self.vadr_root
+        d.qvel[v : v + 3] = [speed * math.cos(yaw), speed * math.sin(yaw), 0.0]
+        d.qvel[self.v_front] = d.qvel[self.v_rear] = speed / C.WHEEL_RADIUS
+        if foot_down:
+            lean = self.config.foot_lean
+            d.qpos[self.q_lean] = lean
+            d.qpos[self.q_foot] = self.foot_ground_extension(lean)
+            d.ctrl[self.act_lean] = lean
+            d.ctrl[self.act_foot] = d.qpos[self.q_foot] + self.config.foot_preload
+        mujoco.mj_forward(m, d)
+
+    def ego_state(self) -> EgoState:
+        """The scooter at its rear axle, read from qpos/qvel (not the lagging xpos)."""
+        d = self.data
+        q, v = self.qadr_root, self.vadr_root
+        px, py = d.qpos[q], d.qpos[q + 1]
+        w, qx, qy, qz = d.qpos[q + 3], d.qpos[q + 4], d.qpos[q + 5], d.qpos[q + 6]
+        r00 = 1 - 2 * (qy * qy + qz * qz)
+        r10 = 2 * (qx * qy + w * qz)
+        r21 = 2 * (qy * qz + w * qx)
+        r22 = 1 - 2 * (qx * qx + qy * qy)
+        r02 = 2 * (qx * qz + w * qy)
+        r12 = 2 * (qy * qz - w * qx)
+        yaw = math.atan2(r10, r00)
+        roll = -math.atan2(r21, r22)  # positive = leaning left
+        h = C.WHEEL_RADIUS
+        ax, ay = px + h * r02, py + h * r12  # rear axle centre, projected on the ground
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        speed = d.qvel[v] * cy + d.qvel[v + 1] * sy
+        wx, wy, wz = d.qvel[v + 3], d.qvel[v + 4], d.qvel[v + 5]
+        r20 = 2 * (qx * qz - w * qy)
+        yaw_rate = r20 * wx + r21 * wy + r22 * wz  # world z of the body angular velocity
+        return EgoState(t=float(d.time), x=float(ax), y=float(ay), yaw=float(yaw), speed=float(speed),
+                        yaw_rate=float(yaw_rate), roll=float(roll), steer=float(d.qpos[self.q_steer]))
+
+    def roll(self) -> float:
+        """Lean of the deck [rad], positive = left."""
+        q = self.qadr_root
+        w, qx, qy, qz = self.data.qpos[q + 3 : q + 7]
+        return -math.atan2(2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy))
+
+    def fallen(self, max_roll: float = math.radians(50)) -> bool:
+        """True if the scooter lies over (|roll| > max_roll) or the rider's body other than the foot touches the ground."""
+        if abs(self.roll()) > max_roll:
+            return True
+        d = self.data
+        for c in d.contact[: d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            other = g2 if g1 == self.geom_floor else g1 if g2 == self.geom_floor else -1
+            if other >= 0 and other != self.geom_support_foot and self.model.geom_bodyid[other] in (self.body_rider,):
+                return True
+        return False
+
+    # --- pedestrians -------------------------------------------------------------------------------
+    def set_pedestrians(self, xy: np.ndarray, yaw: np.ndarray, visible: np.ndarray) -> None:
+        """Pose every pedestrian slot: xy (N, 2) [m], yaw (N,) [rad] facing, visible (N,) bool (False: parked below the floor)."""
+        n = self.n_pedestrians
+        if n == 0:
+            return
+        xy = np.asarray(xy, dtype=float)
+        if xy.shape != (n, 2):
+            raise ValueError(f"set_pedestrians: xy must be ({n}, 2), got {xy.shape}")
+        visible = np.asarray(visible, dtype=bool)
+        yaw = np.asarray(yaw, dtype=float)
+        pos = self.data.mocap_pos
+        ids = self.ped_mocap
+        pos[ids, 0] = np.where(visible, xy[:, 0], 0.0)
+        pos[ids, 1] = np.where(visible, xy[:, 1], 0.0)
+        pos[ids, 2] = np.where(visible, 0.0, -self.config.pedestrian.hidden_depth)
+        quat = self.data.mocap_quat
+        half = 0.5 * np.where(np.isfinite(yaw), yaw, 0.0)
+        quat[ids, 0] = np.cos(half)
+        quat[ids, 1] = 0.0
+        quat[ids, 2] = 0.0
+        quat[ids, 3] = np.sin(half)
+        self._ped_visible = visible.copy()
+
+    def pedestrian_contacts(self) -> np.ndarray:
+        """Indices of the pedestrians in contact with the scooter or the rider now (sorted, unique)."""
+        d = self.data
+        hits = set()
+        for c in d.contact[: d.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            p1, p2 = self._ped_of_geom[g1], self._ped_of_geom[g2]
+            if p1 >= 0 and self._scooter_geom[g2]:
+                hits.add(int(p1))
+            elif p2 >= 0 and self._scooter_geom[g1]:
+                hits.add(int(p2))
+        return np.array(sorted(hits), dtype=int)
+
+
+def build_world(area, n_pedestrians: int = 0, config: WorldConfig = WorldConfig()) -> World:
+    """Compile the world once: ``area`` is the drivable polygon (K, 2) or box (xmin, ymin, xmax, ymax) [m]."""
+    if n_pedestrians < 0:
+        raise ValueError(f"n_pedestrians must be >= 0, got {n_pedestrians}")
+    poly = as_polygon(area)
+    model = compile_mjcf(build_mjcf(poly, n_pedestrians, config))
+    return World(model, poly, n_pedestrians, config)
