@@ -28,7 +28,7 @@ class TrainConfig:
 
     model: str = "sr-lstm"  # "sr-lstm" (2 refinement passes) or "lstm" (none)
     split: str = "zara1"  # leave-one-out split; trains on its train files, picks on its val files
-    epochs: int = 12  # passes over the (sub-sampled) training windows
+    epochs: int = 8  # passes over the (sub-sampled) training windows (val ADE plateaus by epoch 5-7)
     batch_agents: int = 128  # windows are packed into a batch until it holds this many agents
     lr: float = 1.5e-3  # Adam learning rate (official)
     lr_final: float = 1.5e-4  # cosine decay of the learning rate to this over the epochs
@@ -37,6 +37,8 @@ class TrainConfig:
     window_stride: int = 2  # keep every n-th window of a file each epoch (random phase): windows
     # sliding by one step overlap in 19 of 20 steps, so this costs little information
     train_min_agents: int = 1  # training windows need this many agents
+    scale_augment: tuple[float, float] = (1.0, 1.0)  # each batch's positions scaled by a factor drawn
+    # log-uniformly from this range (a speed / time-scale augmentation); (1, 1) = off
     seed: int = 0
     model_config: SRLSTMConfig = field(default_factory=SRLSTMConfig)
 
@@ -213,6 +215,10 @@ def train(
             for windows in batches:
                 hist, fut, agent, wid = train_data.gather(windows)
                 hist, fut = random_rotation(hist, fut, rng)
+                if cfg.scale_augment != (1.0, 1.0):
+                    lo, hi = np.log(cfg.scale_augment)
+                    factor = float(np.exp(rng.uniform(lo, hi)))
+                    hist, fut = hist * factor, fut * factor
                 loss, fut_err = loss_terms(model, hist, fut, agent, wid, cfg.obs_loss_weight)
                 opt.zero_grad()
                 loss.backward()

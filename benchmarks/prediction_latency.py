@@ -1,0 +1,56 @@
+"""Latency of one predict() call on one scene instant, as the closed loop makes it every 0.4 s.
+
+    python benchmarks/prediction_latency.py [--split zara1] [--repeats 200]
+
+Scenes of 10, 20 and 50 pedestrians, one torch thread; median and p95 per model, constant velocity
+in the same run for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from ecas_mj.prediction import load_predictor
+
+
+def scene(n: int, rng: np.random.Generator) -> np.ndarray:
+    """n walkers spread over a 20 m x 20 m square (all within the refinement radius of several others)."""
+    start = rng.uniform(-10, 10, size=(n, 1, 2))
+    v = rng.normal(0, 0.5, size=(n, 1, 2))
+    hist = start + v * np.arange(8)[None, :, None]
+    hist[: n // 5, :3] = np.nan  # a fifth of them appeared during the history
+    return hist
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--split", default="zara1")
+    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--models", nargs="+", default=["cv", "lstm", "sr-lstm"])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    print(f"one predict() call, {torch.get_num_threads()} torch thread, split {args.split}, {args.repeats} repeats; "
+          f"date {time.strftime('%Y-%m-%d')}\n")
+    print("| model | pedestrians | median [ms] | p95 [ms] |")
+    print("| --- | --- | --- | --- |")
+    for name in args.models:
+        model = load_predictor(name, split=args.split)
+        for n in (10, 20, 50):
+            hist = scene(n, rng)
+            for _ in range(10):  # warm-up
+                model.predict(hist)
+            times = []
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                model.predict(hist)
+                times.append((time.perf_counter() - t0) * 1e3)
+            print(f"| {name} | {n} | {np.median(times):.2f} | {np.percentile(times, 95):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
