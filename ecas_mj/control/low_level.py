@@ -123,7 +123,7 @@ class LowLevelController:
             gap = target - self.v_ref
             step = rate * dt
             if abs(gap) <= step:
-                a_d = gap / dt if False else 0.0
+                a_d = 0.0  # at the target: hold it
                 self.v_ref = target
             else:
                 a_d = rate if gap > 0 else -rate

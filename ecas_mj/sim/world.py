@@ -87,8 +87,11 @@ def _pedestrian_rgba(i: int) -> list[float]:
     return [r, g, b, 1.0]
 
 
-def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig()) -> mjcf.RootElement:
-    """The world's MJCF (not compiled): arena, kerbs, attached scooter, mocap pedestrians, cameras."""
+def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), top_view=None) -> mjcf.RootElement:
+    """The world's MJCF (not compiled): arena, kerbs, attached scooter, mocap pedestrians, cameras.
+
+    ``top_view`` (xmin, ymin, xmax, ymax) [m] is what the "top" camera frames (default: the area).
+    """
     poly = as_polygon(area)
     cfg = config
     arena = mjcf.RootElement(model="ecas_world")
@@ -147,30 +150,32 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig()) ->
                           fullinertia=list(inertial.fullinertia))
     inertial.remove()
     # chase camera behind the rider (an attachment frame takes no camera: renamed "chase" at compile)
-    deck.add("camera", name="chase", mode="track", pos=[-3.2, 0.0, 1.9], xyaxes=[0, -1, 0, 0.45, 0, 1])
+    deck.add("camera", name="chase", mode="track", pos=[-5.0, 0.0, 3.0], xyaxes=[0, -1, 0, 0.6, 0, 1], fovy=55)
     frame = arena.worldbody.attach(scooter)
     frame.add("freejoint", name="root")  # dm_control names it "scooter/root/": renamed at compile
     frame.add("inertial", **frame_inertial)
 
     # --- pedestrians: mocap bodies, parked under the floor until set_pedestrians ----------------
     ped = cfg.pedestrian
-    body_top = ped.height - 2 * ped.head_radius - 0.03
+    shoulder = ped.height - 2 * ped.head_radius - 0.06  # m, top of the body capsule
     for i in range(n_pedestrians):
         body = arena.worldbody.add("body", name=f"ped_{i}", mocap=True, pos=[0.0, 0.0, -ped.hidden_depth])
         bits = dict(contype=C.BIT_PEDESTRIAN, conaffinity=0, group=1)
         body.add("geom", name=f"ped_{i}_body", type="capsule", size=[ped.radius],
-                 fromto=[0, 0, ped.radius, 0, 0, body_top - ped.radius * 0.5], rgba=_pedestrian_rgba(i), **bits)
+                 fromto=[0, 0, ped.radius, 0, 0, shoulder - ped.radius], rgba=_pedestrian_rgba(i), **bits)
         body.add("geom", name=f"ped_{i}_head", type="sphere", size=[ped.head_radius],
                  pos=[0.04, 0, ped.height - ped.head_radius], rgba=[0.85, 0.66, 0.53, 1.0], **bits)
         # a nose marks the facing direction in a top view (visual only)
         body.add("geom", name=f"ped_{i}_nose", type="box", size=[0.1, 0.05, 0.04],
-                 pos=[ped.radius * 0.6, 0, body_top - 0.25], rgba=[0.1, 0.1, 0.1, 1.0],
+                 pos=[ped.radius * 0.75, 0, shoulder - 0.2], rgba=[0.1, 0.1, 0.1, 1.0],
                  contype=0, conaffinity=0, group=1)
 
-    # --- top-down camera over the whole area (fovy 45 deg, 4:3 frames) -------------------------
-    extent = max((hi - lo)[0] / (4 / 3), (hi - lo)[1]) + 2.0
+    # --- top-down camera over the area or the given view (fovy 45 deg, 4:3 frames) ------------
+    v_lo, v_hi = (lo, hi) if top_view is None else (np.asarray(top_view[:2], float), np.asarray(top_view[2:], float))
+    v_c = (v_lo + v_hi) / 2
+    extent = max((v_hi - v_lo)[0] / (4 / 3), (v_hi - v_lo)[1]) + 2.0
     height = extent / 2 / math.tan(math.radians(22.5))
-    arena.worldbody.add("camera", name="top", pos=[centre[0], centre[1], height], xyaxes=[1, 0, 0, 0, 1, 0], fovy=45)
+    arena.worldbody.add("camera", name="top", pos=[v_c[0], v_c[1], height], xyaxes=[1, 0, 0, 0, 1, 0], fovy=45)
     return arena
 
 
@@ -369,10 +374,11 @@ class World:
         return np.array(sorted(hits), dtype=int)
 
 
-def build_world(area, n_pedestrians: int = 0, config: WorldConfig = WorldConfig()) -> World:
-    """Compile the world once: ``area`` is the drivable polygon (K, 2) or box (xmin, ymin, xmax, ymax) [m]."""
+def build_world(area, n_pedestrians: int = 0, config: WorldConfig = WorldConfig(), top_view=None) -> World:
+    """Compile the world once: ``area`` is the drivable polygon (K, 2) or box (xmin, ymin, xmax, ymax) [m];
+    ``n_pedestrians`` mocap slots; ``top_view`` the box the "top" camera frames (default: the area)."""
     if n_pedestrians < 0:
         raise ValueError(f"n_pedestrians must be >= 0, got {n_pedestrians}")
     poly = as_polygon(area)
-    model = compile_mjcf(build_mjcf(poly, n_pedestrians, config))
+    model = compile_mjcf(build_mjcf(poly, n_pedestrians, config, top_view))
     return World(model, poly, n_pedestrians, config)

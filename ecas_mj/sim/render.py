@@ -1,0 +1,243 @@
+"""Headless rendering (EGL) of the world to frames and MP4, with overlay markers.
+
+``SceneRenderer`` wraps ``mujoco.Renderer`` with the CPU-friendly settings measured in
+TOOLCHAIN_NOTES (no multisampling, no shadows, no reflections: about 10x faster on llvmpipe).
+Markers (a predicted trajectory, a planned path, a goal) are extra geoms appended to the
+renderer's ``mjvScene`` after ``update_scene``; they are drawn only, never simulated.
+``VideoWriter`` streams frames to MP4 through mediapy with imageio-ffmpeg's ffmpeg binary.
+Set ``MUJOCO_GL=egl`` before MuJoCo is first imported (the CLI and tests do).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Frame size, rate and the camera."""
+
+    width: int = 640  # px
+    height: int = 480  # px
+    fps: float = 30.0  # frames per second of a video
+    camera: str = "chase"  # a named camera ("chase", "top"), "follow" (behind the rider, turning with it),
+    # or several joined by "+" ("chase+top": side by side, the frame is that many widths wide)
+    shadows: bool = False  # about 10x slower on a CPU when True
+    reflections: bool = False
+    follow_distance: float = 4.5  # m, "follow" camera distance from the rider
+    follow_elevation: float = -22.0  # deg, "follow" camera elevation (negative = looking down)
+    follow_height: float = 0.9  # m, "follow" camera look-at height above the rear axle point
+    crf: int = 23  # H.264 quality (lower = better, bigger file)
+
+
+@dataclass
+class Overlay:
+    """Markers to draw on top of the physics scene: filled by the loop, consumed by a render call."""
+
+    paths: list = field(default_factory=list)  # (points (K, 2|3) [m], rgba, width [m])
+    points: list = field(default_factory=list)  # (points (K, 2|3) [m], rgba, radius [m])
+    goals: list = field(default_factory=list)  # (xy (2,) [m], rgba, radius [m])
+
+    def add_path(self, points, rgba=(0.1, 0.4, 1.0, 0.9), width: float = 0.04) -> "Overlay":
+        """A polyline (e.g. the planned path), drawn as capsules just above the ground."""
+        self.paths.append((np.asarray(points, float), tuple(rgba), float(width)))
+        return self
+
+    def add_points(self, points, rgba=(1.0, 0.5, 0.0, 0.8), radius: float = 0.06) -> "Overlay":
+        """Dots (e.g. a predicted trajectory, NaN rows skipped)."""
+        self.points.append((np.asarray(points, float), tuple(rgba), float(radius)))
+        return self
+
+    def add_goal(self, xy, rgba=(0.1, 0.8, 0.2, 0.6), radius: float = 0.5) -> "Overlay":
+        """A goal disc with a pole."""
+        self.goals.append((np.asarray(xy, float), tuple(rgba), float(radius)))
+        return self
+
+
+_IDENTITY = np.eye(3).ravel()
+
+
+def _lift(points: np.ndarray, z: float) -> np.ndarray:
+    if points.ndim != 2 or points.shape[1] not in (2, 3):
+        raise ValueError(f"overlay points must be (K, 2) or (K, 3), got {points.shape}")
+    if points.shape[1] == 2:
+        return np.column_stack([points, np.full(len(points), z)])
+    return points
+
+
+def draw_overlay(scene: mujoco.MjvScene, overlay: Overlay, z: float = 0.03) -> int:
+    """Append the overlay's markers to an mjvScene; returns how many geoms were added."""
+    added = 0
+
+    def next_geom():
+        nonlocal added
+        if scene.ngeom >= scene.maxgeom:
+            return None
+        g = scene.geoms[scene.ngeom]
+        scene.ngeom += 1
+        added += 1
+        return g
+
+    for pts, rgba, width in overlay.paths:
+        p = _lift(pts, z)
+        for a, b in zip(p[:-1], p[1:]):
+            if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))) or np.allclose(a, b):
+                continue
+            g = next_geom()
+            if g is None:
+                return added
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), _IDENTITY, np.asarray(rgba, np.float32))
+            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width / 2, a, b)
+    for pts, rgba, radius in overlay.points:
+        for p in _lift(pts, z + radius):
+            if not np.all(np.isfinite(p)):
+                continue
+            g = next_geom()
+            if g is None:
+                return added
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]), p, _IDENTITY, np.asarray(rgba, np.float32))
+    for xy, rgba, radius in overlay.goals:
+        g = next_geom()
+        if g is None:
+            return added
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, radius, 0.01]),
+                            np.array([xy[0], xy[1], 0.01]), _IDENTITY, np.asarray(rgba, np.float32))
+        g = next_geom()
+        if g is None:
+            return added
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([0.03, 0.03, 0.75]),
+                            np.array([xy[0], xy[1], 0.75]), _IDENTITY, np.asarray(rgba, np.float32))
+    return added
+
+
+class SceneRenderer:
+    """Renders a world's model/data to RGB frames (H, W, 3) uint8."""
+
+    def __init__(self, model: mujoco.MjModel, config: RenderConfig = RenderConfig(), max_geom: int = 4000):
+        off_w, off_h = int(model.vis.global_.offwidth), int(model.vis.global_.offheight)
+        if config.width > off_w or config.height > off_h:
+            raise ValueError(f"render size {config.width}x{config.height} exceeds the model's offscreen buffer "
+                             f"{off_w}x{off_h} (WorldConfig.offscreen_size)")
+        self.model = model
+        self.config = config
+        self._renderer = mujoco.Renderer(model, height=config.height, width=config.width, max_geom=max_geom)
+        flags = self._renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(config.shadows)
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(config.reflections)
+        self._follow = mujoco.MjvCamera()
+        self._follow.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._follow.distance = config.follow_distance
+        self._follow.elevation = config.follow_elevation
+        self._follow_yaw = None
+
+    @property
+    def scene(self) -> mujoco.MjvScene:
+        return self._renderer.scene
+
+    def _camera(self, data: mujoco.MjData, camera: str, ego=None):
+        if camera != "follow":
+            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+                names = [self.model.camera(i).name for i in range(self.model.ncam)]
+                raise ValueError(f"no camera {camera!r} in the model; cameras: {names} or 'follow'")
+            return camera
+        if ego is None:
+            raise ValueError("the 'follow' camera needs the ego state (render(..., ego=world.ego_state()))")
+        # low-pass the heading so the view does not swing with every steering correction
+        if self._follow_yaw is None:
+            self._follow_yaw = ego.yaw
+        self._follow_yaw += 0.15 * math.remainder(ego.yaw - self._follow_yaw, 2 * math.pi)
+        self._follow.lookat[:] = [ego.x, ego.y, self.config.follow_height]
+        self._follow.azimuth = math.degrees(self._follow_yaw)
+        return self._follow
+
+    def frame_size(self, camera: str | None = None) -> tuple[int, int]:
+        """(width, height) [px] of the frames ``render`` returns for ``camera``."""
+        n = len((camera or self.config.camera).split("+"))
+        return self.config.width * n, self.config.height
+
+    def render(self, data: mujoco.MjData, camera: str | None = None, overlay: Overlay | None = None, ego=None) -> np.ndarray:
+        """One frame (H, W, 3) uint8 from ``camera`` (default: the config's) with the overlay's markers drawn in."""
+        views = []
+        for name in (camera or self.config.camera).split("+"):
+            cam = self._camera(data, name, ego)
+            self._renderer.update_scene(data, camera=cam)
+            if overlay is not None:
+                draw_overlay(self._renderer.scene, overlay)
+            views.append(self._renderer.render())
+        return views[0] if len(views) == 1 else np.concatenate(views, axis=1)
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def __enter__(self) -> "SceneRenderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _use_bundled_ffmpeg() -> None:
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+class VideoWriter:
+    """Streams RGB frames to an H.264 MP4 (context manager)."""
+
+    def __init__(self, path: str | os.PathLike, width: int, height: int, fps: float, crf: int = 23):
+        import mediapy
+
+        _use_bundled_ffmpeg()
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = mediapy.VideoWriter(self.path, shape=(height, width), fps=fps, crf=crf)
+        self.frames = 0
+
+    def __enter__(self) -> "VideoWriter":
+        self._writer.__enter__()
+        return self
+
+    def add(self, frame: np.ndarray) -> None:
+        self._writer.add_image(frame)
+        self.frames += 1
+
+    def __exit__(self, *exc) -> None:
+        self._writer.__exit__(*exc)
+
+
+def write_video(path: str | os.PathLike, frames, fps: float, crf: int = 23) -> Path:
+    """Write a list of (H, W, 3) uint8 frames to MP4."""
+    frames = list(frames)
+    if not frames:
+        raise ValueError(f"{path}: no frames to write")
+    h, w = frames[0].shape[:2]
+    with VideoWriter(path, w, h, fps, crf) as out:
+        for f in frames:
+            out.add(f)
+    return Path(path)
+
+
+def read_video_frame(path: str | os.PathLike, index: int = 0) -> np.ndarray:
+    """Frame ``index`` of a video (imageio-ffmpeg's reader: mediapy.read_video fails with imageio-ffmpeg 0.8)."""
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    w, h = meta["size"]
+    try:
+        for i, raw in enumerate(reader):
+            if i == index:
+                return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3).copy()
+    finally:
+        reader.close()
+    raise IndexError(f"{path}: has fewer than {index + 1} frames")

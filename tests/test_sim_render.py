@@ -1,0 +1,62 @@
+"""Headless rendering: frames are not blank, overlays draw, videos write; the replay CLI end to end."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, read_video_frame, write_video  # noqa: E402
+from ecas_mj.sim.world import build_world  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = build_world((-2.0, -3.0, 10.0, 3.0), n_pedestrians=2)
+    w.reset_scooter(0.0, 0.0, 0.0, speed=2.0)
+    w.set_pedestrians(np.array([[4.0, 1.0], [6.0, -1.0]]), np.array([np.pi, 0.0]), np.array([True, True]))
+    import mujoco
+
+    mujoco.mj_forward(w.model, w.data)
+    return w
+
+
+@pytest.mark.parametrize("camera", ["chase", "top", "follow", "chase+top"])
+def test_frames_are_not_blank(world, camera):
+    with SceneRenderer(world.model, RenderConfig(width=320, height=240)) as r:
+        img = r.render(world.data, camera, ego=world.ego_state())
+        assert img.shape == (240, 320 * len(camera.split("+")), 3) and img.dtype == np.uint8
+        assert img.std() > 15.0
+
+
+def test_overlay_markers_are_drawn(world):
+    overlay = Overlay().add_path([[0, 0], [3, 1], [6, 0]]).add_points([[2, -1], [2.5, -1], [np.nan, np.nan]]).add_goal([8, 0])
+    with SceneRenderer(world.model, RenderConfig(width=320, height=240, camera="top")) as r:
+        plain = r.render(world.data).astype(int)
+        n_before = r.scene.ngeom
+        marked = r.render(world.data, overlay=overlay).astype(int)
+        assert r.scene.ngeom == n_before + 2 + 2 + 2  # 2 path segments, 2 finite points, goal disc + pole
+    assert np.abs(marked - plain).sum(axis=2).astype(bool).mean() > 0.002
+
+
+def test_video_round_trip(world, tmp_path):
+    with SceneRenderer(world.model, RenderConfig(width=320, height=240)) as r:
+        frames = [r.render(world.data) for _ in range(3)]
+    path = write_video(tmp_path / "v.mp4", frames, fps=10)
+    back = read_video_frame(path, 2)
+    assert back.shape == frames[0].shape
+    assert np.abs(back.astype(int) - frames[2].astype(int)).mean() < 8.0  # H.264 is lossy
+
+
+def test_replay_cli_writes_a_video(data_dir, tmp_path):
+    from ecas_mj.cli import main
+
+    out = tmp_path / "zara1.mp4"
+    rc = main(["replay", "--scene", "zara1", "--t0", "0", "--duration", "1", "--video", str(out),
+               "--width", "320", "--height", "240", "--fps", "10", "--data-dir", str(data_dir)])
+    assert rc == 0 and out.is_file()
+    frame = read_video_frame(out, 5)
+    assert frame.shape == (240, 640, 3) and frame.std() > 15.0

@@ -1,0 +1,114 @@
+"""Pedestrian replay: exact at annotations, smooth between, facing the motion, present only while
+annotated, packed into slots, at realistic walking speeds (ETH at 0.667 s per step)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ecas_mj.prediction.data import read_scene_file, scene_dt, scene_file
+from ecas_mj.sim.replay import PedestrianReplay, load_replay
+
+
+@pytest.mark.parametrize("scene,t0", [("zara1", 0.0), ("zara1", 13.0), ("eth", 40.0), ("univ", 7.3)])
+def test_positions_match_the_data_at_annotation_times(data_dir, scene, t0):
+    replay = load_replay(scene, t0, 30.0, data_dir)
+    tracks = replay.tracks
+    col = {int(p): j for j, p in enumerate(tracks.ped_ids)}
+    checked = 0
+    k_first = int(math.ceil(t0 / replay.dt - 1e-9))
+    for k in range(k_first, k_first + int(30.0 / replay.dt)):
+        t = k * replay.dt - t0
+        xy, _, visible = replay.poses(t)
+        ids = replay.ped_ids(t)
+        for s in np.nonzero(visible)[0]:
+            np.testing.assert_allclose(xy[s], tracks.positions[k, col[int(ids[s])]], atol=1e-3)
+            checked += 1
+        # and everyone annotated there (with a walk of two or more annotations) is shown
+        shown = set(int(i) for i in ids[visible])
+        for j in np.nonzero(tracks.present[k])[0]:
+            neighbours = tracks.present[max(k - 1, 0) : k + 2, j].sum()
+            if neighbours >= 2:
+                assert int(tracks.ped_ids[j]) in shown
+    assert checked > 50
+
+
+def test_between_annotations_smooth_and_facing_the_motion(data_dir):
+    replay = load_replay("zara1", 0.0, 60.0, data_dir)
+    dt = 0.01
+    prev_xy, _, prev_vis = replay.poses(0.0)
+    prev_ids = replay.ped_ids(0.0)
+    max_step, aligned, total = 0.0, 0, 0
+    for i in range(1, int(60.0 / dt)):
+        xy, yaw, vis = replay.poses(i * dt)
+        ids = replay.ped_ids(i * dt)
+        same = vis & prev_vis & (ids == prev_ids)
+        if same.any():
+            step = np.linalg.norm(xy[same] - prev_xy[same], axis=1)
+            max_step = max(max_step, float(step.max()))
+            moving = step / dt > 0.3
+            heading = np.array([np.cos(yaw[same]), np.sin(yaw[same])]).T
+            vel = (xy[same] - prev_xy[same]) / dt
+            cos = np.sum(heading[moving] * vel[moving], axis=1) / np.linalg.norm(vel[moving], axis=1)
+            aligned += int(np.sum(cos > math.cos(math.radians(30))))
+            total += int(moving.sum())
+        prev_xy, prev_vis, prev_ids = xy, vis, ids
+    assert max_step < 3.0 * dt  # no jumps: below 3 m/s at every 10 ms step
+    assert aligned / total > 0.95
+
+
+def test_presence_follows_the_track(data_dir):
+    replay = load_replay("zara1", 0.0, None, data_dir)
+    tracks = replay.tracks
+    pid = int(tracks.ped_ids[5])
+    steps, _ = tracks.track(pid)
+    first, last = steps[0] * replay.dt, steps[-1] * replay.dt
+    for t, expect in [(first - 0.2, False), (first, True), ((first + last) / 2, True), (last, True), (last + 0.2, False)]:
+        ids = replay.ped_ids(t)
+        assert (pid in set(ids[ids >= 0].tolist())) == expect, t
+
+
+def test_slots_never_hold_two_walks_at_once(data_dir):
+    replay = load_replay("univ", 0.0, 60.0, data_dir)
+    present = replay.tracks.present[replay.k0 : replay.k0 + replay.pos.shape[0]]
+    assert replay.n_slots <= present.sum(axis=1).max()
+    for s in range(replay.n_slots):
+        walks = replay.walk[:, s]
+        runs = walks[walks >= 0]
+        # a slot's walks come one after another: indices change monotonically, never interleave
+        changes = np.flatnonzero(np.diff(runs)) + 1
+        assert len(set(runs.tolist())) == len(changes) + 1 if runs.size else True
+
+
+@pytest.mark.parametrize("scene", ["eth", "hotel", "zara1", "zara2", "univ"])
+def test_walking_speeds_are_realistic(data_dir, scene):
+    speeds = load_replay(scene, 0.0, None, data_dir).speeds()
+    assert 0.5 < np.median(speeds) < 1.6  # m/s, adult walking
+    assert np.percentile(speeds, 90) < 2.2
+
+
+def test_eth_at_the_benchmark_rate_would_run(data_dir):
+    tracks = read_scene_file(scene_file("eth", "all", data_dir))
+    fast = PedestrianReplay(tracks, 0.4).speeds()
+    real = PedestrianReplay(tracks, scene_dt("eth", real_time=True)).speeds()
+    np.testing.assert_allclose(np.median(fast) / np.median(real), 10 / 6, rtol=1e-6)
+    assert np.median(fast) > 2.0  # the 0.4 s convention makes ETH's pedestrians run
+
+
+def test_observed_history_matches_the_data(data_dir):
+    replay = load_replay("zara1", 0.0, None, data_dir)
+    t = 40 * replay.dt
+    hist = replay.annotations(t, range(-7, 1))
+    ids = replay.ped_ids(t)
+    col = {int(p): j for j, p in enumerate(replay.tracks.ped_ids)}
+    for s in np.nonzero(ids >= 0)[0]:
+        ref = replay.tracks.positions[33:41, col[int(ids[s])]]
+        np.testing.assert_allclose(hist[s], ref, atol=1e-9, equal_nan=True)
+    assert np.all(np.isnan(hist[ids < 0]))
+
+
+def test_bad_window_is_refused(data_dir):
+    with pytest.raises(ValueError, match="past the file's end"):
+        load_replay("zara1", 1e6, 10.0, data_dir)
