@@ -11,6 +11,8 @@ from ecas_mj import __version__
 # Modules that add subcommands: each has register(subparsers) and sets ``func`` on its parsers.
 COMMAND_MODULES = (
     "ecas_mj.prediction.cli",
+    "ecas_mj.control.cli",
+    "ecas_mj.sim.cli",
 )
 
 
