@@ -1,0 +1,134 @@
+"""The configuration of one closed-loop run: frozen dataclasses under RunConfig, with overrides and JSON."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """Which scene the scooter rides through: an embedded scenario, a scenario file, or an ETH/UCY window."""
+
+    name: str | None = "crossing"  # embedded scenario ("parallel", "crossing"); None with file or scene
+    file: str | None = None  # a scenario JSON file (README "Scenario files")
+    scene: str | None = None  # ETH/UCY scene file name or split alias (replayed pedestrians)
+    t0: float = 0.0  # s of real time after the scene file's first frame (replay only)
+    start: tuple[float, float] | None = None  # m, world frame; replay: required; else overrides the scenario's
+    goal: tuple[float, float] | None = None  # m, world frame; as start
+    speed: float | None = None  # m/s, reference speed; None = the scenario's (replay: 3.0)
+    data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
+
+    def label(self) -> str:
+        if self.scene is not None:
+            return f"{self.scene}@{self.t0:g}s"
+        if self.file is not None:
+            return Path(self.file).stem
+        return str(self.name)
+
+
+@dataclass(frozen=True)
+class RatesConfig:
+    """Rates of the loop's stages, all in seconds (DESIGN.md "Rates and units")."""
+
+    physics_dt: float = 0.002  # s, MuJoCo step
+    control_dt: float = 0.05  # s, tracker period (20 Hz)
+    perception_dt: float = 0.4  # s, observe + predict + re-plan period (the data's rate)
+    pedestrian_dt: float = 0.01  # s, mocap pedestrians are re-posed this often (100 Hz)
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """How the scooter perceives the pedestrians (perfect by default, as in the paper)."""
+
+    noise_std: float = 0.0  # m, Gaussian noise on each observed coordinate
+    miss_prob: float = 0.0  # probability that a pedestrian is not detected at one perception step
+    range_m: float = 20.0  # m, pedestrians farther than this from the scooter are not perceived
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """The run's video."""
+
+    enabled: bool = True
+    width: int = 480  # px, of each view
+    height: int = 360  # px
+    fps: float = 20.0  # frames per second
+    camera: str = "follow+top"  # views side by side ("follow": behind the rider, turning with it)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run depends on; written as config.json beside its outputs."""
+
+    scenario: ScenarioSpec = field(default_factory=ScenarioSpec)
+    predictor: str = "sr-lstm"  # "sr-lstm", "lstm", "cv", "cv-avg2", "oracle"
+    predictor_split: str | None = None  # weights of this split; None: the split whose test scene a
+    # replayed scene is (never seen in training), or zara1 for embedded scenarios
+    planner: str = "temporal"  # "paper", "temporal", "straight"
+    controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
+    seed: int = 0  # seeds the planner's perturbations and the perception noise
+    rates: RatesConfig = field(default_factory=RatesConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    video: VideoConfig = field(default_factory=VideoConfig)
+    goal_radius: float = 1.0  # m, the run succeeds when the rear axle is this close to the goal
+    time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
+    moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (collision records)
+    intrusion_distance: float = 0.5  # m, body-to-body distance that counts as an intrusion
+
+
+def to_dict(cfg: Any) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def _build(cls, values: dict, where: str):
+    if not isinstance(values, dict):
+        raise ValueError(f"{where}: expected an object, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(values) - set(fields)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(fields)}")
+    kwargs = {}
+    for name, value in values.items():
+        ftype = fields[name].type
+        sub = {"ScenarioSpec": ScenarioSpec, "RatesConfig": RatesConfig, "PerceptionConfig": PerceptionConfig,
+               "VideoConfig": VideoConfig}.get(str(ftype))
+        if sub is not None:
+            value = _build(sub, value, f"{where}.{name}")
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def from_dict(values: dict, where: str = "config") -> RunConfig:
+    """The inverse of to_dict (a config.json read back)."""
+    return _build(RunConfig, values, where)
+
+
+def load_config(path: str | Path) -> RunConfig:
+    path = Path(path)
+    try:
+        values = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}:{err.lineno}: not valid JSON ({err.msg})") from None
+    return from_dict(values, str(path))
+
+
+def with_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
+    """A copy with dotted-path overrides, e.g. ``{"rates.control_dt": 0.1, "planner": "paper"}``."""
+    values = to_dict(cfg)
+    for key, value in overrides.items():
+        node = values
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if part not in node or not isinstance(node[part], dict):
+                raise ValueError(f"override {key!r}: no section {part!r}")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ValueError(f"override {key!r}: no field {parts[-1]!r}")
+        node[parts[-1]] = value
+    return from_dict(values, "overrides")

@@ -1,0 +1,263 @@
+"""Metrics of a closed-loop run, its run directory (metrics, config, trajectory, video, summary), batch runs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from ecas_mj.config import RunConfig, from_dict, to_dict
+
+SCOOTER_RADIUS = 0.45  # m, half the scooter's length: the circle the centre-distance check uses
+PEDESTRIAN_RADIUS = 0.27  # m, the mocap pedestrians' body radius (sim.world.PedestrianConfig)
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"median": None, "p95": None}
+    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+
+
+def _smooth(x: np.ndarray, n: int) -> np.ndarray:
+    if len(x) < n or n <= 1:
+        return x
+    kernel = np.ones(n) / n
+    pad = n // 2
+    xp = np.pad(x, (pad, n - 1 - pad), mode="edge")
+    return np.convolve(xp, kernel, mode="valid")
+
+
+def compute_metrics(result) -> dict:
+    """Every metric of issue 7 from the run's records (control rate) and contact events."""
+    cfg: RunConfig = result.config
+    r = result.records
+    dt = cfg.rates.control_dt
+    start, goal = result.setup.start, result.setup.goal
+    straight = float(np.hypot(*(goal - start)))
+    xy = np.c_[r["x"], r["y"]] if len(r["t"]) else np.zeros((0, 2))
+    driven = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+    # centre-distance overlaps: onsets of the nearest centre distance under the sum of radii
+    overlap = np.asarray(r["nearest_centre"]) < SCOOTER_RADIUS + PEDESTRIAN_RADIUS
+    onsets = np.nonzero(overlap & ~np.r_[False, overlap[:-1]])[0] if len(overlap) else np.zeros(0, int)
+    speed = np.asarray(r["speed"], float)
+    v_s = _smooth(speed, 5)  # 0.25 s moving average against wheel-contact chatter
+    accel = np.gradient(v_s, dt) if len(v_s) > 2 else np.zeros_like(v_s)
+    jerk = np.gradient(_smooth(accel, 5), dt) if len(accel) > 2 else np.zeros_like(accel)
+    body = np.asarray(r["min_distance"], float)
+    finite_body = body[np.isfinite(body)]
+    collisions = result.contacts
+    collided = len(collisions) > 0
+    reached = result.outcome == "goal"
+    ct = np.asarray(r["cross_track"], float)
+    ct = ct[np.isfinite(ct)]
+    return {
+        "scenario": result.setup.label,
+        "predictor": cfg.predictor,
+        "planner": cfg.planner,
+        "controller": cfg.controller,
+        "seed": cfg.seed,
+        "outcome": result.outcome,
+        "success": bool(reached and not collided),
+        "collision": collided,
+        "n_collisions": len(collisions),
+        "collisions": collisions,
+        "n_collisions_moving": int(sum(c["moving"] for c in collisions)),
+        "n_collisions_standing": int(sum(not c["moving"] for c in collisions)),
+        "n_centre_overlaps": int(len(onsets)),
+        "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),
+                             "moving": bool(abs(speed[i]) > cfg.moving_speed)} for i in onsets],
+        "min_distance_m": float(finite_body.min()) if finite_body.size else None,
+        "intrusion_s": float(np.sum(body < cfg.intrusion_distance) * dt),
+        "time_to_goal_s": float(r["t"][-1]) if reached else None,
+        "path_length_ratio": driven / straight if straight > 0 else None,
+        "cross_track_rms_m": float(np.sqrt(np.mean(ct**2))) if ct.size else None,
+        "max_decel_mps2": float(max(0.0, -accel.min())) if accel.size else 0.0,
+        "jerk_rms": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+        "predict_ms": _stats(result.timings["predict_ms"]),
+        "plan_ms": _stats(result.timings["plan_ms"]),
+        "solve_ms": _stats(result.timings["solve_ms"]),
+        "control_ms": _stats(result.timings["control_ms"]),
+        "fallbacks": int(sum(m != "ok" for m in r["tracker_mode"])),
+        "sim_time_s": result.sim_time,
+        "wall_time_s": result.wall_time,
+        "realtime_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
+        "video_time_s": result.video_time,
+    }
+
+
+# --- the run directory ------------------------------------------------------------------------
+def write_outputs(result, out: Path) -> None:
+    """metrics.json, config.json, trajectory.csv and summary.png (video.mp4 is streamed by the loop)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    (out / "config.json").write_text(json.dumps(to_dict(result.config), indent=2) + "\n")
+    r = result.records
+    cols = ["t", "x", "y", "yaw", "speed", "roll", "steer", "accel_cmd", "steer_cmd", "cross_track",
+            "min_distance", "nearest_centre", "tracker_mode"]
+    with (out / "trajectory.csv").open("w", newline="") as handle:
+        w = csv.writer(handle)
+        w.writerow(["t_s", "x_m", "y_m", "yaw_rad", "speed_mps", "roll_rad", "steer_rad", "accel_cmd_mps2",
+                    "steer_cmd_rad", "cross_track_m", "min_distance_m", "nearest_centre_m", "tracker_mode"])
+        for i in range(len(r["t"])):
+            w.writerow([r[c][i] if c == "tracker_mode" else f"{float(r[c][i]):.5g}" for c in cols])
+    plot_summary(result, out / "summary.png")
+
+
+def plot_summary(result, path: Path) -> None:
+    """Top-down paths of scooter and pedestrians; speed and distance to the nearest pedestrian over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    r = result.records
+    setup = result.setup
+    fig = plt.figure(figsize=(12, 7.5))
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.6, 1])
+    ax = fig.add_subplot(grid[0, :])
+    poly = np.vstack([setup.bounds, setup.bounds[:1]])
+    ax.plot(poly[:, 0], poly[:, 1], "k-", lw=1.5, label="drivable area")
+    times = np.arange(0.0, max(result.sim_time, 0.1), 0.2)
+    tracks: dict[int, list] = {}
+    for t in times:
+        ids, xy = setup.crowd.observe(float(t))
+        for i, p in zip(ids, xy):
+            tracks.setdefault(int(i), []).append((t, *p))
+    for n, (pid, pts) in enumerate(tracks.items()):
+        pts = np.array(pts)
+        ax.plot(pts[:, 1], pts[:, 2], "-", color="tab:orange", lw=1, alpha=0.7, label="pedestrians" if n == 0 else None)
+        ax.plot(pts[-1, 1], pts[-1, 2], "o", color="tab:orange", ms=3)
+    if len(r["t"]):
+        sc = ax.scatter(r["x"], r["y"], c=r["speed"], s=6, cmap="viridis", label="scooter (colour: speed)")
+        fig.colorbar(sc, ax=ax, label="speed [m/s]", fraction=0.03)
+    for c in result.contacts:
+        k = int(np.searchsorted(r["t"], c["t"]))
+        k = min(k, len(r["t"]) - 1)
+        ax.plot(r["x"][k], r["y"][k], "rx", ms=12, mew=2)
+    ax.plot(*setup.start, "o", color="red", ms=9, label="start")
+    ax.plot(*setup.goal, "o", color="green", ms=9, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    m = result.metrics
+    ax.set_title(f"{setup.label}: {result.config.predictor} + {result.config.planner} + {result.config.controller} — "
+                 f"{result.outcome}, {m['n_collisions']} collision(s), min distance "
+                 f"{m['min_distance_m'] if m['min_distance_m'] is None else round(m['min_distance_m'], 2)} m")
+    ax.legend(loc="upper right", fontsize=8)
+    ax1 = fig.add_subplot(grid[1, 0])
+    ax1.plot(r["t"], r["speed"], label="speed")
+    ax1.set_xlabel("t [s]")
+    ax1.set_ylabel("speed [m/s]")
+    ax1.grid(alpha=0.3)
+    ax2 = fig.add_subplot(grid[1, 1])
+    d = np.asarray(r["min_distance"], float)
+    ax2.plot(r["t"], np.where(np.isfinite(d), d, np.nan), label="body to body")
+    ax2.axhline(result.config.intrusion_distance, color="tab:red", ls="--", lw=1, label="intrusion")
+    ax2.axhline(0.0, color="k", lw=0.8)
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("nearest pedestrian [m]")
+    ax2.set_ylim(bottom=min(-0.1, float(np.nanmin(d)) - 0.1) if np.isfinite(d).any() else -0.1,
+                 top=min(8.0, float(np.nanmax(np.where(np.isfinite(d), d, np.nan))) + 0.5) if np.isfinite(d).any() else 8.0)
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# --- video ------------------------------------------------------------------------------------
+def open_video(world, cfg: RunConfig, path: Path):
+    from ecas_mj.sim.render import RenderConfig, SceneRenderer, VideoWriter
+
+    v = cfg.video
+    renderer = SceneRenderer(world.model, RenderConfig(width=v.width, height=v.height, fps=v.fps, camera=v.camera))
+    w, h = renderer.frame_size()
+    writer = VideoWriter(path, w, h, v.fps)
+    writer.__enter__()
+    return renderer, writer
+
+
+def render_frame(renderer, world, cfg: RunConfig, overlay_state: dict, goal: np.ndarray) -> np.ndarray:
+    from ecas_mj.sim.render import Overlay
+
+    overlay = Overlay()
+    overlay.add_goal(goal)
+    if overlay_state.get("path") is not None:
+        overlay.add_path(overlay_state["path"])
+    for traj in overlay_state.get("prediction", []):
+        overlay.add_points(traj, radius=0.05)
+    return renderer.render(world.data, overlay=overlay, ego=world.ego_state())
+
+
+# --- many runs ----------------------------------------------------------------------------------
+def _run_one(cfg_dict: dict) -> dict:
+    from ecas_mj.loop import run
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    cfg = from_dict(cfg_dict)
+    try:
+        return run(cfg).metrics
+    except Exception as err:  # one broken run is reported in the table, not hidden, not fatal to the batch
+        return {"scenario": cfg.scenario.label(), "predictor": cfg.predictor, "planner": cfg.planner,
+                "controller": cfg.controller, "error": f"{type(err).__name__}: {err}"}
+
+
+def run_many(configs: Iterable[RunConfig], workers: int = 2,
+             on_result: Callable[[int, dict], None] | None = None) -> list[dict]:
+    """Run configs in parallel processes and return their metrics in order.
+
+    The only coupling to the executor is this function: a distributed executor with the same
+    ``map`` of ``_run_one`` over JSON-able config dicts can replace the process pool."""
+    dicts = [to_dict(c) for c in configs]
+    results: list[dict | None] = [None] * len(dicts)
+    if workers <= 1:
+        for i, d in enumerate(dicts):
+            results[i] = _run_one(d)
+            if on_result:
+                on_result(i, results[i])
+        return results  # type: ignore[return-value]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(_run_one, d): i for i, d in enumerate(dicts)}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            i = futures[fut]
+            results[i] = fut.result()
+            if on_result:
+                on_result(i, results[i])
+    return results  # type: ignore[return-value]
+
+
+def summarise(metrics: list[dict]) -> dict:
+    """Success rate, collision rate, mean and 5th-percentile minimum distance, mean time to goal, RTF."""
+    ok = [m for m in metrics if "error" not in m]
+    if not ok:
+        return {"runs": len(metrics), "errors": len(metrics)}
+    dmin = np.array([m["min_distance_m"] if m["min_distance_m"] is not None else np.nan for m in ok])
+    ttg = [m["time_to_goal_s"] for m in ok if m["time_to_goal_s"] is not None]
+    rtf = [m["realtime_factor"] for m in ok if m["realtime_factor"]]
+    return {
+        "runs": len(metrics),
+        "errors": len(metrics) - len(ok),
+        "success_rate": float(np.mean([m["success"] for m in ok])),
+        "collision_rate": float(np.mean([m["collision"] for m in ok])),
+        "collisions_moving": int(sum(m["n_collisions_moving"] for m in ok)),
+        "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
+        "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),
+        "fall_rate": float(np.mean([m["outcome"] == "fallen" for m in ok])),
+        "min_distance_mean_m": float(np.nanmean(dmin)),
+        "min_distance_p5_m": float(np.nanpercentile(dmin, 5)),
+        "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else math.nan,
+        "realtime_factor_median": float(np.median(rtf)) if rtf else math.nan,
+    }

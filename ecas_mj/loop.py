@@ -1,0 +1,341 @@
+"""The closed loop: perceive, predict, plan, track and step the MuJoCo scooter among pedestrians.
+
+Reads top to bottom as the pipeline does (DESIGN.md "The flow of one run"):
+
+    every physics step (2 ms)       the low-level layer drives the actuators; mj_step
+    every pedestrian step (10 ms)   the crowd's mocap bodies are re-posed; contacts are checked
+    every control step (50 ms)      EgoState -> tracker.step(ego, reference) -> Command; a record
+    every perception step (0.4 s)   observe -> history (N, 8, 2) -> predictor -> (N, 12, 2)
+                                    -> planner (from the scooter's position) -> Reference
+    every video frame               the views with the prediction, the plan and the goal drawn in
+
+The run ends when the scooter is within ``goal_radius`` of the goal (success unless it collided),
+when it falls, or at the time limit. Pedestrians replay their tracks and never yield.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ecas_mj.config import RunConfig
+from ecas_mj.control.base import load_tracker
+from ecas_mj.control.low_level import LowLevelController
+from ecas_mj.planning.base import make_planner
+from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.replay_scenarios import Setup, build_setup
+from ecas_mj.sim.crowd import future_positions
+from ecas_mj.sim.world import build_world
+from ecas_mj.types import Command, EgoState
+
+
+# --- what a run leaves behind ---------------------------------------------------------------
+@dataclass
+class Records:
+    """Per control step, the scooter and the command (arrays once the run is over)."""
+
+    t: list = field(default_factory=list)  # s
+    x: list = field(default_factory=list)  # m, rear axle
+    y: list = field(default_factory=list)
+    yaw: list = field(default_factory=list)  # rad
+    speed: list = field(default_factory=list)  # m/s
+    roll: list = field(default_factory=list)  # rad
+    steer: list = field(default_factory=list)  # rad, handlebar
+    accel_cmd: list = field(default_factory=list)  # m/s^2
+    steer_cmd: list = field(default_factory=list)  # rad
+    cross_track: list = field(default_factory=list)  # m, distance to the active reference
+    min_distance: list = field(default_factory=list)  # m, body to body, to the nearest pedestrian
+    nearest_centre: list = field(default_factory=list)  # m, centre distance to the nearest pedestrian
+    tracker_mode: list = field(default_factory=list)  # "ok" / "shifted" / "stop"
+
+
+@dataclass
+class Perception:
+    """The observation buffer: the last OBS_LEN perception frames {id: xy}."""
+
+    frames: deque = field(default_factory=lambda: deque(maxlen=OBS_LEN))
+
+    def add(self, ids: np.ndarray, xy: np.ndarray) -> None:
+        self.frames.append({int(i): p for i, p in zip(ids, xy)})
+
+    def history(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids), OBS_LEN, 2) [m] at the perception steps, NaN where not observed."""
+        out = np.full((len(ids), OBS_LEN, 2), np.nan)
+        offset = OBS_LEN - len(self.frames)
+        for k, frame in enumerate(self.frames):
+            for row, pid in enumerate(ids):
+                p = frame.get(int(pid))
+                if p is not None:
+                    out[row, offset + k] = p
+        return out
+
+
+@dataclass
+class RunResult:
+    config: RunConfig
+    setup: Setup
+    records: dict  # name -> np.ndarray, per control step
+    contacts: list  # per contact event: {"t", "pedestrian", "speed", "moving", "kind"}
+    perception: list  # per perception step: {"t", "ids", "history", "prediction", "path", ...}
+    timings: dict  # stage -> list of ms
+    outcome: str  # "goal", "fallen", "time limit", "left area"
+    sim_time: float  # s
+    wall_time: float  # s, the loop without video
+    video_time: float  # s spent rendering and encoding
+    metrics: dict = field(default_factory=dict)
+
+
+# --- geometry the metrics need --------------------------------------------------------------
+class BodyDistance:
+    """Closest distance between the scooter-plus-rider's geoms and each pedestrian's (mj_geomDistance)."""
+
+    def __init__(self, world, candidate_radius: float = 3.0):
+        m = world.model
+        self.model, self.data = m, world.data
+        self.scooter_geoms = np.nonzero(world._scooter_geom & (m.geom_contype | m.geom_conaffinity > 0))[0]
+        self.ped_geoms = [np.nonzero(world._ped_of_geom == i)[0] for i in range(world.n_pedestrians)]
+        self.ped_body = [int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)]
+        self.candidate_radius = candidate_radius
+        self._fromto = np.zeros(6)
+
+    def nearest(self, centre: np.ndarray, visible: np.ndarray) -> tuple[float, float]:
+        """(body-to-body distance, centre distance) [m] to the nearest visible pedestrian (inf if none)."""
+        if not visible.any():
+            return math.inf, math.inf
+        xpos = self.data.xpos
+        ped_xy = np.array([xpos[b, :2] for b in self.ped_body])
+        centre_d = np.where(visible, np.hypot(*(ped_xy - centre).T), np.inf)
+        nearest_centre = float(centre_d.min())
+        best = math.inf
+        for i in np.nonzero(centre_d < self.candidate_radius)[0]:
+            for g2 in self.ped_geoms[i]:
+                for g1 in self.scooter_geoms:
+                    d = mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), best if best < 10 else 10.0, self._fromto)
+                    best = min(best, d)
+        if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
+            best = nearest_centre - 1.0
+        return best, nearest_centre
+
+
+def _cross_track(reference, p: np.ndarray) -> float:
+    d = np.hypot(reference.xy[:, 0] - p[0], reference.xy[:, 1] - p[1])
+    k = int(np.argmin(d))
+    # refine on the two segments around the closest sample
+    best = d[k]
+    for a, b in ((k - 1, k), (k, k + 1)):
+        if a < 0 or b >= len(d):
+            continue
+        seg = reference.xy[b] - reference.xy[a]
+        L2 = float(seg @ seg)
+        if L2 <= 0:
+            continue
+        u = min(max(float((p - reference.xy[a]) @ seg) / L2, 0.0), 1.0)
+        best = min(best, float(np.hypot(*(reference.xy[a] + u * seg - p))))
+    return best
+
+
+# --- the stages -------------------------------------------------------------------------------
+def make_predictor(cfg: RunConfig, setup: Setup):
+    """The predictor by name; ``oracle`` is handled by the loop (it reads the true future)."""
+    if cfg.predictor == "oracle":
+        return None
+    from ecas_mj.prediction import load_predictor
+
+    split = cfg.predictor_split or setup.test_split or "zara1"
+    return load_predictor(cfg.predictor, split=split)
+
+
+def build_reference(path: np.ndarray, prediction: np.ndarray, speed: float):
+    """The planner's path as a tracker reference (even spacing, smoothed, speed profile, time stamps)."""
+    try:
+        from ecas_mj.planning.reference import build_reference as planner_reference
+    except ImportError:  # the planner's builder not available: constant speed through the points
+        from ecas_mj.control.paths import reference_from_points
+
+        return reference_from_points(path, speed)
+    return planner_reference(path, speed=speed, prediction=prediction)
+
+
+def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = False) -> RunResult:
+    """One closed-loop run; writes its run directory when ``out_dir`` is given."""
+    from ecas_mj.evaluation import compute_metrics, write_outputs
+
+    setup = build_setup(cfg.scenario)
+    rates = cfg.rates
+    rng = np.random.default_rng(cfg.seed)
+    world = build_world(setup.bounds, setup.crowd.n_slots)
+    low = LowLevelController()
+    tracker = load_tracker(cfg.controller, control_dt=rates.control_dt)
+    predictor = make_predictor(cfg, setup)
+    planner = make_planner(cfg.planner)
+    distance = BodyDistance(world)
+
+    start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
+    heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    world.reset_scooter(start[0], start[1], heading, speed=0.0)
+    straight_time = float(np.hypot(*(goal - start))) / setup.speed
+    time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
+
+    n_phys = int(round(time_limit / rates.physics_dt))
+    every_ctrl = max(1, int(round(rates.control_dt / rates.physics_dt)))
+    every_perc = max(1, int(round(rates.perception_dt / rates.physics_dt)))
+    every_ped = max(1, int(round(rates.pedestrian_dt / rates.physics_dt)))
+
+    # the perception has been watching for OBS_LEN - 1 steps before the run starts (where the
+    # crowd has data then: a replay does, an embedded scenario starts at 0)
+    perception = Perception()
+    for k in range(OBS_LEN - 1, 0, -1):
+        ids, xy = _perceive(setup, cfg, -k * rates.perception_dt, start, rng)
+        perception.add(ids, xy)
+
+    renderer = video = None
+    frames_every = None
+    video_time = 0.0
+    if out_dir is not None and cfg.video.enabled:
+        from ecas_mj.evaluation import open_video
+
+        renderer, video = open_video(world, cfg, Path(out_dir) / "video.mp4")
+        frames_every = max(1, int(round(1.0 / cfg.video.fps / rates.physics_dt)))
+
+    rec = Records()
+    contacts: list = []
+    touching: set = set()
+    log: list = []
+    timings = {"predict_ms": [], "plan_ms": [], "solve_ms": [], "control_ms": []}
+    reference = None
+    command = Command(accel=0.0, steer=0.0)
+    overlay_state = {"prediction": np.zeros((0, PRED_LEN, 2)), "path": None}
+    outcome = "time limit"
+    visible = np.zeros(setup.crowd.n_slots, bool)
+
+    wall0 = time.perf_counter()
+    for k in range(n_phys):
+        t = k * rates.physics_dt
+        if k % every_ped == 0:
+            xy, yaw, visible = setup.crowd.poses(t)
+            world.set_pedestrians(xy, yaw, visible)
+        if k % every_perc == 0:
+            ego = world.ego_state()
+            # perceive -> predict -> plan -> reference
+            ids, obs = _perceive(setup, cfg, t, ego.position(), rng)
+            perception.add(ids, obs)
+            history = perception.history(ids)
+            t_pred = time.perf_counter()
+            if len(ids) == 0:
+                prediction = np.zeros((0, PRED_LEN, 2))
+            elif predictor is None:  # oracle: the true future of what is perceived now
+                prediction = future_positions(setup.crowd, ids, t, PRED_LEN, rates.perception_dt)
+            else:
+                prediction = predictor.predict(history)
+            timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
+            plan_start = _plan_start(ego, setup)
+            result = planner(plan_start, goal, prediction, setup.bounds, None, None, rng, speed=setup.speed)
+            timings["plan_ms"].append(result.plan_time_ms)
+            path = result.path
+            if result.reached_goal and np.hypot(*(path[-1] - goal)) > 1e-6:
+                path = np.vstack([path, goal])
+            if len(path) >= 2:
+                reference = build_reference(path, prediction, setup.speed)
+            log.append({"t": t, "ids": ids.tolist(), "history": history, "prediction": prediction,
+                        "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes)})
+            overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
+        if k % every_ctrl == 0:
+            ego = world.ego_state()
+            t_ctl = time.perf_counter()
+            command = tracker.step(ego, reference)
+            timings["control_ms"].append((time.perf_counter() - t_ctl) * 1e3)
+            status = getattr(tracker, "status", None)
+            if status is not None and np.isfinite(status.solve_ms):
+                timings["solve_ms"].append(float(status.solve_ms))
+            body_d, centre_d = distance.nearest(_scooter_centre(ego), visible)
+            _record(rec, ego, command, reference, body_d, centre_d, status)
+            if np.hypot(ego.x - goal[0], ego.y - goal[1]) <= cfg.goal_radius:
+                outcome = "goal"
+                break
+            if world.fallen():
+                outcome = "fallen"
+                break
+        low.apply(world, command)
+        mujoco.mj_step(world.model, world.data)
+        if k % every_ped == 0:
+            now = set(world.pedestrian_contacts().tolist())
+            for i in sorted(now - touching):  # a contact event starts
+                v = world.ego_state().speed
+                contacts.append({"t": t, "slot": int(i), "speed_mps": float(v), "moving": bool(abs(v) > cfg.moving_speed)})
+            touching = now
+        if frames_every is not None and k % frames_every == 0:
+            t_vid = time.perf_counter()
+            from ecas_mj.evaluation import render_frame
+
+            video.add(render_frame(renderer, world, cfg, overlay_state, goal))
+            video_time += time.perf_counter() - t_vid
+    wall = time.perf_counter() - wall0 - video_time
+    if video is not None:
+        t_vid = time.perf_counter()
+        video.__exit__(None, None, None)
+        renderer.close()
+        video_time += time.perf_counter() - t_vid
+
+    records = {name: np.asarray(values) for name, values in vars(rec).items()}
+    result = RunResult(cfg, setup, records, contacts, log, timings, outcome,
+                       sim_time=float(world.data.time), wall_time=wall, video_time=video_time)
+    result.metrics = compute_metrics(result)
+    if out_dir is not None:
+        write_outputs(result, Path(out_dir))
+    return result
+
+
+def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng: np.random.Generator):
+    """ids and observed positions at t: within range, with the configured noise and misses."""
+    ids, xy = setup.crowd.observe(t)
+    if len(ids) == 0:
+        return ids, xy
+    p = cfg.perception
+    keep = np.hypot(*(xy - position).T) <= p.range_m
+    if p.miss_prob > 0:
+        keep &= rng.random(len(ids)) >= p.miss_prob
+    ids, xy = ids[keep], xy[keep]
+    if p.noise_std > 0:
+        xy = xy + rng.normal(0.0, p.noise_std, size=xy.shape)
+    return ids, xy
+
+
+def _plan_start(ego: EgoState, setup: Setup) -> np.ndarray:
+    """Where the new plan starts: the rear axle, pulled inside the drivable area if it is outside."""
+    from ecas_mj.planning import potential
+
+    q = ego.position()
+    normals, offsets = potential.halfplanes(potential.convex_polygon(setup.bounds))
+    if (potential.edge_distances(q, normals, offsets) < 0.05).any():
+        q = potential.project_inside(q, normals, offsets, 0.05)
+    return q
+
+
+def _scooter_centre(ego: EgoState) -> np.ndarray:
+    """Midpoint of the wheelbase (the rider stands over it)."""
+    from ecas_mj.sim import constants as C
+
+    half = 0.5 * C.WHEELBASE
+    return np.array([ego.x + half * math.cos(ego.yaw), ego.y + half * math.sin(ego.yaw)])
+
+
+def _record(rec: Records, ego: EgoState, command: Command, reference, body_d: float, centre_d: float, status) -> None:
+    rec.t.append(ego.t)
+    rec.x.append(ego.x)
+    rec.y.append(ego.y)
+    rec.yaw.append(ego.yaw)
+    rec.speed.append(ego.speed)
+    rec.roll.append(ego.roll)
+    rec.steer.append(ego.steer)
+    rec.accel_cmd.append(command.accel)
+    rec.steer_cmd.append(command.steer)
+    rec.cross_track.append(_cross_track(reference, ego.position()) if reference is not None else math.nan)
+    rec.min_distance.append(body_d)
+    rec.nearest_centre.append(centre_d)
+    rec.tracker_mode.append(status.mode if status is not None else "ok")
