@@ -1,0 +1,86 @@
+"""The closed-loop safety benchmark: replay windows of the five ETH/UCY test scenes plus the paper's
+two scenarios, for several predictor / planner / controller configurations; one table.
+
+    ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/closed_loop.py [--per-scene 10] [--workers 2]
+        [--configs straight+cv+mpc paper+cv+mpc ...] [--json runs/closed_loop.json]
+
+Windows are those in which the straight ride from start to goal passes within 1 m of a pedestrian
+(``ecas_mj.replay_scenarios.benchmark_windows``, seeded); every configuration rides the same ones.
+Runs go through ``ecas_mj.evaluation.run_many`` (a process pool; swap in a distributed executor there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig
+from ecas_mj.evaluation import run_many, summarise
+from ecas_mj.replay_scenarios import benchmark_windows
+
+DEFAULT_CONFIGS = (
+    "straight+cv+mpc",
+    "paper+cv+mpc",
+    "paper+sr-lstm+mpc",
+    "temporal+sr-lstm+mpc",
+    "temporal+oracle+mpc",
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--per-scene", type=int, default=10, help="replay windows per scene (5 scenes)")
+    parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS), help="planner+predictor+controller")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data-dir", default=None)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+
+    windows = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
+    scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
+    configs, keys = [], []
+    for combo in args.configs:
+        planner, predictor, controller = combo.split("+")
+        for spec in scenarios:
+            configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
+                                     seed=args.seed, video=VideoConfig(enabled=False)))
+            keys.append(combo)
+    print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + 2 paper scenarios) x {len(args.configs)} "
+          f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}", flush=True)
+    t0 = time.perf_counter()
+    done = [0]
+
+    def report(i, m):
+        done[0] += 1
+        if done[0] % 20 == 0 or "error" in m:
+            print(f"  {done[0]}/{len(configs)} runs, {time.perf_counter() - t0:.0f} s"
+                  + (f"  ERROR {m['scenario']}: {m['error']}" if "error" in m else ""), flush=True)
+
+    metrics = run_many(configs, workers=args.workers, on_result=report)
+    print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
+    print("| configuration (planner+predictor+controller) | runs | success | collision | collisions moving/standing "
+          "| falls | min distance mean [m] | min distance p5 [m] | time to goal mean [s] | real-time factor (median) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    table = {}
+    for combo in args.configs:
+        s = summarise([m for m, k in zip(metrics, keys) if k == combo])
+        table[combo] = s
+        if "success_rate" not in s:
+            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | |")
+            continue
+        print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
+              f"{100 * s['success_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
+              f"{s['collisions_moving']}/{s['collisions_standing']} | {100 * s['fall_rate']:.0f}% | "
+              f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
+              f"{s['realtime_factor_median']:.1f} |")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"summary": table, "runs": metrics,
+                                         "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+
+
+if __name__ == "__main__":
+    main()
