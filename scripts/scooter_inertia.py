@@ -84,16 +84,16 @@ def main() -> None:
         iy = m * k * k
         ix = iy / 2 + m * w * w / 12
         out.append(fmt(name, m, np.zeros(3), np.diag([ix, iy, ix])))
-    # --- rider (frame of body 'rider': on the deck top between the feet, x forward, z up) --------
-    trunk_top, trunk_bot = np.array((0.07, 0, 1.42)), np.array((-0.01, 0, 0.90))
+    # --- rider (frame of body 'rider': on the deck top between the feet, 0.33 m ahead of the rear axle) --
+    trunk_top, trunk_bot = np.array((0.08, 0, 1.42)), np.array((-0.01, 0, 0.90))
     trunk_com = trunk_top + 0.4486 * (trunk_bot - trunk_top)  # de Leva: trunk CoM 44.86% from the cervicale
     rider_parts = [
-        (seg("head"), np.array((0.09, 0, 1.60)), sphere(seg("head"), 0.10)),
+        (seg("head"), np.array((0.10, 0, 1.60)), sphere(seg("head"), 0.10)),
         (seg("trunk"), trunk_com, rod(seg("trunk"), trunk_top, trunk_bot, 0.15)[1]),
     ]
     for side in (1, -1):
-        shoulder, elbow = np.array((0.07, 0.18 * side, 1.40)), np.array((0.16, 0.24 * side, 1.13))
-        wrist, grip = np.array((0.29, 0.21 * side, 0.92)), np.array((0.31, 0.20 * side, 0.89))
+        shoulder, elbow = np.array((0.08, 0.18 * side, 1.40)), np.array((0.19, 0.24 * side, 1.14))
+        wrist, grip = np.array((0.335, 0.21 * side, 0.92)), np.array((0.355, 0.20 * side, 0.89))
         rider_parts += [
             (seg("upper_arm"), *rod(seg("upper_arm"), shoulder, elbow, 0.045)),
             (seg("forearm"), *rod(seg("forearm"), elbow, wrist, 0.035)),

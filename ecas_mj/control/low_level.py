@@ -6,8 +6,8 @@ held between the tracker's 20 Hz updates. It is plain-float Python (no arrays, n
 Speed (the hub-motor controller): a speed reference ``v_ref`` integrates the acceleration demand
 (or moves toward ``command.speed`` at ``|command.accel|``); the wheel force is
 ``m * (a_demand + k_v * (v_ref - v)) + resistance``. Positive force goes to the rear hub motor
-(torque-limited, power-limited, and faded to zero in a band below 20 km/h: the speed cap of the
-scooter's firmware); negative force goes to the brakes, split front/rear.
+(torque-limited, power-limited, and faded to zero in a narrow band around 20 km/h: the speed cap
+of the scooter's firmware); negative force goes to the brakes, split front/rear.
 
 Balance (the rider), above walking pace: steer into the lean. The curvature demand
 ``kappa = tan(command.steer) / wheelbase`` sets a desired roll ``phi_d = atan(v^2 kappa / g)``;
@@ -43,7 +43,7 @@ class LowLevelConfig:
     com_height: float = 0.99  # m, centre of mass of scooter + rider above the ground
     # motor controller
     v_max: float = 20.0 / 3.6  # m/s, firmware speed cap (German eKFV: 20 km/h)
-    governor_band: float = 0.25  # m/s below v_max over which the motor torque fades to zero
+    governor_band: float = 0.2  # m/s, motor torque fades from full at v_max - band/2 to zero at v_max + band/2
     motor_torque_max: float = 16.0  # N m at the rear wheel (hub motor peak)
     motor_power_max: float = 500.0  # W, hub motor peak electrical-limited power
     brake_front_share: float = 0.8  # fraction of the braking torque on the front wheel
@@ -57,7 +57,7 @@ class LowLevelConfig:
     rolling_resistance: float = 10.0  # N, feed-forward for tyre and bearing losses
     drag_area: float = 0.5  # m^2, Cd*A feed-forward for air drag (rho = 1.225 kg/m^3)
     # balance (above walking pace)
-    roll_omega: float = 3.0  # rad/s, natural frequency of the roll loop
+    roll_omega: float = 6.0  # rad/s, natural frequency of the roll loop (curvature lag ~0.3 s)
     roll_zeta: float = 0.9  # damping ratio of the roll loop
     v_schedule_min: float = 1.3  # m/s, speed floor of the 1/v^2 gain schedule
     roll_max: float = 0.45  # rad, largest desired lean
@@ -69,6 +69,7 @@ class LowLevelConfig:
     foot_lean: float = -0.07  # rad, rider lean over the support foot (negative = right)
     foot_preload: float = 0.0  # m, support-leg extension past ground contact
     lean_rate_max: float = 0.5  # rad/s, how fast the rider shifts the lean
+    foot_rate_max: float = 1.0  # m/s, how fast the support leg extends or retracts (0.25 m in 0.25 s)
 
 
 class LowLevelController:
@@ -85,6 +86,7 @@ class LowLevelController:
         self.v_ref = 0.0
         self.steer_cmd = 0.0
         self.lean_cmd = 0.0
+        self.foot_cmd = 0.0
         self.foot_down = False
         self.last_motor_torque = 0.0  # N m, for logs
         self.last_brake_torque = 0.0  # N m, total demanded
@@ -95,7 +97,8 @@ class LowLevelController:
         self.v_ref = max(0.0, world.ego_state().speed)
         self.steer_cmd = float(d.qpos[world.q_steer])
         self.lean_cmd = float(d.qpos[world.q_lean])
-        self.foot_down = float(d.qpos[world.q_foot]) > 0.5 * world.foot_ground_extension(0.0)
+        self.foot_cmd = float(d.qpos[world.q_foot])
+        self.foot_down = self.foot_cmd > 0.5 * world.foot_ground_extension(0.0)
 
     def apply(self, world, command: Command) -> None:
         """Set ``world.data.ctrl`` for this physics step from the held ``command``."""
@@ -141,7 +144,7 @@ class LowLevelController:
             torque = min(torque, cfg.motor_torque_max)
             if omega_rear > 1.0:
                 torque = min(torque, cfg.motor_power_max / omega_rear)
-            fade = (cfg.v_max - v) / cfg.governor_band
+            fade = (cfg.v_max + 0.5 * cfg.governor_band - v) / cfg.governor_band
             torque *= min(max(fade, 0.0), 1.0)
             ctrl[world.act_motor] = torque
             ctrl[world.act_front_brake] = 0.0
@@ -188,7 +191,7 @@ class LowLevelController:
         lmax = cfg.lean_rate_max * dt
         self.lean_cmd += min(max(lean_target - self.lean_cmd, -lmax), lmax)
         ctrl[world.act_lean] = self.lean_cmd
-        if self.foot_down:
-            ctrl[world.act_foot] = world.foot_ground_extension(self.lean_cmd) + cfg.foot_preload
-        else:
-            ctrl[world.act_foot] = 0.0
+        foot_target = world.foot_ground_extension(self.lean_cmd) + cfg.foot_preload if self.foot_down else 0.0
+        fmax = cfg.foot_rate_max * dt
+        self.foot_cmd += min(max(foot_target - self.foot_cmd, -fmax), fmax)
+        ctrl[world.act_foot] = self.foot_cmd

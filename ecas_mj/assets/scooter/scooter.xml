@@ -92,29 +92,29 @@
       </body>
 
       <!-- the rider stands on the deck top (z 0.05 in the deck frame), feet one behind the other -->
-      <body name="rider" pos="0.375 0 0.05">
+      <body name="rider" pos="0.33 0 0.05">
         <!-- 70.7 kg: head, trunk, arms, front leg and rear thigh (de Leva 1996), 1.75 m stature -->
-        <inertial pos="0.0526 0.0015 1.0017" mass="70.725" fullinertia="9.921 9.8061 1.2564 -0.10858 -0.12796 0.10108"/>
+        <inertial pos="0.0589 0.0015 1.0022" mass="70.725" fullinertia="9.9327 9.889 1.3276 -0.1079 -0.22391 0.10113"/>
         <!-- sideways lean of the whole body over the feet (ankles, knees, hips), positive = left -->
         <joint name="rider_lean" type="hinge" axis="-1 0 0" range="-0.3 0.3" damping="5"/>
-        <geom name="torso_collision" class="rider_collision" type="capsule" fromto="0.07 0 1.36 -0.01 0 0.92" size="0.15"/>
-        <geom name="head_collision" class="rider_collision" type="sphere" pos="0.09 0 1.60" size="0.10"/>
+        <geom name="torso_collision" class="rider_collision" type="capsule" fromto="0.08 0 1.36 -0.01 0 0.92" size="0.15"/>
+        <geom name="head_collision" class="rider_collision" type="sphere" pos="0.10 0 1.60" size="0.10"/>
         <geom name="front_leg_collision" class="rider_collision" type="capsule" fromto="0.02 0.09 0.84 0.11 0.03 0.10" size="0.06"/>
         <geom name="rear_thigh_collision" class="rider_collision" type="capsule" fromto="-0.03 -0.09 0.84 -0.07 -0.06 0.50" size="0.065"/>
-        <geom name="arm_left_collision" class="rider_collision" type="capsule" fromto="0.07 0.18 1.40 0.29 0.21 0.92" size="0.045"/>
-        <geom name="arm_right_collision" class="rider_collision" type="capsule" fromto="0.07 -0.18 1.40 0.29 -0.21 0.92" size="0.045"/>
-        <geom name="head" class="skin" type="sphere" pos="0.09 0 1.60" size="0.10"/>
-        <geom name="helmet" class="visual" type="ellipsoid" pos="0.085 0 1.655" size="0.125 0.11 0.075" material="accent"/>
-        <geom name="neck" class="skin" type="capsule" fromto="0.08 0 1.42 0.085 0 1.52" size="0.045"/>
-        <geom name="torso" class="cloth" type="capsule" fromto="0.065 0 1.30 0.0 0 0.98" size="0.14"/>
-        <geom name="shoulders" class="cloth" type="capsule" fromto="0.07 -0.17 1.39 0.07 0.17 1.39" size="0.06"/>
+        <geom name="arm_left_collision" class="rider_collision" type="capsule" fromto="0.08 0.18 1.40 0.335 0.21 0.92" size="0.045"/>
+        <geom name="arm_right_collision" class="rider_collision" type="capsule" fromto="0.08 -0.18 1.40 0.335 -0.21 0.92" size="0.045"/>
+        <geom name="head" class="skin" type="sphere" pos="0.10 0 1.60" size="0.10"/>
+        <geom name="helmet" class="visual" type="ellipsoid" pos="0.095 0 1.655" size="0.125 0.11 0.075" material="accent"/>
+        <geom name="neck" class="skin" type="capsule" fromto="0.09 0 1.42 0.095 0 1.52" size="0.045"/>
+        <geom name="torso" class="cloth" type="capsule" fromto="0.075 0 1.30 0.0 0 0.98" size="0.14"/>
+        <geom name="shoulders" class="cloth" type="capsule" fromto="0.08 -0.17 1.39 0.08 0.17 1.39" size="0.06"/>
         <geom name="pelvis" class="trousers" type="capsule" fromto="-0.005 -0.10 0.90 -0.005 0.10 0.90" size="0.09"/>
-        <geom name="upper_arm_left" class="cloth" type="capsule" fromto="0.07 0.18 1.40 0.16 0.24 1.13" size="0.045"/>
-        <geom name="forearm_left" class="skin" type="capsule" fromto="0.16 0.24 1.13 0.29 0.21 0.92" size="0.035"/>
-        <geom name="hand_left" class="skin" type="sphere" pos="0.31 0.20 0.89" size="0.04"/>
-        <geom name="upper_arm_right" class="cloth" type="capsule" fromto="0.07 -0.18 1.40 0.16 -0.24 1.13" size="0.045"/>
-        <geom name="forearm_right" class="skin" type="capsule" fromto="0.16 -0.24 1.13 0.29 -0.21 0.92" size="0.035"/>
-        <geom name="hand_right" class="skin" type="sphere" pos="0.31 -0.20 0.89" size="0.04"/>
+        <geom name="upper_arm_left" class="cloth" type="capsule" fromto="0.08 0.18 1.40 0.19 0.24 1.14" size="0.045"/>
+        <geom name="forearm_left" class="skin" type="capsule" fromto="0.19 0.24 1.14 0.335 0.21 0.92" size="0.035"/>
+        <geom name="hand_left" class="skin" type="sphere" pos="0.355 0.20 0.89" size="0.04"/>
+        <geom name="upper_arm_right" class="cloth" type="capsule" fromto="0.08 -0.18 1.40 0.19 -0.24 1.14" size="0.045"/>
+        <geom name="forearm_right" class="skin" type="capsule" fromto="0.19 -0.24 1.14 0.335 -0.21 0.92" size="0.035"/>
+        <geom name="hand_right" class="skin" type="sphere" pos="0.355 -0.20 0.89" size="0.04"/>
         <geom name="thigh_left" class="trousers" type="capsule" fromto="0.02 0.09 0.88 0.14 0.05 0.48" size="0.07"/>
         <geom name="shank_left" class="trousers" type="capsule" fromto="0.14 0.05 0.48 0.10 0.03 0.08" size="0.05"/>
         <geom name="foot_left" class="visual" type="box" pos="0.13 0.03 0.035" size="0.13 0.045 0.035" rgba="0.9 0.9 0.9 1"/>
