@@ -54,8 +54,8 @@ class LowLevelConfig:
     ref_lead_max: float = 0.5  # m/s, how far v_ref may run ahead of or behind the measured speed
     default_accel: float = 1.0  # m/s^2, approach rate to a speed target given with accel = 0
     max_decel: float = 4.0  # m/s^2, largest braking demand passed on
-    rolling_resistance: float = 10.0  # N, feed-forward for tyre and bearing losses
-    drag_area: float = 0.5  # m^2, Cd*A feed-forward for air drag (rho = 1.225 kg/m^3)
+    rolling_resistance: float = 9.0  # N, feed-forward for tyre and bearing losses (coast-down, BENCHMARKS.md)
+    drag_area: float = 0.63  # m^2, Cd*A feed-forward for air drag, rho = 1.225 kg/m^3 (coast-down)
     # balance (above walking pace)
     roll_omega: float = 6.0  # rad/s, natural frequency of the roll loop (curvature lag ~0.3 s)
     roll_zeta: float = 0.9  # damping ratio of the roll loop

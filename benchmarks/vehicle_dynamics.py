@@ -1,0 +1,376 @@
+"""Vehicle dynamics of the MuJoCo scooter + rider: acceleration, speed cap, braking, steady turns,
+long straight and slalom rides, physics and rendering speed.
+
+Every manoeuvre runs the real model (free-floating scooter on tyre contacts, rider balance by
+steering into the lean, foot down below walking pace) through ``LowLevelController`` at 2 ms.
+The references beside each number are the kinematic bicycle (yaw rate v tan(delta) / L) and the
+steady-turn lean atan(v^2 / (g R)); the physics-speed baseline is raw ``mj_step`` of the same model.
+
+Run: ``python benchmarks/vehicle_dynamics.py [--data-dir D] [--json out.json] [--quick]``
+(prints the markdown tables of BENCHMARKS.md, section "Vehicle dynamics").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ecas_mj.control.low_level import LowLevelConfig, LowLevelController  # noqa: E402
+from ecas_mj.sim.constants import WHEELBASE  # noqa: E402
+from ecas_mj.sim.drive import pure_pursuit_curvature  # noqa: E402
+from ecas_mj.sim.world import build_world  # noqa: E402
+from ecas_mj.types import Command  # noqa: E402
+
+DT = 0.002  # s
+CONTROL_EVERY = 25  # physics steps per 20 Hz control update
+G = 9.81
+V_MAX = 20 / 3.6
+
+
+def _ride(world, ctrl, command_fn, seconds, on_step=None):
+    """Run ``seconds``; ``command_fn(ego) -> Command`` is called at 20 Hz; ``on_step(i, world)`` every step."""
+    n = int(round(seconds / DT))
+    cmd = None
+    for i in range(n):
+        if i % CONTROL_EVERY == 0:
+            cmd = command_fn(world.ego_state())
+        ctrl.apply(world, cmd)
+        world.step()
+        if on_step is not None and on_step(i, world) is False:
+            return i + 1
+    return n
+
+
+def acceleration_and_top_speed(world) -> dict:
+    """Full throttle from rest (foot down) for 25 s: times to speed marks, the highest speed held."""
+    world.reset_scooter(0.0, 0.0, 0.0, speed=0.0)
+    ctrl = LowLevelController()
+    marks = {10: None, 15: None, 19: None, 20: None}
+    speeds = []
+
+    def on_step(i, w):
+        v = w.ego_state().speed
+        speeds.append(v)
+        t = (i + 1) * DT
+        for kmh in marks:
+            if marks[kmh] is None and v * 3.6 >= kmh:
+                marks[kmh] = t
+
+    _ride(world, ctrl, lambda e: Command(accel=3.0, steer=0.0, speed=None), 25.0, on_step)
+    s = np.array(speeds)
+    return {
+        "t_0_10_kmh": marks[10], "t_0_15_kmh": marks[15], "t_0_19_kmh": marks[19], "t_0_20_kmh": marks[20],
+        "v_max_kmh": float(s.max() * 3.6), "v_last10s_mean_kmh": float(s[-5000:].mean() * 3.6),
+        "cap_kmh": 20.0 * 1.05, "fallen": bool(world.fallen()),
+    }
+
+
+def braking(world, demand: float) -> dict:
+    """From 20 km/h, straight, brake demand ``demand`` m/s^2 to a stop."""
+    world.reset_scooter(0.0, 0.0, 0.0, speed=V_MAX)
+    ctrl = LowLevelController()
+    x0 = world.ego_state().x
+    state = {"t": None, "max_roll": 0.0, "max_pitch": 0.0, "rear_air": 0.0, "fallen": False, "peak": 0.0}
+    prev_v = [V_MAX]
+    rear = world.model.geom("scooter/rear_tyre").id
+
+    def on_step(i, w):
+        e = w.ego_state()
+        state["max_roll"] = max(state["max_roll"], abs(e.roll))
+        R = w.data.xmat[w.body_deck].reshape(3, 3)
+        state["max_pitch"] = max(state["max_pitch"], abs(math.asin(max(-1.0, min(1.0, -R[2, 0])))))
+        touching = any(rear in (int(c.geom1), int(c.geom2)) for c in w.data.contact[: w.data.ncon])
+        state["rear_air"] += 0.0 if touching else DT
+        if i % 25 == 24:
+            state["peak"] = max(state["peak"], (prev_v[0] - e.speed) / (25 * DT))
+            prev_v[0] = e.speed
+        state["fallen"] = state["fallen"] or w.fallen()
+        if e.speed < 0.02 and state["t"] is None:
+            state["t"] = (i + 1) * DT
+            state["x"] = e.x
+            return False
+        return True
+
+    _ride(world, ctrl, lambda e: Command(accel=-demand, steer=0.0, speed=0.0), 6.0, on_step)
+    # stand on the foot for 2 s after the stop
+    _ride(world, ctrl, lambda e: Command(accel=0.0, steer=0.0, speed=0.0), 2.0,
+          lambda i, w: state.__setitem__("fallen", state["fallen"] or w.fallen()))
+    t = state["t"]
+    return {
+        "demand": demand, "t_stop": t, "mean_decel": V_MAX / t if t else None,
+        "peak_decel_50ms": state["peak"], "stopping_distance": (state["x"] - x0) if t else None,
+        "max_roll_deg": math.degrees(state["max_roll"]), "max_pitch_deg": math.degrees(state["max_pitch"]),
+        "rear_wheel_airborne_s": state["rear_air"], "fallen": state["fallen"], "foot_down_after": ctrl.foot_down,
+    }
+
+
+def steady_turn(world, speed: float, radius: float) -> dict:
+    """Constant curvature demand 1/R at ``speed``: 10 s to settle, averages over the last 4 s."""
+    world.reset_scooter(0.0, 0.0, 0.0, speed=speed)
+    ctrl = LowLevelController()
+    steer_cmd = math.atan(WHEELBASE / radius)
+    rec = []
+
+    def on_step(i, w):
+        if i * DT >= 6.0:
+            e = w.ego_state()
+            rec.append((e.yaw_rate, e.steer, e.roll, e.speed))
+
+    _ride(world, ctrl, lambda e: Command(accel=0.0, steer=steer_cmd, speed=speed), 10.0, on_step)
+    r, delta, roll, v = np.mean(np.array(rec), axis=0)
+    kin = v * math.tan(delta) / WHEELBASE
+    r_actual = v / r
+    roll_ref = math.atan(v * v / (G * r_actual))
+    return {
+        "speed": float(v), "radius_cmd": radius, "radius": float(r_actual), "steer_deg": math.degrees(delta),
+        "yaw_rate": float(r), "yaw_rate_kinematic": kin, "yaw_rate_err_pct": 100 * (r - kin) / kin,
+        "roll_deg": math.degrees(roll), "roll_ref_deg": math.degrees(roll_ref),
+        "roll_err_deg": math.degrees(roll - roll_ref), "fallen": bool(world.fallen()),
+    }
+
+
+def path_ride(world, speed: float, seconds: float, path_y, lookahead_time: float, half_width: float,
+              pushes: bool, rng: np.random.Generator) -> dict:
+    """Ride along y = path_y(x) with pure pursuit at ``speed``; optional random lateral pushes."""
+    world.reset_scooter(0.0, path_y(0.0), math.atan2(path_y(0.1) - path_y(0.0), 0.1), speed=speed)
+    ctrl = LowLevelController()
+    next_push = rng.uniform(1.0, 3.0) if pushes else math.inf
+    push_end = -1.0
+    st = {"max_err": 0.0, "max_abs_y": 0.0, "max_roll": 0.0, "fallen": False, "n_push": 0, "speeds": []}
+
+    def command(e):
+        look = max(2.0, lookahead_time * e.speed)
+        kappa = pure_pursuit_curvature(e.x, e.y, e.yaw, e.x + look, path_y(e.x + look))
+        return Command(accel=0.0, steer=math.atan(WHEELBASE * kappa), speed=speed)
+
+    def on_step(i, w):
+        nonlocal next_push, push_end
+        t = (i + 1) * DT
+        if t >= next_push:
+            w.data.xfrc_applied[w.body_rider, 1] = rng.choice([-1.0, 1.0]) * rng.uniform(40.0, 80.0)  # N
+            push_end, next_push = t + 0.2, t + rng.uniform(2.0, 4.0)
+            st["n_push"] += 1
+        elif t >= push_end:
+            w.data.xfrc_applied[w.body_rider, 1] = 0.0
+        if i % 10 == 0:
+            e = w.ego_state()
+            if e.t > 2.0:  # past the first path point
+                st["max_err"] = max(st["max_err"], abs(e.y - path_y(e.x)))
+                st["max_abs_y"] = max(st["max_abs_y"], abs(e.y))
+            st["max_roll"] = max(st["max_roll"], abs(e.roll))
+            st["speeds"].append(e.speed)
+            st["fallen"] = st["fallen"] or w.fallen()
+
+    _ride(world, ctrl, command, seconds, on_step)
+    world.data.xfrc_applied[:] = 0.0
+    e = world.ego_state()
+    return {
+        "speed": speed, "seconds": seconds, "distance": e.x, "lookahead_s": lookahead_time,
+        "max_path_error": st["max_err"], "max_abs_y": st["max_abs_y"], "half_width": half_width,
+        "left_lane": bool(st["max_abs_y"] > half_width), "max_roll_deg": math.degrees(st["max_roll"]),
+        "mean_speed": float(np.mean(st["speeds"])), "pushes": st["n_push"], "fallen": st["fallen"],
+    }
+
+
+def coast_down(world, speeds=(2.0, 3.5, 5.5)) -> dict:
+    """Motor and brakes off, rider balancing: resistance F(v) = m_eff * decel, fitted as c0 + c2 v^2."""
+    m_eff = 87.5 + (0.00576 + 0.0084375) / 0.11**2  # kg, with the wheels' rotational inertia
+    rows = []
+    for v0 in speeds:
+        world.reset_scooter(0.0, 0.0, 0.0, speed=v0)
+        ctrl = LowLevelController()
+        rec = []
+        for i in range(int(1.5 / DT)):
+            ctrl.apply(world, Command(accel=0.0, steer=0.0, speed=None))
+            world.data.ctrl[[world.act_motor, world.act_front_brake, world.act_rear_brake]] = 0.0
+            world.step()
+            if i >= int(0.5 / DT):
+                rec.append(world.ego_state().speed)
+        v = np.array(rec)
+        decel = -np.polyfit(np.arange(v.size) * DT, v, 1)[0]
+        rows.append((float(v.mean()), float(m_eff * decel)))
+    vv, ff = np.array(rows).T
+    c2, c0 = np.polyfit(vv**2, ff, 1)
+    return {"points": rows, "c0_N": float(c0), "cda_m2": float(c2 / 0.6125)}
+
+
+def held_handlebar(world, speed: float) -> dict:
+    """Baseline: no rider balance (handlebar servo held at zero, no foot): time until the scooter falls."""
+    world.reset_scooter(0.0, 0.0, 0.0, speed=speed)
+    world.data.qvel[world.vadr_root + 3] = 0.02  # a tiny initial roll rate [rad/s]
+    t_fall = None
+    for i in range(int(10.0 / DT)):
+        world.data.ctrl[:] = 0.0
+        world.step()
+        if world.fallen():
+            t_fall = (i + 1) * DT
+            break
+    return {"speed": speed, "t_fall": t_fall}
+
+
+def physics_speed(world_empty, world_peds, replay, seconds: float) -> list[dict]:
+    """Steps per second of raw mj_step, with the controller, and with replayed pedestrians."""
+    rows = []
+    n = int(round(seconds / DT))
+
+    def timed(label, world, body):
+        world.reset_scooter(0.0, 0.0, 0.0, speed=4.0)
+        ctrl = LowLevelController()
+        cmd = Command(0.0, 0.0, 4.0)
+        t = time.perf_counter()
+        body(world, ctrl, cmd, n)
+        wall = time.perf_counter() - t
+        rows.append({"case": label, "steps_per_s": n / wall, "x_real_time": n * DT / wall})
+
+    def raw(world, ctrl, cmd, n):
+        m, d = world.model, world.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+
+    def with_ctrl(world, ctrl, cmd, n):
+        m, d = world.model, world.data
+        for _ in range(n):
+            ctrl.apply(world, cmd)
+            mujoco.mj_step(m, d)
+
+    def with_peds(every):
+        def body(world, ctrl, cmd, n):
+            m, d = world.model, world.data
+            for i in range(n):
+                if i % every == 0:
+                    world.set_pedestrians(*replay.poses(i * DT))
+                ctrl.apply(world, cmd)
+                mujoco.mj_step(m, d)
+        return body
+
+    timed("raw mj_step, scooter only (baseline)", world_empty, raw)
+    timed("mj_step + LowLevelController", world_empty, with_ctrl)
+    timed(f"+ {world_peds.n_pedestrians} replayed pedestrians, moved every 10 ms", world_peds, with_peds(5))
+    timed(f"+ {world_peds.n_pedestrians} replayed pedestrians, moved every 2 ms", world_peds, with_peds(1))
+    return rows
+
+
+def render_speed(world_peds, replay, frames: int) -> list[dict]:
+    from ecas_mj.sim.render import RenderConfig, SceneRenderer, VideoWriter
+
+    rows = []
+    world_peds.reset_scooter(2.0, 6.0, 0.0, speed=3.0)
+    world_peds.set_pedestrians(*replay.poses(5.0))
+    mujoco.mj_forward(world_peds.model, world_peds.data)
+    with SceneRenderer(world_peds.model, RenderConfig(width=640, height=480)) as r:
+        for cam in ("chase", "top"):
+            r.render(world_peds.data, cam)
+            t = time.perf_counter()
+            for _ in range(frames):
+                r.render(world_peds.data, cam)
+            rows.append({"case": f"render 640x480, camera {cam}", "fps": frames / (time.perf_counter() - t)})
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            with VideoWriter(os.path.join(tmp, "v.mp4"), 640, 480, 30) as out:
+                for _ in range(frames):
+                    out.add(r.render(world_peds.data, "chase"))
+            rows.append({"case": "render 640x480 + H.264 encode (chase)", "fps": frames / (time.perf_counter() - t)})
+    return rows
+
+
+def _fmt(v, nd=2):
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data-dir", default=os.environ.get("ECAS_MJ_DATA"), help="ETH/UCY (for the pedestrian rows)")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--quick", action="store_true", help="shorter timing runs")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    from ecas_mj.sim.replay import load_replay
+
+    t_start = time.perf_counter()
+    flat = build_world((-10.0, -40.0, 400.0, 40.0))
+    res: dict = {}
+    res["accel"] = acceleration_and_top_speed(flat)
+    res["brake"] = [braking(flat, d) for d in (3.5, LowLevelConfig().max_decel)]
+    res["turns"] = [steady_turn(flat, v, R) for v, R in ((2.0, 4.0), (2.0, 8.0), (4.0, 8.0), (4.0, 16.0), (5.5, 12.0), (5.5, 24.0))]
+    res["held"] = [held_handlebar(flat, v) for v in (2.0, 4.0, 5.5)]
+    res["coast"] = coast_down(flat)
+    lane = build_world((-10.0, -0.75, 260.0, 0.75))  # a 1.5 m lane between kerbs
+    res["straight"] = [path_ride(lane, 4.0, 60.0, lambda x: 0.0, 2.0, 0.75, pushes, rng) for pushes in (False, True)]
+    slalom_y = lambda x: 1.0 * math.sin(2 * math.pi * x / 20.0)  # noqa: E731  cones 10 m apart, +-1 m
+    corridor = build_world((-10.0, -2.5, 260.0, 2.5))
+    res["slalom"] = [path_ride(corridor, 4.0, 40.0, slalom_y, lt, 2.0, False, rng) for lt in (1.0, 1.5, 2.0)]
+    replay = load_replay("zara1", 0.0, 60.0, args.data_dir)
+    peds = build_world((-1.0, 1.0, 16.5, 12.0), replay.n_slots)
+    res["physics"] = physics_speed(flat, peds, replay, 6.0 if args.quick else 20.0)
+    res["render"] = render_speed(peds, replay, 30 if args.quick else 90)
+    res["meta"] = {
+        "date": subprocess.run(["date"], capture_output=True, text=True).stdout.strip(),
+        "python": platform.python_version(), "mujoco": mujoco.__version__,
+        "cpu": platform.processor() or platform.machine(), "load_avg": os.getloadavg(),
+        "wall_s": time.perf_counter() - t_start, "command": "python benchmarks/vehicle_dynamics.py " + " ".join(argv or sys.argv[1:]),
+    }
+
+    a = res["accel"]
+    print(f"Date: {res['meta']['date']}; mujoco {res['meta']['mujoco']}; load average {', '.join(f'{x:.1f}' for x in res['meta']['load_avg'])}\n")
+    print("| acceleration (full throttle from rest, foot down) | value | requirement |\n| --- | --- | --- |")
+    print(f"| 0-10 / 0-15 / 0-19 / 0-20 km/h [s] | {_fmt(a['t_0_10_kmh'])} / {_fmt(a['t_0_15_kmh'])} / {_fmt(a['t_0_19_kmh'])} / {_fmt(a['t_0_20_kmh'])} | |")
+    print(f"| highest speed in 25 s [km/h] | {a['v_max_kmh']:.2f} | <= {a['cap_kmh']:.1f} (20 km/h + 5%) |")
+    print(f"| mean speed, last 10 s [km/h] | {a['v_last10s_mean_kmh']:.2f} | |")
+    print(f"| fallen | {_fmt(a['fallen'])} | no |\n")
+    print("| braking from 20 km/h, demand [m/s^2] | mean decel [m/s^2] | peak (50 ms) | stop [s] | distance [m] | max roll [deg] | max pitch [deg] | rear wheel airborne [s] | fallen | foot down after |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for b in res["brake"]:
+        print(f"| {b['demand']:.1f} | {_fmt(b['mean_decel'])} | {b['peak_decel_50ms']:.2f} | {_fmt(b['t_stop'])} | {_fmt(b['stopping_distance'])} | "
+              f"{b['max_roll_deg']:.2f} | {b['max_pitch_deg']:.2f} | {b['rear_wheel_airborne_s']:.3f} | {_fmt(b['fallen'])} | {_fmt(b['foot_down_after'])} |")
+    print("\n| steady turn: v [m/s] | R cmd [m] | R [m] | handlebar [deg] | yaw rate [rad/s] | kinematic v tan(d)/L | error [%] | roll [deg] | atan(v^2/gR) [deg] | roll error [deg] | fallen |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for t in res["turns"]:
+        print(f"| {t['speed']:.2f} | {t['radius_cmd']:.0f} | {t['radius']:.2f} | {t['steer_deg']:.2f} | {t['yaw_rate']:.3f} | {t['yaw_rate_kinematic']:.3f} | "
+              f"{t['yaw_rate_err_pct']:+.1f} | {t['roll_deg']:.2f} | {t['roll_ref_deg']:.2f} | {t['roll_err_deg']:+.2f} | {_fmt(t['fallen'])} |")
+    print("\n| ride (pure pursuit, 4 m/s) | look-ahead [s] | duration [s] | distance [m] | max path error [m] | max abs y [m] | lane half-width [m] | left lane | max roll [deg] | pushes | fallen |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, rows in (("straight, 1.5 m lane", res["straight"]), ("slalom +-1 m, cones 10 m apart", res["slalom"])):
+        for r in rows:
+            print(f"| {name}{' + random 40-80 N pushes' if r['pushes'] else ''} | {r['lookahead_s']:.1f} | {r['seconds']:.0f} | {r['distance']:.1f} | {r['max_path_error']:.3f} | "
+                  f"{r['max_abs_y']:.3f} | {r['half_width']:.2f} | {_fmt(r['left_lane'])} | {r['max_roll_deg']:.2f} | {r['pushes']} | {_fmt(r['fallen'])} |")
+    c = res["coast"]
+    pts = ", ".join(f"{f:.1f} N at {v:.2f} m/s" for v, f in c["points"])
+    print(f"\nCoast-down (motor and brakes off): {pts}; fit F = {c['c0_N']:.1f} N + 0.5 rho CdA v^2 with CdA = {c['cda_m2']:.2f} m^2.")
+    print("\n| baseline: handlebar held straight, no rider balance | time to fall [s] |\n| --- | --- |")
+    for h in res["held"]:
+        print(f"| {h['speed']:.1f} m/s | {_fmt(h['t_fall'])} |")
+    print("\n| physics speed (2 ms step, no rendering) | steps/s | x real time |\n| --- | --- | --- |")
+    for p in res["physics"]:
+        print(f"| {p['case']} | {p['steps_per_s']:.0f} | {p['x_real_time']:.1f} |")
+    print("\n| rendering (EGL, llvmpipe, no shadows/reflections/multisampling) | frames/s |\n| --- | --- |")
+    for r in res["render"]:
+        print(f"| {r['case']} | {r['fps']:.1f} |")
+    print(f"\n(benchmark wall time {res['meta']['wall_s']:.0f} s)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=2, default=float)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
