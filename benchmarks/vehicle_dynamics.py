@@ -228,10 +228,10 @@ def physics_speed(world_empty, world_peds, replay, seconds: float) -> list[dict]
         world.reset_scooter(0.0, 0.0, 0.0, speed=4.0)
         ctrl = LowLevelController()
         cmd = Command(0.0, 0.0, 4.0)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         body(world, ctrl, cmd, n)
-        wall = time.perf_counter() - t
-        rows.append({"case": label, "steps_per_s": n / wall, "x_real_time": n * DT / wall})
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        rows.append({"case": label, "steps_per_s": n / wall, "x_real_time": n * DT / wall, "x_real_time_cpu": n * DT / cpu})
 
     def raw(world, ctrl, cmd, n):
         m, d = world.model, world.data
@@ -359,9 +359,9 @@ def main(argv=None) -> int:
     print("\n| baseline: handlebar held straight, no rider balance | time to fall [s] |\n| --- | --- |")
     for h in res["held"]:
         print(f"| {h['speed']:.1f} m/s | {_fmt(h['t_fall'])} |")
-    print("\n| physics speed (2 ms step, no rendering) | steps/s | x real time |\n| --- | --- | --- |")
+    print("\n| physics speed (2 ms step, no rendering) | steps/s (wall) | x real time (wall) | x real time (process CPU time) |\n| --- | --- | --- | --- |")
     for p in res["physics"]:
-        print(f"| {p['case']} | {p['steps_per_s']:.0f} | {p['x_real_time']:.1f} |")
+        print(f"| {p['case']} | {p['steps_per_s']:.0f} | {p['x_real_time']:.1f} | {p['x_real_time_cpu']:.1f} |")
     print("\n| rendering (EGL, llvmpipe, no shadows/reflections/multisampling) | frames/s |\n| --- | --- |")
     for r in res["render"]:
         print(f"| {r['case']} | {r['fps']:.1f} |")
