@@ -10,9 +10,11 @@ from ecas_mj import __version__
 
 # Modules that add subcommands: each has register(subparsers) and sets ``func`` on its parsers.
 COMMAND_MODULES = (
+    "ecas_mj.loop_cli",
     "ecas_mj.prediction.cli",
     "ecas_mj.control.cli",
     "ecas_mj.sim.cli",
+    "ecas_mj.planning.cli",
 )
 
 

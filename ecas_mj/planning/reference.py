@@ -1,19 +1,198 @@
-"""The Reference a tracker follows: a smooth path with speed profile and time stamps (world frame, SI)."""
+"""Planned path -> the tracker's reference: even spacing, smoothing, a speed profile and time stamps."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.planning.base import SPEED_LIMIT, check_prediction
+
 
 @dataclass(frozen=True)
-class Reference:
-    """A path to track, sampled at M points (minimal version; the planner's reference builder extends it)."""
+class ReferenceConfig:
+    """How a path becomes a reference (speeds in m/s, accelerations in m/s^2)."""
 
-    xy: np.ndarray  # (M, 2) m, world-frame points
-    yaw: np.ndarray  # (M,) rad, path heading at each point
-    speed: np.ndarray  # (M,) m/s, reference speed at each point
-    t: np.ndarray  # (M,) s, time at which the point should be reached (from the start of the reference)
+    spacing_m: float = 0.25  # m, arc length between consecutive reference points
+    smoothing_m: float = 0.6  # m, standard deviation of the Gaussian smoothing along the path (0: none)
+    max_speed_mps: float = SPEED_LIMIT  # m/s, never above 20 km/h = 5.556 m/s
+    lateral_accel_mps2: float = 1.5  # m/s^2, turn limit: v <= sqrt(a_lat / |curvature|)
+    accel_mps2: float = 1.0  # m/s^2, largest speed-up the profile asks for
+    decel_mps2: float = 2.0  # m/s^2, hardest braking the profile asks for
+    slow_distance_m: float = 3.0  # m, closer than this to a pedestrian (at the arrival time) the speed drops
+    stop_distance_m: float = 0.8  # m, at or below this distance the speed is min_speed_mps
+    min_speed_mps: float = 0.8  # m/s, the slowest the profile goes between its ends
+    stop_at_goal: bool = True  # end at rest on the last point
+    prediction_dt_s: float = 0.4  # s between predicted steps, step k at (k + 1) dt
+
+    def __post_init__(self) -> None:
+        if not (0 < self.max_speed_mps <= SPEED_LIMIT + 1e-9):
+            raise ValueError(f"ReferenceConfig.max_speed_mps must be in (0, {SPEED_LIMIT:.3f}] m/s (20 km/h)")
+        for name in ("spacing_m", "lateral_accel_mps2", "accel_mps2", "decel_mps2", "min_speed_mps", "prediction_dt_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ReferenceConfig.{name} must be positive")
+        if self.smoothing_m < 0 or not (0 <= self.stop_distance_m < self.slow_distance_m):
+            raise ValueError("ReferenceConfig: smoothing_m >= 0 and 0 <= stop_distance_m < slow_distance_m required")
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """What the tracking controller follows (world frame, SI units; M points).
+
+    The field names are the contract with the trackers (``ecas_mj.control``); ``build_reference``
+    makes one from a planned path, ``ecas_mj.control.paths`` makes test ones.
+    """
+
+    xy: np.ndarray  # (M, 2) m, evenly spaced along the path
+    yaw: np.ndarray  # (M,) rad, heading of the path, counter-clockwise from +x, unwrapped
+    speed: np.ndarray  # (M,) m/s, the speed to ride at each point, <= 20 km/h
+    t: np.ndarray  # (M,) s, when to be at each point, t[0] = 0
     s: np.ndarray  # (M,) m, arc length from the first point
-    curvature: np.ndarray  # (M,) 1/m, signed path curvature (positive = turning left)
+    curvature: np.ndarray  # (M,) 1/m, signed (positive = turning left)
+
+    def __post_init__(self) -> None:
+        # own read-only float copies: a reference handed to a tracker cannot change under it
+        for name in ("xy", "yaw", "speed", "t", "s", "curvature"):
+            value = np.array(getattr(self, name), dtype=np.float64)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.xy.ndim != 2 or self.xy.shape[1] != 2:
+            raise ValueError(f"Reference.xy must have shape (M, 2), got {self.xy.shape}")
+        m = self.xy.shape[0]
+        for name in ("yaw", "speed", "t", "s", "curvature"):
+            if getattr(self, name).shape != (m,):
+                raise ValueError(f"Reference.{name} must have shape ({m},), got {getattr(self, name).shape}")
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def at_time(self, t: float) -> tuple[np.ndarray, float, float]:
+        """(position (2,) m, yaw rad, speed m/s) at time ``t`` s, linear between points, held at the ends."""
+        x = float(np.interp(t, self.t, self.xy[:, 0]))
+        y = float(np.interp(t, self.t, self.xy[:, 1]))
+        return np.array([x, y]), float(np.interp(t, self.t, self.yaw)), float(np.interp(t, self.t, self.speed))
+
+
+def resample_even(path: np.ndarray, spacing: float) -> np.ndarray:
+    """(M, 2): ``path`` (P, 2) resampled at even arc-length spacing of at most ``spacing`` m, ends kept."""
+    path = np.asarray(path, dtype=np.float64)
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    keep = np.concatenate([[True], seg > 1e-9])  # repeated points carry no direction
+    path = path[keep]
+    s = np.concatenate([[0.0], np.cumsum(seg[seg > 1e-9])])
+    if s[-1] <= 0:
+        return np.vstack([path[:1], path[:1]])
+    n = max(2, int(math.ceil(s[-1] / spacing - 1e-9)) + 1)
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s, path[:, 0]), np.interp(u, s, path[:, 1])])
+
+
+def smooth(xy: np.ndarray, sigma_points: float) -> np.ndarray:
+    """Gaussian smoothing of a polyline (M, 2) along its index, both ends pinned.
+
+    The ends are padded by point reflection (2 q_0 - q_k), which keeps a straight end straight
+    and leaves the end points exactly where they are.
+    """
+    if sigma_points <= 0 or xy.shape[0] < 3:
+        return xy
+    from scipy.ndimage import gaussian_filter1d
+
+    w = min(int(math.ceil(4 * sigma_points)), xy.shape[0] - 1)
+    head = 2 * xy[0] - xy[1:w + 1][::-1]
+    tail = 2 * xy[-1] - xy[-w - 1:-1][::-1]
+    padded = np.vstack([head, xy, tail])
+    out = gaussian_filter1d(padded, sigma_points, axis=0, mode="nearest")[w:w + xy.shape[0]]
+    out[0], out[-1] = xy[0], xy[-1]
+    return out
+
+
+def geometry(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s (M,) m, yaw (M,) rad unwrapped, curvature (M,) 1/m) of an evenly spaced polyline."""
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if xy.shape[0] < 3:
+        yaw = np.full(xy.shape[0], math.atan2(*(xy[-1] - xy[0])[::-1]))
+        return s, yaw, np.zeros(xy.shape[0])
+    dx = np.gradient(xy[:, 0], s)
+    dy = np.gradient(xy[:, 1], s)
+    ddx = np.gradient(dx, s)
+    ddy = np.gradient(dy, s)
+    yaw = np.unwrap(np.arctan2(dy, dx))
+    curvature = (dx * ddy - dy * ddx) / np.maximum(dx * dx + dy * dy, 1e-12) ** 1.5
+    return s, yaw, curvature
+
+
+def pedestrian_clearance(xy: np.ndarray, t: np.ndarray, prediction: np.ndarray, dt: float) -> np.ndarray:
+    """(M,) m: distance from each reference point to the closest pedestrian predicted at its time
+    (linear in time between the steps, continued at constant velocity outside them); inf if none."""
+    from ecas_mj.planning.temporal import predicted_positions
+
+    if prediction.shape[0] == 0:
+        return np.full(xy.shape[0], np.inf)
+    pos = predicted_positions(prediction, t, dt)  # (N, M, 2)
+    return np.hypot(pos[..., 0] - xy[None, :, 0], pos[..., 1] - xy[None, :, 1]).min(axis=0)
+
+
+def speed_profile(s: np.ndarray, cap: np.ndarray, v0: float, v_end: float, accel: float, decel: float) -> np.ndarray:
+    """(M,) m/s: the fastest profile under ``cap`` (M,) reachable from ``v0`` with ``accel`` and
+    coming down to ``v_end`` with ``decel`` (forward then backward pass, v^2 = v_prev^2 + 2 a ds)."""
+    v = np.minimum(cap, np.inf)
+    ds = np.diff(s)
+    v[0] = min(v[0], v0)
+    for i in range(1, v.size):
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
+    v[-1] = min(v[-1], v_end)
+    for i in range(v.size - 2, -1, -1):
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * decel * ds[i]))
+    return v
+
+
+def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(M,) s: arrival times along arc lengths ``s`` at speeds ``v`` (constant acceleration between points)."""
+    mean = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[0.0], np.cumsum(np.diff(s) / np.maximum(mean, 1e-9))])
+
+
+def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | None = None,
+                    config: ReferenceConfig | None = None, start_speed: float | None = None) -> Reference:
+    """The reference for the tracker from a planned ``path`` (P, 2) m at reference ``speed`` m/s.
+
+    The path is resampled every ``spacing_m``, smoothed (``smoothing_m``) and resampled again; the
+    speed is the reference speed capped at 20 km/h, by the lateral-acceleration limit in turns,
+    and by the distance to the pedestrians of ``prediction`` (N, T, 2) where they are predicted
+    when the scooter gets there (re-timed once with the slowed profile), then limited in
+    acceleration and braking from ``start_speed`` (default: the capped speed at the start) to rest
+    at the goal; time stamps follow from the profile.
+    """
+    cfg = config or ReferenceConfig()
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or path.shape[1] != 2 or path.shape[0] < 1:
+        raise ValueError(f"path must be an (M >= 1, 2) array of [x, y] points, got shape {path.shape}")
+    if not np.isfinite(path).all():
+        raise ValueError("path has a NaN or infinite point")
+    if not (speed > 0 and math.isfinite(speed)):
+        raise ValueError(f"reference speed must be a positive number of m/s, got {speed}")
+    pred = check_prediction(prediction) if prediction is not None else np.zeros((0, 1, 2))
+    xy = resample_even(path, cfg.spacing_m)
+    sigma = cfg.smoothing_m / cfg.spacing_m
+    xy = resample_even(smooth(xy, sigma), cfg.spacing_m) if sigma > 0 else xy
+    s, yaw, curvature = geometry(xy)
+    v_top = min(speed, cfg.max_speed_mps)
+    turn_cap = np.sqrt(cfg.lateral_accel_mps2 / np.maximum(np.abs(curvature), 1e-9))
+    v_floor = min(cfg.min_speed_mps, v_top)
+    v0 = float(start_speed) if start_speed is not None else math.inf
+    if v0 < 0:
+        raise ValueError(f"start_speed must be >= 0 m/s, got {start_speed}")
+    v_end = 0.0 if cfg.stop_at_goal else math.inf
+    cap = np.minimum(v_top, turn_cap)
+    v = speed_profile(s, cap, v0, v_end, cfg.accel_mps2, cfg.decel_mps2)
+    if pred.shape[0]:
+        for _ in range(2):  # time with the current profile, slow near pedestrians then, re-time
+            d = pedestrian_clearance(xy, time_stamps(s, v), pred, cfg.prediction_dt_s)
+            near = np.clip((d - cfg.stop_distance_m) / (cfg.slow_distance_m - cfg.stop_distance_m), 0.0, 1.0)
+            ped_cap = v_floor + (v_top - v_floor) * near
+            v = speed_profile(s, np.minimum(cap, ped_cap), v0, v_end, cfg.accel_mps2, cfg.decel_mps2)
+    v = np.minimum(v, cfg.max_speed_mps)
+    return Reference(xy=xy, yaw=yaw, speed=v, t=time_stamps(s, v), s=s, curvature=curvature)
