@@ -16,7 +16,8 @@ Measures per planner:
   clear 4.8 s %    the same over the prediction horizon only (what the planner was told)
   goal+clear %     reached the goal and clear over the whole ride
   length ratio     path length / straight start-goal distance (median)
-  time median/p95  plan() wall-clock time in ms, input checks included
+  time median/p95  plan() wall-clock time in ms, input checks included (the reference case also
+                   gives the process's CPU time, less sensitive to other jobs on a shared machine)
 Reference case: 30 m x 6 m at 0.1 m, 10 pedestrians x 12 predicted steps; the plan times of the
 planners (median, p95 over 50 scenarios) and the paper's grid field built vectorised vs with
 plain Python loops over cells and points (same numbers, checked).
@@ -116,10 +117,14 @@ def run_reference_case(n: int = 50) -> dict[str, object]:
     """30 m x 6 m at 0.1 m, 10 pedestrians x 12 steps."""
     scenarios = [random_sidewalk(np.random.default_rng(10_000 + k), n_pedestrians=(10, 10)) for k in range(n)]
     times: dict[str, list[float]] = {p: [] for p in PLANNERS}
+    cpu: dict[str, list[float]] = {p: [] for p in PLANNERS}
     for name in PLANNERS:
         plan = make_planner(name)
         for k, sc in enumerate(scenarios):
-            r = plan(sc.start, sc.goal, sc.prediction(0.0), sc.bounds, rng=np.random.default_rng(k), speed=sc.speed)
+            pred = sc.prediction(0.0)
+            c0 = time.process_time()
+            r = plan(sc.start, sc.goal, pred, sc.bounds, rng=np.random.default_rng(k), speed=sc.speed)
+            cpu[name].append((time.process_time() - c0) * 1e3)
             times[name].append(r.plan_time_ms)
     cfg = APFConfig()
     sc = scenarios[0]
@@ -137,7 +142,9 @@ def run_reference_case(n: int = 50) -> dict[str, object]:
         loop_ms.append((time.perf_counter() - t0) * 1e3)
     return {
         "grid": f"{grid.shape[1]} x {grid.shape[0]} cells at {cfg.resolution_m} m",
-        "plan_ms": {p: {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))} for p, v in times.items()},
+        "plan_ms": {p: {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+                        "cpu_median": float(np.median(cpu[p])), "cpu_p95": float(np.percentile(cpu[p], 95))}
+                    for p, v in times.items()},
         "field_vectorised_ms_median": float(np.median(vec_ms)),
         "field_loop_ms_median": float(np.median(loop_ms)),
         "field_max_abs_difference": float(np.abs(field.total - loop).max()),
@@ -171,10 +178,10 @@ def main() -> int:
               f"{r['goal_and_clear_pct']:.1f} | {r['median_clearance_m']:.2f} | {r['length_ratio_median']:.2f} | "
               f"{r['time_ms_median']:.1f} | {r['time_ms_p95']:.1f} | {r['escapes_mean']:.2f} |")
     print(f"\nReference case ({ref['grid']}, 10 pedestrians x 12 steps, 50 scenarios):\n")
-    print("| planner | plan ms median | plan ms p95 |")
-    print("| --- | ---: | ---: |")
+    print("| planner | plan ms median (wall) | p95 (wall) | median (CPU time) | p95 (CPU time) |")
+    print("| --- | ---: | ---: | ---: | ---: |")
     for name, r in ref["plan_ms"].items():
-        print(f"| {name} | {r['median']:.1f} | {r['p95']:.1f} |")
+        print(f"| {name} | {r['median']:.1f} | {r['p95']:.1f} | {r['cpu_median']:.1f} | {r['cpu_p95']:.1f} |")
     print(f"\nPaper field (eqs. 1-4) on that grid: vectorised {ref['field_vectorised_ms_median']:.2f} ms, "
           f"plain Python loops {ref['field_loop_ms_median']:.0f} ms "
           f"({ref['field_loop_ms_median'] / ref['field_vectorised_ms_median']:.0f}x), "

@@ -192,9 +192,13 @@ def gradient_walk(inp: PlanInputs, gradient_at: GradientFn, cfg: APFConfig, rng:
     step = cfg.step_m
     window = cfg.stuck_window
     min_progress = cfg.stuck_progress * window * step
+    edges = [(float(a), float(b), float(c) - margin) for (a, b), c in zip(normals, offsets)]
+
+    def inside(x: float, y: float) -> bool:  # potential.inside for one point, without numpy overhead
+        return all(a * x + b * y <= c for a, b, c in edges)
 
     def blocked(q: np.ndarray, arc: float) -> bool:
-        if not potential.inside(q, normals, offsets, margin):
+        if not inside(float(q[0]), float(q[1])):
             return True
         if static.shape[0] and bool((np.hypot(*(static - q).T) < static_r).any()):
             return True
@@ -216,10 +220,10 @@ def gradient_walk(inp: PlanInputs, gradient_at: GradientFn, cfg: APFConfig, rng:
         norm = math.hypot(gx, gy)
         stuck = not (norm >= cfg.min_gradient)  # also catches NaN
         if not stuck:
-            q = np.array([x - step * gx / norm, y - step * gy / norm])
-            if not potential.inside(q, normals, offsets, margin):
-                q = potential.project_inside(q, normals, offsets, margin)
-            nx_, ny_ = float(q[0]), float(q[1])
+            nx_, ny_ = x - step * gx / norm, y - step * gy / norm
+            if not inside(nx_, ny_):
+                q = potential.project_inside(np.array([nx_, ny_]), normals, offsets, margin)
+                nx_, ny_ = float(q[0]), float(q[1])
             s.append(s[-1] + math.hypot(nx_ - x, ny_ - y))
             px.append(nx_)
             py.append(ny_)

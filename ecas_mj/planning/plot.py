@@ -94,7 +94,7 @@ def plot_plan(scenario: Scenario, result: PlanResult, planner: str, config, pred
         if shown.size:  # label the track where it first comes into view, beside the walker
             k = shown[0]
             heading = track[min(k + 1, len(track) - 1), 1:] - track[max(k - 1, 0), 1:]
-            side = 0.5 * np.array([heading[1], -heading[0]]) / max(float(np.hypot(*heading)), 1e-9)
+            side = 0.5 * np.array([-heading[1], heading[0]]) / max(float(np.hypot(*heading)), 1e-9)
             ax.text(track[k, 1] + side[0], track[k, 2] + side[1], f"P{i + 1}", color=c, fontsize=9,
                     ha="center", va="center", clip_on=True)
     walk = result.info.get("walk_path")

@@ -1,22 +1,29 @@
-"""The time-aware planner: the paper's gradient walk on a potential whose pedestrian repulsion is indexed by arrival time.
+"""The time-aware planner: gradient descent on a potential whose pedestrian repulsion is indexed by arrival time.
 
 The paper repels the path from the union of every predicted position over the horizon, so it
 also avoids where a pedestrian *will have been* (and walls off the sidewalk behind every crossing
 pedestrian). Here the repulsion a point of the path feels comes from where each pedestrian is
 predicted to be when the scooter gets there::
 
-    t(q) = s(q) / v_ref                       arrival time from the walk's arc length s and the reference speed
-    D(q, t) = min_i min_{tau in W} |q - p_i(t + tau)|    W: a small window of times around t
+    t(q) = s(q) / v_ref                       arrival time from the arc length s and the reference speed
+    D(q, t) = min_i  distance(q, segment p_i(t - w) .. p_i(t + w))
     U(q, t) = U_att(q) + U_bnd(q) + U_obs(D_static(q)) + U_obs(D(q, t))    eqs. (1)-(4), same gains
 
 ``p_i(t)`` interpolates the prediction linearly in time (step k at (k + 1) dt), extrapolates it
-back to t = 0 and, past the horizon, forward at the last predicted velocity. The window W
-(``time_window_s`` either side) stands for the uncertainty of the arrival time: the tracker
-slows near pedestrians and in turns, so it gets to a point later than s / v_ref.
+back to t = 0 and, past the horizon, forward at the last predicted velocity. The window
+``w = time_window_s`` stands for the uncertainty of the arrival time (the tracker slows near
+pedestrians and in turns, so it gets to a point later than s / v_ref).
 
-It is still gradient descent on a potential, the same walk with the same escapes
-(``descent.gradient_walk``); only the field is evaluated analytically at the walk's point and
-time rather than read off a precomputed grid, so it needs no grid at all.
+Two gradient stages, both on that potential, evaluated along the path (no grid):
+
+1. the paper's walk (``descent.gradient_walk``: normalised-gradient steps, local-minimum
+   detection, random perturbation escapes) with ``t = s / v_ref`` of the walk itself; it decides
+   where the path goes round whom, and gives reached_goal, escapes and the indirect points;
+2. a covariant gradient descent of whole paths on ``sum_k U_rep(q_k, t_k) ds`` plus an elastic
+   energy (:func:`refine_paths`), started from the walk's path without its loops, from the
+   straight segment and from random perturbations of both (``restarts`` in all, descended at
+   once); the lowest-energy result is the plan. The walk only looks at the present point; this
+   stage moves earlier points away from a pedestrian met later, which is what a timed field needs.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ class TemporalConfig(APFConfig):
     table_dt_s: float = 0.05  # s, time step of the pedestrians' lookup table
     extrapolate_beyond_horizon: bool = True  # past the last predicted step: constant velocity (else: hold)
     # --- refinement: covariant gradient descent of the whole path on the same time-indexed potential
-    refine_iterations: int = 30  # descent iterations on the path (0: return the walk as it is)
+    refine_iterations: int = 20  # descent iterations on the path (0: return the walk as it is)
     restarts: int = 8  # paths descended at once: the walk's and restarts-1 random perturbations of it
     restart_amplitude_m: float = 1.5  # m, standard deviation of a perturbation's lateral bump
     refine_spacing_m: float = 0.25  # m, even spacing of the refined path's points
@@ -50,13 +57,16 @@ class TemporalConfig(APFConfig):
     bending_stiffness: float = 0.5  # energy m^2: weight of the path's squared curvature |q''|^2 ds
     refine_rate: float = 0.3  # fraction of the preconditioned step taken per iteration (0, 1]
     refine_max_gradient: float = 10.0  # 1/m, cap on a point's repulsion gradient (the barrier's steepest pull)
-    refine_max_move_m: float = 0.15  # m, the most any point moves in one iteration
+    refine_max_move_m: float = 0.3  # m, the most any point moves in the first iteration
+    refine_shrink: float = 0.8  # fraction by which that bound shrinks, linearly, by the last iteration
     refine_tolerance_m: float = 1e-3  # m, stop when no point moved more than this in one iteration
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (0 < self.speed_mps <= SPEED_LIMIT):
             raise ValueError(f"TemporalConfig.speed_mps must be in (0, {SPEED_LIMIT:.3f}] m/s, got {self.speed_mps}")
+        if not (0 <= self.refine_shrink < 1):
+            raise ValueError("TemporalConfig.refine_shrink must be in [0, 1)")
         if not (0 < self.refine_rate <= 1) or self.refine_spacing_m <= 0 or self.bending_stiffness <= 0 or self.tension <= 0:
             raise ValueError("TemporalConfig: refine_rate in (0, 1], refine_spacing_m, tension, bending_stiffness > 0 required")
         if self.refine_spacing_m > self.max_step_m:
@@ -281,7 +291,8 @@ def refine_paths(inp: PlanInputs, peds: TimedPedestrians, q: np.ndarray, cfg: Te
     takes the repulsion gradient (without its component along the path, which would only slide
     points along it), steps against the energy gradient preconditioned by the elastic metric
     (so that a push at one point moves its neighbourhood smoothly), at most ``refine_max_move_m``
-    per point (a trust region: the time-indexed gradient is only good near where it was taken),
+    per point, shrinking by ``refine_shrink`` over the iterations (a trust region: the time-indexed
+    gradient is only good near where it was taken),
     keeps the points inside the bounds and, every few iterations, resamples every path evenly. The
     metric uses the mean spacing of all K paths.
     """
@@ -321,7 +332,9 @@ def refine_paths(inp: PlanInputs, peds: TimedPedestrians, q: np.ndarray, cfg: Te
         sx = cfg.refine_rate * (push[:, :k].T + ix - line_x)
         sy = cfg.refine_rate * (push[:, k:].T + iy - line_y)
         biggest = np.sqrt((sx * sx + sy * sy).max(axis=1))
-        scale = np.minimum(1.0, cfg.refine_max_move_m / np.maximum(biggest, 1e-12))[:, None]
+        # the trust region shrinks linearly from refine_max_move_m to (1 - refine_shrink) of it
+        radius = cfg.refine_max_move_m * (1.0 - cfg.refine_shrink * it / max(cfg.refine_iterations - 1, 1))
+        scale = np.minimum(1.0, radius / np.maximum(biggest, 1e-12))[:, None]
         new_x, new_y = ix - sx * scale, iy - sy * scale
         # back inside the bounds shrunk by the margin: push along the most violated edge, a few rounds
         for _ in range(3):
@@ -357,25 +370,33 @@ def remove_loops(path: np.ndarray) -> np.ndarray:
     def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
-    # proper crossings of segment i with segment j: all pairs at once (M-1, M-1)
-    ai, di = a[:, None, :], d[:, None, :]
-    aj, dj = a[None, :, :], d[None, :, :]
+    # proper crossings of segment i with a later, non-adjacent segment j: candidates are the pairs
+    # whose bounding boxes overlap (few), then the exact test on those
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    overlap = ((lo[:, None, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[:, None, 0])
+               & (lo[:, None, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[:, None, 1]))
+    ii, jj = np.nonzero(np.triu(overlap, k=2))
+    if ii.size == 0:
+        return path
+    di, dj, w = d[ii], d[jj], a[jj] - a[ii]
     den = cross(di, dj)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = cross(aj - ai, dj) / den
-        u = cross(aj - ai, di) / den
-    hit = (np.abs(den) > 1e-12) & (t > 0) & (t < 1) & (u > 0) & (u < 1)
-    hit &= np.triu(np.ones_like(hit), k=2)
-    if not hit.any():
+        t_ij = cross(w, dj) / den
+        u_ij = cross(w, di) / den
+    ok = (np.abs(den) > 1e-12) & (t_ij > 0) & (t_ij < 1) & (u_ij > 0) & (u_ij < 1)
+    if not ok.any():
         return path
+    n = a.shape[0]
+    last: dict[int, tuple[int, float]] = {}  # segment i -> the latest segment j it crosses, and where on i
+    for i, j, t_i in zip(ii[ok].tolist(), jj[ok].tolist(), t_ij[ok].tolist()):
+        if i not in last or j > last[i][0]:
+            last[i] = (j, t_i)
     out = [path[0]]
     i = 0
-    n = a.shape[0]
     while i < n:
-        later = np.nonzero(hit[i, i + 2:])[0]
-        if later.size:
-            j = i + 2 + int(later[-1])
-            out.append(a[i] + t[i, j] * d[i])
+        if i in last:
+            j, t_i = last[i]
+            out.append(a[i] + t_i * d[i])
             i = j
         else:
             out.append(b[i])
