@@ -47,6 +47,7 @@ class TemporalConfig(APFConfig):
     speed_mps: float = 3.0  # m/s, reference speed that times the path when plan() gets no speed
     time_window_s: float = 0.6  # s, the arrival-time uncertainty: repel from p_i(t - w .. t + w)
     table_dt_s: float = 0.05  # s, time step of the pedestrians' lookup table
+    table_horizon_s: float = 60.0  # s, the table's end: a later arrival sees the pedestrians as they are then
     extrapolate_beyond_horizon: bool = True  # past the last predicted step: constant velocity (else: hold)
     # --- refinement: covariant gradient descent of the whole path on the same time-indexed potential
     refine_iterations: int = 20  # descent iterations on the path (0: return the walk as it is)
@@ -73,8 +74,8 @@ class TemporalConfig(APFConfig):
             raise ValueError("TemporalConfig.refine_spacing_m must not exceed max_step_m")
         if self.restarts < 1:
             raise ValueError("TemporalConfig.restarts must be >= 1")
-        if self.time_window_s < 0 or not self.table_dt_s > 0:
-            raise ValueError("TemporalConfig: time_window_s >= 0 and table_dt_s > 0 required")
+        if self.time_window_s < 0 or not self.table_dt_s > 0 or not self.table_horizon_s > 0:
+            raise ValueError("TemporalConfig: time_window_s >= 0, table_dt_s > 0 and table_horizon_s > 0 required")
 
 
 def predicted_positions(prediction: np.ndarray, times: np.ndarray, dt: float, extrapolate: bool = True) -> np.ndarray:
@@ -506,7 +507,8 @@ def plan_temporal(start, goal, prediction, bounds, static_obstacles=None, config
     if not (0 < v <= SPEED_LIMIT):
         raise ValueError(f"reference speed must be in (0, {SPEED_LIMIT:.3f}] m/s (20 km/h), got {v}")
     inp = check_inputs(start, goal, prediction, bounds, static_obstacles, cfg.static_obstacle_radius_m)
-    peds = TimedPedestrians(inp.prediction, cfg, cfg.max_iterations * cfg.step_m / v)
+    # the longest ride the walk can make, but a bounded table whatever the speed
+    peds = TimedPedestrians(inp.prediction, cfg, min(cfg.max_iterations * cfg.step_m / v, cfg.table_horizon_s))
 
     def inside_obstacle(x: float, y: float, s: float) -> bool:
         return peds.nearest_one(x, y, s / v)[0] < cfg.min_distance_m
