@@ -144,6 +144,9 @@ def plot_summary(result, path: Path) -> None:
         ax.plot(r["x"][k], r["y"][k], "rx", ms=12, mew=2)
     ax.plot(*setup.start, "o", color="red", ms=9, label="start")
     ax.plot(*setup.goal, "o", color="green", ms=9, label="goal")
+    lo, hi = setup.bounds.min(axis=0) - 1.5, setup.bounds.max(axis=0) + 1.5
+    ax.set_xlim(lo[0], hi[0])  # pedestrians walk on beyond the area; keep the view on the ride
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

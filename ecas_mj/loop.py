@@ -28,11 +28,14 @@ from ecas_mj.config import RunConfig
 from ecas_mj.control.base import load_tracker
 from ecas_mj.control.low_level import LowLevelController
 from ecas_mj.planning.base import make_planner
+from ecas_mj.planning.reference import build_reference
 from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
 from ecas_mj.replay_scenarios import Setup, build_setup
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command, EgoState
+
+START_SPEED_FLOOR = 1.0  # m/s, lowest speed a new reference starts at (see run())
 
 
 # --- what a run leaves behind ---------------------------------------------------------------
@@ -151,15 +154,6 @@ def make_predictor(cfg: RunConfig, setup: Setup):
     return load_predictor(cfg.predictor, split=split)
 
 
-def build_reference(path: np.ndarray, prediction: np.ndarray, speed: float):
-    """The planner's path as a tracker reference (even spacing, smoothed, speed profile, time stamps)."""
-    try:
-        from ecas_mj.planning.reference import build_reference as planner_reference
-    except ImportError:  # the planner's builder not available: constant speed through the points
-        from ecas_mj.control.paths import reference_from_points
-
-        return reference_from_points(path, speed)
-    return planner_reference(path, speed=speed, prediction=prediction)
 
 
 def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = False) -> RunResult:
@@ -241,7 +235,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             if result.reached_goal and np.hypot(*(path[-1] - goal)) > 1e-6:
                 path = np.vstack([path, goal])
             if len(path) >= 2:
-                reference = build_reference(path, prediction, setup.speed)
+                # the profile starts at the current speed, but never below walking pace: a reference that
+                # starts at rest would ask a tracker that reads speed off the path to stay at rest
+                reference = build_reference(path, setup.speed, prediction, start_speed=max(ego.speed, START_SPEED_FLOOR))
             log.append({"t": t, "ids": ids.tolist(), "history": history, "prediction": prediction,
                         "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes)})
             overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
