@@ -46,20 +46,30 @@ class ActuationLimits:
     max_accel: float = 1.5  # m/s^2, strongest acceleration demand
     max_decel: float = 3.5  # m/s^2, strongest braking demand (the eKFV asks at least 3.5 m/s^2 of the brakes)
     max_speed: float = 20 / 3.6  # m/s, the eKFV's 20 km/h
+    max_lateral_accel: float = 4.0  # m/s^2, |v^2 tan(steer) / L|: a 22 deg lean, inside the rider model's 0.45 rad
+    wheelbase: float = 0.87  # m, for the lateral-acceleration limit (the scooter's, sim/constants.py)
 
     def __post_init__(self) -> None:
-        for name in ("max_steer", "max_steer_rate", "max_accel", "max_decel", "max_speed"):
+        for name in ("max_steer", "max_steer_rate", "max_accel", "max_decel", "max_speed", "max_lateral_accel", "wheelbase"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"ActuationLimits.{name} must be positive and finite, got {value}")
+
+    def steer_limit(self, speed: float) -> float:
+        """Largest |steering demand| [rad] at ``speed`` [m/s]: the angle limit or the lateral-acceleration limit."""
+        v2 = max(speed, 0.0) ** 2
+        if v2 <= 0.0:
+            return self.max_steer
+        return min(self.max_steer, math.atan(self.max_lateral_accel * self.wheelbase / v2))
 
 
 def clip(value: float, lo: float, hi: float) -> float:
     return min(max(value, lo), hi)
 
 
-def checked_command(command: Command, last_steer: float, limits: ActuationLimits, dt: float) -> Command:
-    """The command made safe: finite, inside the actuator limits and the steering-rate limit.
+def checked_command(command: Command, last_steer: float, limits: ActuationLimits, dt: float, speed: float = 0.0) -> Command:
+    """The command made safe: finite, inside the actuator limits, the steering-rate limit and the
+    lateral-acceleration limit at ``speed`` [m/s].
 
     A non-finite field is not passed on: accel becomes a firm brake, steer holds ``last_steer``.
     """
@@ -68,7 +78,8 @@ def checked_command(command: Command, last_steer: float, limits: ActuationLimits
     if not math.isfinite(last_steer):
         last_steer = 0.0
     step = limits.max_steer_rate * dt
-    steer = clip(clip(steer, last_steer - step, last_steer + step), -limits.max_steer, limits.max_steer)
+    bound = limits.steer_limit(speed if math.isfinite(speed) else 0.0)
+    steer = clip(clip(steer, last_steer - step, last_steer + step), -bound, bound)
     accel = clip(accel, -limits.max_decel, limits.max_accel)
     speed = command.speed
     if speed is not None:
@@ -80,15 +91,20 @@ def available_trackers() -> list[str]:
     return ["mpc", "pure-pursuit", "stanley"]
 
 
-def load_tracker(name: str, params=None, config=None, control_dt: float = 0.05) -> Tracker:
-    """A tracker by name; ``params`` the VehicleParams (default: the identified ones), ``config`` its own config."""
-    from ecas_mj.control.vehicle_model import load_vehicle_params
+def load_tracker(name: str, params=None, config=None, control_dt: float = 0.05, schedule=None) -> Tracker:
+    """A tracker by name; ``config`` its own config.
 
-    params = params if params is not None else load_vehicle_params()
+    ``params`` the VehicleParams, ``schedule`` the MPC's OperatingSchedule; with ``params``
+    None both are the identified ones (vehicle_params.json).
+    """
+    from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
+
+    if params is None:
+        params, schedule = load_vehicle_params(), load_schedule()
     if name == "mpc":
         from ecas_mj.control.mpc import MPCConfig, MPCController
 
-        return MPCController(params, config or MPCConfig(), control_dt=control_dt)
+        return MPCController(params, config or MPCConfig(), control_dt=control_dt, schedule=schedule)
     if name == "pure-pursuit":
         from ecas_mj.control.pure_pursuit import PurePursuit, PurePursuitConfig
 

@@ -3,8 +3,8 @@
 The optimal control problem (states and inputs as in ``vehicle_model``), over stages k = 0..N:
 
     min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k))
-                       + w_speed (v_k - v_ref,k)^2 + w_steer dcmd_k^2 + w_accel acmd_k^2 ]
-        + sum_k  c_k [ w_steer_rate u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
+                       + w_speed (v_k - v_ref,k)^2 + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
+        + sum_k  c_k [ w_steer_rate s_k u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
     s.t.  z_0 = z_measured,   z_{k+1} = F_k(z_k, u_k)                 (RK4 of the identified model)
           |dcmd_k| <= max_steer, |u_k,0| <= max_steer_rate,  -max_decel <= acmd_k <= max_accel,
           0 <= v_k <= max_speed                                          (k >= 1, hard)
@@ -12,7 +12,9 @@ The optimal control problem (states and inputs as in ``vehicle_model``), over st
 e_lat / e_lon are the lateral / longitudinal offsets of the stage's position from the reference
 point the vehicle should have reached at that stage riding the reference speed profile from where
 it is now (a contouring-style error: e_lat is the cross-track error, e_lon a weak pull along the
-path). c_k = (length of stage k) / dt, the terminal stage weighted by ``terminal_factor``. The first
+path). s_k = (v_ref,k^2 / L)^2 turns the steering terms into the lateral acceleration and jerk of
+the demand (the same weight rides alike at 3 and 5 m/s; ``lateral_smoothness``).
+c_k = (length of stage k) / dt, the terminal stage weighted by ``terminal_factor``. The first
 stage lasts one control period (the command is re-planned then), the others ``dt``.
 
 The problem is written the way fatrop needs it (variables stage by stage, ``X[k+1] == F(X[k],
@@ -31,8 +33,9 @@ import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
 from ecas_mj.control.progress import horizon_arc_lengths, project, sample
-from ecas_mj.control.vehicle_model import (IA, IACMD, IDCMD, IDELTA, IV, IX, IY, IYAW, NU, NX, VehicleParams,
-                                           discrete_model)
+from ecas_mj.control.vehicle_model import (IA, IACMD, IDCMD, IV, IX, IXI, IXID, IY, IYAW, NU, NX, VehicleParams,
+                                           NTHETA, OperatingSchedule, discrete_model, settled_filters, steer_output,
+                                           steer_theta)
 from ecas_mj.types import Command, EgoState
 
 SOLVERS = ("fatrop", "ipopt", "sqp-qrqp", "sqp-osqp", "sqp-hpipm")
@@ -48,7 +51,7 @@ class MPCConfig:
     dt: float = 0.1  # s, length of every stage after the first (the first lasts one control period)
     solver: str = "fatrop"  # one of SOLVERS
     substeps: int = 2  # RK4 sub-steps per stage
-    max_iter: int = 50  # optimiser iterations per solve
+    max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
     tol: float = 1e-6  # optimiser tolerance
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
@@ -57,12 +60,16 @@ class MPCConfig:
     w_longitudinal: float = 1.0  # 1/m^2, along-track lag behind the reference point
     w_heading: float = 4.0  # 1/rad^2 (of 2(1-cos), ~ heading error^2 for small errors)
     w_speed: float = 1.0  # s^2/m^2, speed error
-    w_steer: float = 0.2  # 1/rad^2, steering demand (keeps the plan from needless lean)
+    w_steer: float = 0.002  # steering demand (keeps the plan from needless lean): s^4/m^2 of lateral accel (1/rad^2 if not lateral_smoothness)
     w_accel: float = 0.05  # s^4/m^2, acceleration demand
-    w_steer_rate: float = 2.0  # s^2/rad^2, steering-demand rate
+    w_steer_rate: float = 0.05  # steering-demand rate: s^6/m^2 of lateral jerk (s^2/rad^2 if not lateral_smoothness)
     w_jerk: float = 0.05  # s^6/m^2, acceleration-demand rate
     terminal_factor: float = 5.0  # -, extra weight of the last stage's tracking terms
-    steer_from_yaw_rate: bool = True  # estimate the effective steering from the measured yaw rate
+    lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
+    smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting
+    steer_observer_gain: float = 0.0  # -, share of the measured-minus-predicted steering (from the yaw rate) fed back into the filter state
+    bias_rate: float = 0.5  # 1/s, how fast the steering-bias estimate follows the measured-minus-predicted steering (0: no bias estimate)
+    max_bias: float = 0.03  # rad, bound of the steering-bias estimate
     max_shift_time: float = 1.0  # s, how long the previous plan may be replayed before a controlled stop
     stop_decel: float = 2.0  # m/s^2, deceleration of the controlled stop (<= limits.max_decel)
 
@@ -120,34 +127,53 @@ class MPCController:
 
     name = "mpc"
 
-    def __init__(self, params: VehicleParams, config: MPCConfig = MPCConfig(), control_dt: float = 0.05):
+    def __init__(self, params: VehicleParams, config: MPCConfig = MPCConfig(), control_dt: float = 0.05,
+                 schedule: OperatingSchedule | None = None):
         if not 0 < control_dt <= config.dt:
             raise ValueError(f"MPCController: control_dt must be in (0, dt={config.dt}] s, got {control_dt}")
         self.params = params
+        self.schedule = schedule  # steering coefficients by operating point (else params' own everywhere)
         self.config = config
         self.control_dt = control_dt  # s
         n = config.horizon
         self.stage_dt = np.array([control_dt] + [config.dt] * (n - 1))  # s, (N,)
         self.stage_times = np.concatenate([[0.0], np.cumsum(self.stage_dt)])  # s, (N+1,)
         self._xi, self._ui = _ocp_layout(n)
+        self._F_control = discrete_model(params, control_dt, config.substeps)  # the first stage; propagates the filters
+        self._F_stage = discrete_model(params, config.dt, config.substeps)  # every later stage
         self._build()
         self.reset()
 
     # ------------------------------------------------------------------ build once
     def _build(self) -> None:
         cfg, n, p = self.config, self.config.horizon, self.params
-        F_first = discrete_model(p, self.control_dt, cfg.substeps)
-        F_rest = discrete_model(p, cfg.dt, cfg.substeps)
+        F_first, F_rest = self._F_control, self._F_stage
         w = ca.SX.sym("w", (n + 1) * NX + n * NU)
         z0 = ca.SX.sym("z0", NX)
         ref = ca.SX.sym("ref", _NREF, n + 1)
         wts = ca.SX.sym("weights", len(_WEIGHTS) + 1)
+        theta = ca.SX.sym("theta", NTHETA)  # steering coefficients at the current speed
         w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_term = ca.vertsplit(wts)
         X = [w[self._xi[k]] for k in range(n + 1)]
         U = [w[self._ui[k]] for k in range(n)]
 
         cost = 0
-        g = []
+        g, g_lo, g_hi = [], [], []
+        lim = cfg.limits
+
+        def add(expr, lo, hi):
+            g.append(expr)
+            g_lo.append(np.broadcast_to(lo, (expr.shape[0],)))
+            g_hi.append(np.broadcast_to(hi, (expr.shape[0],)))
+
+        def lat_scale(k):
+            # steering terms as lateral acceleration (jerk) of the demand: (v^2 / L)^2 at the
+            # reference speed, so one weight means the same ride at every speed
+            if not cfg.lateral_smoothness:
+                return 1.0
+            v2 = ca.fmax(ref[3, k], cfg.smoothness_min_speed) ** 2
+            return (v2 / p.wheelbase) ** 2
+
         for k in range(n + 1):
             xr, yr, th, vr = ref[0, k], ref[1, k], ref[2, k], ref[3, k]
             c = self.stage_dt[min(k, n - 1)] / cfg.dt
@@ -158,19 +184,24 @@ class MPCController:
                      + w_speed * (X[k][IV] - vr) ** 2)
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
-                cost += c * (w_steer * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
+                cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
             if k < n:
-                cost += c * (w_rate * U[k][0] ** 2 + w_jerk * U[k][1] ** 2)
+                cost += c * (w_rate * lat_scale(k) * U[k][0] ** 2 + w_jerk * U[k][1] ** 2)
                 F = F_first if k == 0 else F_rest
-                g.append(X[k + 1] - F(X[k], U[k]))
-                if k == 0:  # the initial-state constraint after the first gap: the order hpipm needs
-                    g.append(X[0] - z0)
-        params = ca.vertcat(z0, ca.vec(ref), wts)
+                add(X[k + 1] - F(X[k], U[k], theta), 0.0, 0.0)
+                # stage k's own constraints follow its gap (the order hpipm needs)
+                if k == 0:
+                    add(X[0] - z0, 0.0, 0.0)
+                # lateral acceleration of the demand held over interval k at the speed it starts with
+                held = X[k][IDCMD] + self.stage_dt[k] * U[k][0]
+                add(X[k][IV] ** 2 * ca.tan(held) / lim.wheelbase, -lim.max_lateral_accel, lim.max_lateral_accel)
+        params = ca.vertcat(z0, ca.vec(ref), wts, theta)
         nlp = {"x": w, "p": params, "f": cost, "g": ca.vertcat(*g)}
         self._nlp = nlp  # kept to build other solvers of the same problem (benchmarks)
         self._nw, self._ng = w.shape[0], nlp["g"].shape[0]
+        self._lbg, self._ubg = np.concatenate(g_lo).astype(float), np.concatenate(g_hi).astype(float)
+        self._equality = (self._lbg == self._ubg)
 
-        lim = cfg.limits
         lbw = -np.inf * np.ones(self._nw)
         ubw = np.inf * np.ones(self._nw)
         for k in range(1, n + 1):  # X_0 is fixed by the measurement, never bounded
@@ -190,7 +221,7 @@ class MPCController:
         cfg = self.config
         common = {"expand": True, "print_time": False, "error_on_fail": False}
         if cfg.solver == "fatrop":
-            opts = {**common, "structure_detection": "auto", "debug": False, "equality": [True] * self._ng,
+            opts = {**common, "structure_detection": "auto", "debug": False, "equality": [bool(e) for e in self._equality],
                     "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol}}
             return ca.nlpsol("mpc", "fatrop", nlp, opts)
         if cfg.solver == "ipopt":
@@ -206,7 +237,7 @@ class MPCController:
             qp_opts["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 4000}
         elif qp == "hpipm":
             n = cfg.horizon
-            qp_opts.update({"N": n, "nx": [NX] * (n + 1), "nu": [NU] * n + [0], "ng": [NX] + [0] * n,
+            qp_opts.update({"N": n, "nx": [NX] * (n + 1), "nu": [NU] * n + [0], "ng": [NX + 1] + [1] * (n - 1) + [0],
                             "hpipm": {"iter_max": 100}})
         opts = {**common, "qpsol": qp, "qpsol_options": qp_opts, "max_iter": cfg.max_iter,
                 "print_header": False, "print_iteration": False, "print_status": False,
@@ -227,28 +258,50 @@ class MPCController:
         self._failed_since: float | None = None
         self.status = ControlStatus(mode="ok")
         self.last_window: np.ndarray | None = None  # (4, N+1) reference used by the last solve
+        self._filt: np.ndarray | None = None  # model state holding the filter states at _filt_t
+        self._filt_t = 0.0
+        self._bias = 0.0  # rad, the steering-bias estimate
+        self._theta = steer_theta(self.params)
 
-    def _measured_state(self, ego: EgoState) -> np.ndarray:
-        """The model state from the measurement, the last command and (for the lags) the last plan."""
-        p = self.params
-        z = np.zeros(NX)
-        z[IX], z[IY], z[IV] = ego.x, ego.y, max(ego.speed, 0.0)
-        yaw = ego.yaw
-        pred = self.plan.state_at(ego.t) if self.plan is not None else None
-        if pred is not None:  # keep yaw continuous with the plan (the measurement wraps at +-pi)
-            yaw = pred[IYAW] + math.remainder(yaw - pred[IYAW], 2 * math.pi)
-        z[IYAW] = yaw
-        z[IDCMD], z[IACMD] = self._last.steer, self._last.accel
-        if self.config.steer_from_yaw_rate and ego.speed > 1.0:
-            z[IDELTA] = math.atan(ego.yaw_rate * p.wheelbase / ego.speed)
-        elif pred is not None:
-            z[IDELTA] = pred[IDELTA]
+    def _filter_state(self, ego: EgoState) -> np.ndarray:
+        """The steering and acceleration filter states now, from the commands actually sent.
+
+        The filters are driven by the demands only, so running the model on the sent commands
+        tracks them exactly up to model error; ``steer_observer_gain`` blends in the measurement.
+        """
+        p, z = self.params, self._filt
+        if z is None or abs(ego.t - self._filt_t - self.control_dt) > 1e-6:
+            # first call, or a gap in the calls: assume the filters settled at the last demands
+            z = settled_filters(np.zeros(NX), self._last.steer, p, self._theta, self._last.accel)
         else:
-            z[IDELTA] = p.steer_gain * self._last.steer
-        z[IA] = pred[IA] if pred is not None else p.accel_gain * self._last.accel
+            u = np.array([(self._last.steer - z[IDCMD]) / self.control_dt, (self._last.accel - z[IACMD]) / self.control_dt])
+            z = np.asarray(self._F_control(z, u, self._theta)).ravel()
+        z[IDCMD], z[IACMD] = self._last.steer, self._last.accel
+        cfg = self.config
+        if ego.speed > 1.5 and (cfg.steer_observer_gain > 0 or cfg.bias_rate > 0):
+            measured = math.atan(ego.yaw_rate * p.wheelbase / ego.speed)
+            innovation = measured - float(steer_output(z, z[IDCMD], p, self._theta))
+            z[IXI] += cfg.steer_observer_gain * innovation
+            # offset-free tracking: integrate what the model keeps getting wrong into the bias
+            self._bias = float(np.clip(self._bias + cfg.bias_rate * self.control_dt * innovation, -cfg.max_bias, cfg.max_bias))
+            self._theta[NTHETA - 1] = self._bias  # the bias is the last coefficient
         return z
 
-    def _reference_window(self, ego: EgoState, reference, yaw0: float) -> np.ndarray:
+    def _measured_state(self, ego: EgoState) -> np.ndarray:
+        """The model state: pose and speed measured, filters from the sent commands, demands the last sent."""
+        filt = self._filter_state(ego)
+        self._filt, self._filt_t = filt, ego.t
+        z = filt.copy()
+        z[IX], z[IY], z[IV] = ego.x, ego.y, max(ego.speed, 0.0)
+        yaw = ego.yaw
+        if self.plan is not None:  # keep yaw continuous with the plan (the measurement wraps at +-pi)
+            ref_yaw = self.plan.state_at(ego.t)[IYAW]
+            yaw = ref_yaw + math.remainder(yaw - ref_yaw, 2 * math.pi)
+        z[IYAW] = yaw
+        return z
+
+    def _reference_window(self, ego: EgoState, reference, yaw0: float) -> tuple[np.ndarray, np.ndarray]:
+        """The (4, N+1) reference (x, y, yaw, v) at the stages and its curvature (N+1,) [1/m]."""
         if self._ref_id != id(reference):
             self._ref_id = id(reference)
             proj = project(reference, ego.position())
@@ -258,7 +311,9 @@ class MPCController:
         s_k = horizon_arc_lengths(reference, proj.s, self.stage_dt)
         x, y, th, v = sample(reference, s_k)
         th = th + 2 * math.pi * round((yaw0 - th[0]) / (2 * math.pi))
-        return np.vstack([x, y, th, v])
+        curvature = np.interp(s_k, reference.s, reference.curvature)  # 0 past the ends' straight continuation
+        curvature[(s_k < reference.s[0]) | (s_k > reference.s[-1])] = 0.0
+        return np.vstack([x, y, th, v]), curvature
 
     def _initial_guess(self, z0: np.ndarray, window: np.ndarray, t: float) -> np.ndarray:
         n = self.config.horizon
@@ -274,22 +329,37 @@ class MPCController:
             # keep the guessed yaw on the same branch as the measured one
             guess[self._xi[:, IYAW]] += 2 * math.pi * round((z0[IYAW] - guess[self._xi[0, IYAW]]) / (2 * math.pi))
         else:
-            zs = np.tile(z0, (n + 1, 1))
-            zs[:, IX], zs[:, IY], zs[:, IYAW], zs[:, IV] = window
-            guess[self._xi] = zs
+            # cold start: the model rolled out from the measured state holding the current demands
+            # (dynamically feasible, unlike the reference itself)
+            z = z0.copy()
+            guess[self._xi[0]] = z
+            for k in range(n):
+                F = self._F_control if k == 0 else self._F_stage
+                z = np.asarray(F(z, np.zeros(NU), self._theta)).ravel()
+                guess[self._xi[k + 1]] = z
         guess[self._xi[0]] = z0
         return np.clip(guess, self._lbw, self._ubw)
 
     def step(self, ego: EgoState, reference) -> Command:
         cfg = self.config
+        if not all(math.isfinite(v) for v in (ego.x, ego.y, ego.yaw, ego.speed, ego.yaw_rate)):
+            return self._fallback(ego, "non-finite measured state", "", 0, float("nan"))
+        window, curvature = self._reference_window(ego, reference, ego.yaw)
+        if self.schedule is not None:
+            # the operating point: this speed, and the lateral acceleration the next second of the path asks
+            soon = self.stage_times <= 1.0
+            a_lat = ego.speed**2 * float(np.mean(np.abs(curvature[soon])))
+            self._theta = steer_theta(self.schedule.at(ego.speed, a_lat), self._bias)
+        else:
+            self._theta = steer_theta(self.params, self._bias)
         z0 = self._measured_state(ego)
         if not np.isfinite(z0).all():
-            return self._fallback(ego, "non-finite measured state", "", 0, float("nan"))
-        window = self._reference_window(ego, reference, z0[IYAW])
+            return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
+        window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        p = np.concatenate([z0, window.T.ravel(), cfg.weights()])
+        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
-        args = {"x0": x0, "p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": 0.0, "ubg": 0.0}
+        args = {"x0": x0, "p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg}
         if cfg.solver == "ipopt" and self._lam_g is not None:
             args["lam_x0"], args["lam_g0"] = self._lam_x, self._lam_g
         start = time.perf_counter()
@@ -299,7 +369,10 @@ class MPCController:
         except RuntimeError as err:  # a solver that throws (evaluation error, bad QP) is a failed solve
             sol, error = None, f"solver raised: {err}"
         solve_ms = (time.perf_counter() - start) * 1e3
-        stats = self._solver.stats()
+        try:
+            stats = self._solver.stats()
+        except RuntimeError:  # some plugins have no stats after a failed call
+            stats = {}
         solver_status = str(stats.get("return_status", ""))
         iters = int(stats.get("iter_count", 0) or 0)
         if sol is None:
@@ -313,10 +386,10 @@ class MPCController:
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
         self.plan = Plan(t0=ego.t, times=self.stage_times, z=w[self._xi].copy(), u=w[self._ui].copy())
         z1 = self.plan.z[1]
-        cmd = Command(accel=float(z1[IACMD]), steer=float(z1[IDCMD]), speed=float(z1[IV]))
+        cmd = Command(accel=float(z1[IACMD]), steer=float(z1[IDCMD]))  # an acceleration demand; the speed loop integrates it
         self._failures, self._failed_since = 0, None
         self.status = ControlStatus("ok", solve_ms, solver_status, iters, 0, "")
-        return self._emit(cmd)
+        return self._emit(cmd, ego.speed)
 
     def _check_solution(self, w: np.ndarray, p: np.ndarray, success: bool, solver_status: str, solve_ms: float) -> str:
         """Empty when the solution may be used; otherwise why not."""
@@ -326,12 +399,15 @@ class MPCController:
             return f"solve took {solve_ms:.1f} ms > timeout {self.config.timeout * 1e3:.0f} ms"
         if not np.isfinite(w).all():
             return "solution holds a non-finite value"
-        residual = float(np.max(np.abs(np.asarray(self._residual(w, p)))))
+        gv = np.asarray(self._residual(w, p)).ravel()
+        residual = float(np.max(np.abs(gv[self._equality])))
         if residual > 1e-4:
             return f"dynamics residual {residual:.2e} > 1e-4"
         tol = 1e-6
         if np.any(w < self._lbw - tol) or np.any(w > self._ubw + tol):
             return "solution violates a bound"
+        if np.any(gv < self._lbg - 1e-4) or np.any(gv > self._ubg + 1e-4):
+            return "solution violates the lateral-acceleration limit"
         return ""
 
     def _fallback(self, ego: EgoState, reason: str, solver_status: str, iters: int, solve_ms: float) -> Command:
@@ -342,16 +418,59 @@ class MPCController:
         plan = self.plan
         if plan is not None and ego.t - plan.t0 <= cfg.max_shift_time + 1e-9 and ego.t - plan.t0 < plan.times[-1]:
             steer, accel = plan.demand_at(ego.t)
-            speed = float(plan.state_at(ego.t + self.control_dt)[IV])
-            mode, cmd = "shifted", Command(accel=accel, steer=steer, speed=speed)
+            mode, cmd = "shifted", Command(accel=accel, steer=steer)
         else:
             # controlled stop: brake at stop_decel to standstill, steering held where it was
             accel = -cfg.stop_decel if ego.speed > 0.05 else 0.0
             mode, cmd = "stop", Command(accel=accel, steer=self._last.steer, speed=0.0)
         self.status = ControlStatus(mode, solve_ms, solver_status, iters, self._failures, reason)
-        return self._emit(cmd)
+        return self._emit(cmd, ego.speed)
 
-    def _emit(self, cmd: Command) -> Command:
-        cmd = checked_command(cmd, self._last.steer, self.config.limits, self.control_dt)
+    def _emit(self, cmd: Command, speed: float) -> Command:
+        cmd = checked_command(cmd, self._last.steer, self.config.limits, self.control_dt, speed)
         self._last = cmd
         return cmd
+
+
+def mpc_config_to_dict(config: MPCConfig) -> dict:
+    """The config as plain JSON-ready values (limits nested), as the tuning script writes it."""
+    from dataclasses import asdict
+
+    return asdict(config)
+
+
+def mpc_config_from_dict(values: dict, where: str = "MPC config") -> MPCConfig:
+    """An MPCConfig from ``values`` (unknown keys are an error naming ``where``)."""
+    from dataclasses import fields
+
+    names = {f.name for f in fields(MPCConfig)}
+    unknown = set(values) - names
+    if unknown:
+        raise ValueError(f"{where}: unknown MPC settings {sorted(unknown)}; known: {sorted(names)}")
+    values = dict(values)
+    if "limits" in values:
+        lim_names = {f.name for f in fields(ActuationLimits)}
+        bad = set(values["limits"]) - lim_names
+        if bad:
+            raise ValueError(f"{where}: unknown limits {sorted(bad)}; known: {sorted(lim_names)}")
+        values["limits"] = ActuationLimits(**values["limits"])
+    return MPCConfig(**values)
+
+
+def load_mpc_config(path) -> MPCConfig:
+    """Read an MPC config file: JSON ``{"control": {"mpc": {...}}}`` (the run config's nesting) or the bare object."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such MPC config file")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}:{err.lineno}: not valid JSON ({err.msg})") from None
+    if isinstance(data, dict) and "control" in data:
+        data = data["control"].get("mpc", {})
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object of MPC settings")
+    return mpc_config_from_dict(data, str(path))

@@ -137,20 +137,40 @@ def sample(ref, s_query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0) -> np.ndarray:
     """Arc lengths (K+1,) [m] of the reference at the stage boundaries of steps ``dts`` (K,) [s].
 
-    Each step advances by the reference speed there (at least ``min_speed`` m/s), so the window
-    is where the vehicle should be at each stage if it rode the speed profile from s0 [m].
+    Where the vehicle should be at each stage if it rode the reference's timing from s0 [m]: by
+    the time stamps ``t`` when they are finite and increasing (so a profile that starts from rest
+    still moves off: v = 0 at s0 would otherwise hold the window in place), else by integrating
+    the speed profile (at least ``min_speed`` m/s). Past the end the window continues at the end
+    speed (held, if that is 0).
     """
     dts = np.asarray(dts, dtype=float)
-    out = np.empty(len(dts) + 1)
-    out[0] = s0
+    tau = np.concatenate([[0.0], np.cumsum(dts)])
     speed = np.asarray(ref.speed, dtype=float)
     s = np.asarray(ref.s, dtype=float)
+    t_ref = np.asarray(getattr(ref, "t", np.full(len(s), np.nan)), dtype=float)
+    if np.isfinite(t_ref).all() and np.all(np.diff(t_ref) > 0):
+        t0 = float(np.interp(s0, s, t_ref))
+        tk = t0 + tau
+        out = np.interp(tk, t_ref, s)
+        past = tk > t_ref[-1]
+        out[past] = s[-1] + max(float(speed[-1]), min_speed) * (tk[past] - t_ref[-1])
+        if s0 < s[0]:
+            out += s0 - s[0]  # before the start: ride the start's timing from where we are
+        return np.maximum(out, s0)
+    out = np.empty(len(dts) + 1)
+    out[0] = s0
     for k, dt in enumerate(dts):
         # trapezoid on the speed profile, one fixed-point pass
         v0 = max(float(np.interp(out[k], s, speed)), min_speed)
         v1 = max(float(np.interp(out[k] + v0 * dt, s, speed)), min_speed)
         out[k + 1] = out[k] + 0.5 * (v0 + v1) * dt
     return out
+
+
+def reference_speed_ahead(ref, s0: float, preview: float) -> float:
+    """The reference speed [m/s] where the reference's timing puts the vehicle ``preview`` s after s0 [m]."""
+    s_ahead = horizon_arc_lengths(ref, s0, np.array([preview]))[-1]
+    return float(np.interp(s_ahead, ref.s, ref.speed))
 
 
 def wrap_angle(a):

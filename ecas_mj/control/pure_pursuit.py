@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
-from ecas_mj.control.progress import project, sample
+from ecas_mj.control.progress import project, reference_speed_ahead, sample
 from ecas_mj.control.vehicle_model import VehicleParams
 from ecas_mj.types import Command, EgoState
 
@@ -20,6 +20,7 @@ class PurePursuitConfig:
     lookahead_time: float = 0.5  # s, look-ahead distance grows with speed: L_d = lookahead_min + lookahead_time * v
     lookahead_min: float = 1.0  # m, look-ahead distance at standstill
     speed_gain: float = 1.0  # 1/s, acceleration demand per m/s of speed error
+    speed_preview: float = 0.5  # s, the speed target is the reference's this far ahead in its timing (moves off from rest)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
 
 
@@ -52,8 +53,10 @@ class PurePursuit:
         dist = max(math.hypot(dx, dy), 1e-3)
         alpha = math.atan2(dy, dx) - ego.yaw
         steer = math.atan(2 * self.params.wheelbase * math.sin(alpha) / dist) / self.params.steer_gain
-        accel = cfg.speed_gain * (proj.speed - ego.speed)
-        cmd = checked_command(Command(accel=accel, steer=steer, speed=proj.speed), self._last.steer, cfg.limits, self.control_dt)
+        target = reference_speed_ahead(reference, proj.s, cfg.speed_preview)
+        accel = cfg.speed_gain * (target - ego.speed)
+        cmd = checked_command(Command(accel=accel, steer=steer, speed=target), self._last.steer, cfg.limits,
+                              self.control_dt, ego.speed)
         self._last = cmd
         self.status = ControlStatus(mode="ok")
         return cmd

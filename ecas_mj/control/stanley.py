@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
-from ecas_mj.control.progress import project
+from ecas_mj.control.progress import project, reference_speed_ahead
 from ecas_mj.control.vehicle_model import VehicleParams
 from ecas_mj.types import Command, EgoState
 
@@ -19,12 +19,21 @@ class StanleyConfig:
 
     gain: float = 1.5  # 1/s, cross-track gain k in atan(k e / (v_soft + v))
     soft_speed: float = 1.0  # m/s, keeps the cross-track term bounded at low speed
+    heading_gain: float = 1.0  # -, weight of the heading error (1 in the original law)
+    yaw_rate_gain: float = 0.0  # s, yaw-rate damping k_d (r_path - r) of Hoffmann et al. (r_path = v * curvature)
+    feedforward: float = 0.0  # -, weight of the path-curvature feedforward atan(L * curvature) (0 in the original law)
     speed_gain: float = 1.0  # 1/s, acceleration demand per m/s of speed error
+    speed_preview: float = 0.5  # s, the speed target is the reference's this far ahead in its timing (moves off from rest)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
 
 
 class Stanley:
-    """delta = (path yaw - yaw) + atan(-k e_front / (v_soft + v)), e_front the front axle's offset (left +)."""
+    """delta = k_h (path yaw - yaw) + atan(-k e_front / (v_soft + v)) + k_d (v kappa - yaw rate) + k_ff atan(L kappa).
+
+    e_front is the front axle's offset from the path (left +), kappa the path curvature there. With
+    k_h = 1, k_d = k_ff = 0 this is the original law; the scooter's lean-first steering response
+    needs k_h < 1, yaw damping and the curvature feedforward (the defaults are tuned on MuJoCo).
+    """
 
     name = "stanley"
 
@@ -49,10 +58,15 @@ class Stanley:
         self._s = proj.s
         heading_error = math.remainder(proj.yaw - ego.yaw, 2 * math.pi)
         v = max(ego.speed, 0.0)
-        steer = (heading_error + math.atan2(-cfg.gain * proj.lateral, cfg.soft_speed + v)) / self.params.steer_gain
+        kappa = float(np.interp(proj.s, reference.s, reference.curvature))
+        steer = (cfg.heading_gain * heading_error + math.atan2(-cfg.gain * proj.lateral, cfg.soft_speed + v)
+                 + cfg.yaw_rate_gain * (v * kappa - ego.yaw_rate)
+                 + cfg.feedforward * math.atan(wheelbase * kappa)) / self.params.steer_gain
         rear = project(reference, ego.position(), s_hint=proj.s - wheelbase)  # speed target where the vehicle is
-        accel = cfg.speed_gain * (rear.speed - ego.speed)
-        cmd = checked_command(Command(accel=accel, steer=steer, speed=rear.speed), self._last.steer, cfg.limits, self.control_dt)
+        target = reference_speed_ahead(reference, rear.s, cfg.speed_preview)
+        accel = cfg.speed_gain * (target - ego.speed)
+        cmd = checked_command(Command(accel=accel, steer=steer, speed=target), self._last.steer, cfg.limits,
+                              self.control_dt, ego.speed)
         self._last = cmd
         self.status = ControlStatus(mode="ok")
         return cmd

@@ -72,7 +72,7 @@ class TrackingResult:
     fallback_steps: int  # control steps in a fallback mode (MPC)
     steps: int  # control steps
     effort: dict = field(default_factory=dict)  # rms steering rate [rad/s], rms jerk [m/s^3] of the demands
-    trajectory: dict = field(default_factory=dict, repr=False)  # t, x, y, yaw, speed, lateral, steer, accel, mode
+    trajectory: dict = field(default_factory=dict, repr=False)  # per control step: t, x, y, yaw, speed, lateral, roll, steer, accel, mode, solve_ms
 
     def summary(self) -> dict:
         """Everything but the trajectory (what the JSON report and the benchmark tables hold)."""
@@ -143,7 +143,8 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         steers.append(command.steer)
         accels.append(command.accel)
         if step % config.record_every == 0:
-            rows.append((t, ego.x, ego.y, ego.yaw, ego.speed, proj.lateral, ego.roll, command.steer, command.accel, status.mode))
+            rows.append((t, ego.x, ego.y, ego.yaw, ego.speed, proj.lateral, ego.roll, command.steer, command.accel,
+                         status.mode, status.solve_ms))
         plant.apply(command)
         for _ in range(per_control):
             plant.step()
@@ -161,7 +162,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     if len(steers) > 1:
         effort = {"steer_rate_rms": float(np.sqrt(np.mean((np.diff(steers) / dt) ** 2))),
                   "jerk_rms": float(np.sqrt(np.mean((np.diff(accels) / dt) ** 2)))}
-    names = ("t", "x", "y", "yaw", "speed", "lateral", "roll", "steer", "accel", "mode")
+    names = ("t", "x", "y", "yaw", "speed", "lateral", "roll", "steer", "accel", "mode", "solve_ms")
     trajectory = {n: [r[i] for r in rows] for i, n in enumerate(names)}
     return TrackingResult(
         controller=tracker.name, path=path_name, speed=v0, plant=plant_name,
@@ -201,7 +202,7 @@ def track(path: str | Path, controller: str = "mpc", speed: float = 3.0, plant: 
         reference, name = builtin_path(str(path), speed), str(path)
     else:
         reference, name = read_path_csv(path, speed), Path(path).name
+    tracker = load_tracker(controller, params, controller_config, control_dt=config.control_dt)
     params = params if params is not None else load_vehicle_params()
     the_plant = make_plant(plant, params if plant == "kinematic" else None)
-    tracker = load_tracker(controller, params, controller_config, control_dt=config.control_dt)
     return run_tracking(tracker, the_plant, reference, name, plant, config, on_control_step)

@@ -1,0 +1,113 @@
+"""Tracking benchmark: MPC vs pure pursuit vs Stanley on every built-in path at 3 and 5 m/s, and MPC solvers.
+
+    python benchmarks/tracking.py                      # the MuJoCo scooter (what BENCHMARKS.md records)
+    python benchmarks/tracking.py --plant kinematic    # the kinematic bicycle (fast sanity check)
+    python benchmarks/tracking.py --json out.json      # also keep every run's metrics
+
+Prints two markdown tables (ready for BENCHMARKS.md): the tracking errors of every controller on
+every path and speed, then the MPC at its default horizon (20 stages of 0.1 s) with each solver
+CasADi ships that suits it, on the same plant and paths, with solve-time statistics and failures.
+Every run is closed loop from the path's start at the reference speed (physics 2 ms, control 20 Hz).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ecas_mj.control.base import load_tracker
+from ecas_mj.control.mpc import SOLVERS, MPCConfig, load_mpc_config
+from ecas_mj.control.paths import PATHS, builtin_path
+from ecas_mj.control.tracking import TrackingConfig, make_plant, run_tracking
+from ecas_mj.control.vehicle_model import load_vehicle_params
+
+CONTROLLERS = ("mpc", "pure-pursuit", "stanley")
+SPEEDS = (3.0, 5.0)
+SOLVER_RUNS = [("lane-change", 3.0), ("s-curve", 3.0), ("figure8", 5.0)]
+
+
+def run_one(controller: str, path: str, speed: float, plant_kind: str, params, mpc_config: MPCConfig):
+    plant = make_plant(plant_kind, params if plant_kind == "kinematic" else None)
+    tracker = load_tracker(controller, params, mpc_config if controller == "mpc" else None, control_dt=0.05)
+    start = time.perf_counter()
+    result = run_tracking(tracker, plant, builtin_path(path, speed), path, plant_kind, TrackingConfig())
+    return result, time.perf_counter() - start
+
+
+def _ms(result) -> str:
+    s = result.solve_ms
+    return f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.1f}" if s else ""
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plant", default="mujoco", choices=("mujoco", "kinematic"))
+    ap.add_argument("--mpc-config", type=Path, default=None, help="MPC settings JSON (default: MPCConfig())")
+    ap.add_argument("--paths", nargs="*", default=list(PATHS), choices=PATHS)
+    ap.add_argument("--skip-solvers", action="store_true", help="only the controller table")
+    ap.add_argument("--json", type=Path, default=None, help="write every run's metrics here")
+    args = ap.parse_args(argv)
+
+    params = load_vehicle_params()
+    mpc_config = load_mpc_config(args.mpc_config) if args.mpc_config else MPCConfig()
+    records = []
+    cmd = "python benchmarks/tracking.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+    print(f"<!-- {cmd.strip()} | {time.strftime('%Y-%m-%d %H:%M %Z')} | commit {commit} | {platform.processor() or platform.machine()} -->")
+    print(f"Plant: {args.plant}; vehicle parameters {params}; MPC solver {mpc_config.solver}, "
+          f"horizon {mpc_config.horizon} x {mpc_config.dt} s.\n")
+    print("| path | speed [m/s] | controller | cross-track RMS [m] | cross-track max [m] | heading RMS [rad] | speed RMS [m/s] | completed | solve ms median / p95 / max |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    best_ok = []
+    for path in args.paths:
+        for speed in SPEEDS:
+            row = {}
+            for controller in CONTROLLERS:
+                r, wall = run_one(controller, path, speed, args.plant, params, mpc_config)
+                row[controller] = r
+                records.append({**r.summary(), "wall_s": wall})
+                bold = "**" if controller == "mpc" else ""
+                print(f"| {path} | {speed:.0f} | {controller} | {bold}{r.cross_track_rms_m:.4f}{bold} | {r.cross_track_max_m:.3f} | "
+                      f"{r.heading_rms_rad:.4f} | {r.speed_rms_mps:.3f} | {'yes' if r.completed else 'NO: ' + r.reason} | {_ms(r)} |", flush=True)
+            m = row["mpc"].cross_track_rms_m
+            best_ok.append((path, speed, m < row["pure-pursuit"].cross_track_rms_m and m < row["stanley"].cross_track_rms_m))
+    lower = [f"{p}@{v:.0f}" for p, v, ok in best_ok if not ok]
+    print(f"\nMPC lower cross-track RMS than both baselines: {sum(ok for *_, ok in best_ok)}/{len(best_ok)} path-speed pairs"
+          + (f" (not on {', '.join(lower)})" if lower else ""))
+    mpc_rows = [r for r in records if r["controller"] == "mpc"]
+    all_ms = [r["solve_ms"] for r in mpc_rows if r["solve_ms"]]
+    if all_ms:
+        print(f"MPC ({mpc_config.solver}) over all runs: worst median {max(s['median'] for s in all_ms):.2f} ms, "
+              f"worst p95 {max(s['p95'] for s in all_ms):.2f} ms, fallback steps {sum(r['fallback_steps'] for r in mpc_rows)}")
+
+    if not args.skip_solvers:
+        print(f"\nSolvers: the MPC at its default horizon ({mpc_config.horizon} x {mpc_config.dt} s) on the {args.plant} plant, "
+              "same problem, warm-started; solve time is the wall time of the solver call.\n")
+        print("| solver | path | speed [m/s] | solve ms median | p95 | max | failed / over 50 ms / solves | cross-track RMS [m] |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        # a generous timeout here, so that slow solves are measured rather than cut off
+        for solver in SOLVERS:
+            cfg = replace(mpc_config, solver=solver, timeout=1.0)
+            for path, speed in SOLVER_RUNS:
+                r, wall = run_one("mpc", path, speed, args.plant, params, cfg)
+                records.append({**r.summary(), "solver": solver, "wall_s": wall})
+                s = r.solve_ms
+                over = int(np.sum(np.array(r.trajectory["solve_ms"]) > 50.0))  # missed the 20 Hz period
+                print(f"| {solver} | {path} | {speed:.0f} | {s['median']:.2f} | {s['p95']:.2f} | {s['max']:.1f} | "
+                      f"{r.fallback_steps} / {over} / {s['n']} | {r.cross_track_rms_m:.4f} |", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(records, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
