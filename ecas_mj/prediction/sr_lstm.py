@@ -154,7 +154,10 @@ class SRLSTM(nn.Module):
         offsets = torch.zeros_like(pos_all)
         both = present[:, 1:] & present[:, :-1]
         offsets[:, 1:] = torch.where(both[..., None], pos_all[:, 1:] - pos_all[:, :-1], 0.0)
-        src, dst = candidate_pairs(window)
+        if self.refine:
+            src, dst = candidate_pairs(window)
+        else:  # the vanilla LSTM has no neighbours
+            src = dst = torch.zeros(0, dtype=torch.long)
         frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
             torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
         hid = self.cfg.hidden
@@ -237,21 +240,41 @@ def config_dict(cfg: SRLSTMConfig) -> dict:
     return asdict(cfg)
 
 
+def _chunks(window: np.ndarray, max_pairs: int) -> list[slice]:
+    """Row slices of whole windows (rows contiguous per window) with at most ~max_pairs pairs each."""
+    if window.size == 0:
+        return []
+    bounds = np.r_[0, np.flatnonzero(np.diff(window)) + 1, window.size]
+    out, start, pairs = [], 0, 0
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        n = int(b - a)
+        if pairs and pairs + n * n > max_pairs:
+            out.append(slice(start, int(a)))
+            start, pairs = int(a), 0
+        pairs += n * n
+    out.append(slice(start, int(window.size)))
+    return out
+
+
 class SRLSTMPredictor:
     """The Predictor protocol on a trained SR-LSTM (inference mode, dropout off, 1 thread friendly)."""
 
-    def __init__(self, model: SRLSTM, name: str = "sr-lstm"):
+    def __init__(self, model: SRLSTM, name: str = "sr-lstm", max_pairs: int = 200_000):
         self.model = model.eval()
         self.name = name
+        self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
 
     def predict_windows(self, history: np.ndarray, window: np.ndarray) -> np.ndarray:
         from ecas_mj.prediction.base import check_history
         from ecas_mj.prediction.constant_velocity import ConstantVelocity
 
         history = check_history(history)
+        window = np.asarray(window)
+        out = np.empty((history.shape[0], PRED_LEN, 2))
+        hist_t = torch.as_tensor(history, dtype=torch.float32)
         with torch.inference_mode():
-            out = self.model(torch.as_tensor(history, dtype=torch.float32), torch.as_tensor(window))["future"]
-        out = out.numpy().astype(np.float64)
+            for rows in _chunks(window, self.max_pairs):  # bound the pair list (it grows with size^2)
+                out[rows] = self.model(hist_t[rows], torch.as_tensor(window[rows]))["future"].numpy()
         gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
         if gone.any():
             out[gone] = ConstantVelocity().predict(history[gone])
