@@ -263,6 +263,9 @@ class SRLSTMPredictor:
         self.model = model.eval()
         self.name = name
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
+        # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
+        # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
+        torch.set_num_threads(1)
 
     def predict_windows(self, history: np.ndarray, window: np.ndarray) -> np.ndarray:
         from ecas_mj.prediction.base import check_history
