@@ -99,24 +99,28 @@ def main() -> None:
             (seg("forearm"), *rod(seg("forearm"), elbow, wrist, 0.035)),
             (seg("hand"), grip, sphere(seg("hand"), 0.04)),
         ]
-    # front (left) leg stands on the deck; the rear (right) thigh is here, its shank+foot slide
+    # both thighs belong to the rider body; each shank + foot is a support leg that slides down
     rider_parts += [
-        (seg("thigh"), *rod(seg("thigh"), (0.02, 0.09, 0.88), (0.14, 0.05, 0.48), 0.07)),
-        (seg("shank"), *rod(seg("shank"), (0.14, 0.05, 0.48), (0.10, 0.03, 0.08), 0.05)),
-        (seg("foot"), np.array((0.13, 0.03, 0.035)), box(seg("foot"), (0.26, 0.09, 0.07))),
-        (seg("thigh"), *rod(seg("thigh"), (-0.03, -0.09, 0.88), (-0.07, -0.06, 0.48), 0.07)),
+        (seg("thigh"), *rod(seg("thigh"), (0.02, 0.09, 0.88), (0.14, 0.05, 0.48), 0.07)),  # front (left)
+        (seg("thigh"), *rod(seg("thigh"), (-0.03, -0.09, 0.88), (-0.07, -0.06, 0.48), 0.07)),  # rear (right)
     ]
     rider = composite(rider_parts)
     out.append(fmt("rider", *rider))
-    leg = composite([
-        (seg("shank"), *rod(seg("shank"), (-0.07, -0.06, 0.48), (-0.11, -0.04, 0.09), 0.05)),
-        (seg("foot"), np.array((-0.09, -0.04, 0.035)), box(seg("foot"), (0.26, 0.09, 0.07))),
-    ])
-    out.append(fmt("support_leg", *leg))
+    legs = []
+    # rear (right) and front (left) shank + foot, at zero extension (standing on the deck)
+    for name, knee, ankle, foot in (("support_leg", (-0.07, -0.06, 0.48), (-0.11, -0.04, 0.09), (-0.09, -0.04, 0.035)),
+                                    ("support_leg_left", (0.14, 0.05, 0.48), (0.11, 0.04, 0.09), (0.13, 0.04, 0.035))):
+        leg = composite([
+            (seg("shank"), *rod(seg("shank"), knee, ankle, 0.05)),
+            (seg("foot"), np.array(foot), box(seg("foot"), (0.26, 0.09, 0.07))),
+        ])
+        legs.append(leg)
+        out.append(fmt(name, *leg))
     print("\n".join(out))
     total = RIDER_MASS
-    z_rider = (rider[0] * rider[1][2] + leg[0] * leg[1][2]) / (rider[0] + leg[0])
-    print(f"rider mass {rider[0] + leg[0]:.2f} kg (target {total}), CoM {z_rider:.3f} m above the deck top "
+    mass = rider[0] + sum(leg[0] for leg in legs)
+    z_rider = (rider[0] * rider[1][2] + sum(leg[0] * leg[1][2] for leg in legs)) / mass
+    print(f"rider mass {mass:.2f} kg (target {total}), CoM {z_rider:.3f} m above the deck top "
           f"({z_rider / 1.75:.3f} of stature 1.75 m)")
 
 

@@ -73,7 +73,7 @@ def test_scooter_numbers_match_the_readme_and_constants():
     mujoco.mj_resetDataKeyframe(model, data, 0)
     mujoco.mj_forward(model, data)
     deck = model.body(C.DECK).id
-    rider = [model.body(C.RIDER).id, model.body(C.SUPPORT_LEG).id]
+    rider = [model.body(C.RIDER).id, model.body(C.SUPPORT_LEG).id, model.body(C.SUPPORT_LEG_LEFT).id]
     total = model.body_subtreemass[deck]
     rider_mass = sum(model.body_mass[b] for b in rider)
     np.testing.assert_allclose(total, C.TOTAL_MASS, atol=0.01)
@@ -96,22 +96,32 @@ def test_scooter_numbers_match_the_readme_and_constants():
     assert 0.9 < com[2] < 1.1
 
 
-def test_support_foot_constants_match_the_model():
+@pytest.mark.parametrize("geom,joint,centre,axis", [
+    (C.SUPPORT_FOOT_GEOM, C.FOOT_JOINT, C.FOOT_CENTRE_0, C.FOOT_AXIS),
+    (C.SUPPORT_FOOT_LEFT_GEOM, C.FOOT_LEFT_JOINT, C.FOOT_LEFT_CENTRE_0, C.FOOT_LEFT_AXIS),
+])
+def test_support_foot_constants_match_the_model(geom, joint, centre, axis):
     model = mujoco.MjModel.from_xml_path(str(C.SCOOTER_XML))
-    np.testing.assert_allclose(model.geom(C.SUPPORT_FOOT_GEOM).pos, C.FOOT_CENTRE_0, atol=1e-12)
-    np.testing.assert_allclose(model.jnt_axis[model.joint(C.FOOT_JOINT).id], C.FOOT_AXIS, atol=1e-6)
-    np.testing.assert_allclose(model.geom(C.SUPPORT_FOOT_GEOM).size[0], C.FOOT_RADIUS, atol=1e-12)
-    assert model.geom(C.SUPPORT_FOOT_GEOM).condim[0] == 1  # normal force only
+    np.testing.assert_allclose(model.geom(geom).pos, centre, atol=1e-12)
+    np.testing.assert_allclose(model.jnt_axis[model.joint(joint).id], axis, atol=1e-6)
+    np.testing.assert_allclose(model.geom(geom).size[0], C.FOOT_RADIUS, atol=1e-12)
+    assert model.geom(geom).condim[0] == 1  # normal force only
 
 
-def test_world_foot_extension_puts_the_foot_on_the_ground():
+@pytest.mark.parametrize("side", [-1, 1])
+def test_world_foot_extension_puts_the_foot_on_the_ground(side):
     world = build_world((-3.0, -3.0, 5.0, 3.0))
-    for lean in (0.0, -0.07, 0.05):
-        world.config.__class__  # frozen config untouched
-        world.reset_scooter(0.0, 0.0, 0.0, speed=0.0, foot_down=True)
+    q_foot = world.q_foot_left if side > 0 else world.q_foot
+    foot = world.geom_support_foot_left if side > 0 else world.geom_support_foot
+    q = world.qadr_root
+    for lean, roll in ((0.0, 0.0), (-0.07, 0.0), (0.05, 0.0), (0.07 * side, 0.1 * side), (0.0, -0.05 * side)):
+        world.reset_scooter(0.0, 0.0, 0.0, speed=0.0, foot_down=False)
         d = world.data
+        # the scooter's frame sits on the ground under the rear axle: rolled about the contact line
+        # (positive roll = left = a rotation about -x)
+        d.qpos[q + 3 : q + 7] = [math.cos(-roll / 2), math.sin(-roll / 2), 0.0, 0.0]
         d.qpos[world.q_lean] = lean
-        d.qpos[world.q_foot] = world.foot_ground_extension(lean)
+        d.qpos[q_foot] = world.foot_ground_extension(lean, roll, side)
         mujoco.mj_forward(world.model, d)
-        z = d.geom_xpos[world.geom_support_foot][2]
-        np.testing.assert_allclose(z, C.FOOT_RADIUS, atol=1e-6)
+        np.testing.assert_allclose(d.geom_xpos[foot][2], C.FOOT_RADIUS, atol=1e-6)
+        assert d.geom_xpos[foot][1] * side > 0.2  # beside the wheels, on its own side

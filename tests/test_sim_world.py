@@ -45,7 +45,9 @@ def test_kerbs_surround_the_area(world):
 def test_reset_and_ego_state(world, x, y, yaw, speed):
     world.reset_scooter(x, y, yaw, speed)
     e = world.ego_state()
-    np.testing.assert_allclose([e.x, e.y, e.yaw, e.speed, e.roll, e.steer, e.t], [x, y, yaw, speed, 0, 0, 0], atol=1e-9)
+    # below walking pace it stands leaning onto its right foot; above, upright
+    roll = world.config.foot_roll if speed < world.config.foot_down_below else 0.0
+    np.testing.assert_allclose([e.x, e.y, e.yaw, e.speed, e.roll, e.steer, e.t], [x, y, yaw, speed, roll, 0, 0], atol=1e-9)
 
 
 def test_pedestrians_hidden_and_posed(world):

@@ -10,15 +10,42 @@ Speed (the hub-motor controller): a speed reference ``v_ref`` integrates the acc
 of the scooter's firmware); negative force goes to the brakes, split front/rear.
 
 Balance (the rider), above walking pace: steer into the lean. The curvature demand
-``kappa = tan(command.steer) / wheelbase`` sets a desired roll ``phi_d = atan(v^2 kappa / g)``;
+``kappa = tan(command.steer) / wheelbase`` sets a desired roll ``phi_d = atan(v_a^2 kappa / g)``;
 the handlebar angle is the kinematic ``atan(L kappa)`` plus a roll feedback from the inverted
 pendulum ``h phi'' = g phi - (v^2 / L) delta`` placed at ``omega_n`` and ``zeta``:
-``delta = atan(L kappa) + (L / v^2) [(g + h omega_n^2)(phi - phi_d) + 2 zeta omega_n h phi']``
-(gains scheduled with 1/v^2, v floored at ``v_schedule_min``); rate- and angle-limited.
+``delta = atan(L kappa) + w (L / v^2) [(g + h omega_n^2)(phi - phi_r) + 2 zeta omega_n h (phi' - phi_r')]``
+(gains scheduled with 1/v^2, v floored at ``v_schedule_min``); rate- and angle-limited. ``v_a`` is
+the speed; while braking it is the speed ``brake_anticipation`` ahead, so the rider stands the
+scooter up while it is still fast enough to be steered upright. ``phi_r = phi_d + e``: the
+hand-over offset ``e`` is zero in a ride and starts from the roll and roll rate at lift-off (below).
+Standing up from a lean takes time (the handlebar saturates), so while the lean exceeds
+``brake_free_lean`` the braking is limited to what keeps the speed above ``v_stand_up`` until the
+lean is gone at ``stand_up_rate`` (a rider does not brake hard in a deep lean; a tracker sees a
+lower deceleration than it asked for until the scooter is nearly upright).
 
-Below walking pace the rider puts the right foot down: the support leg extends to the ground
-(a real contact, normal force only), the rider leans over it, and the handlebar follows the
-kinematic curvature demand. Hysteresis: down below ``v_foot_down``, up above ``v_foot_up``.
+Below walking pace the rider puts a foot down, on the side the scooter leans to (either foot).
+The legs work on ``roll_e = phi - atan(v r / g)``, the lean beyond the turn being ridden (``r`` the
+measured yaw rate): that is the part a foot has to carry.
+- slowing below ``v_foot_ready``, the rider takes the foot on the side of the lean off the deck and
+  holds it ``foot_clearance`` above the ground, and keeps the lean at least ``foot_side_lean``
+  toward it, more so nearer ``v_foot_down`` (so the lean cannot drift to the other side);
+- below ``v_foot_down`` (or at once, below ``v_foot_up``, when the roll runs away from its
+  reference by ``rescue_roll``) the foot reaches for the ground: a real contact (normal force only:
+  the rider steps along). On touching it the leg catches the deck at its lean and sets it on
+  ``stand_lean`` toward the foot (the scooter stands tilted onto the foot, as a rider's does when
+  standing with one foot down). A foot only pushes: should the deck tip the other way by
+  ``switch_roll``, the other foot goes down;
+- on the foot the handlebar follows the kinematic demand; from ``v_balance`` up the roll feedback
+  fades in, with the lean the leg holds as its reference, but only while the foot carries no
+  weight (on the ground the foot holds the lean, and steering would only turn the scooter);
+- starting again (above ``v_lift`` while accelerating, or above ``v_foot_up``) the leg pushes off:
+  it sets the deck upright (to ``lift_lean``) on two first-order lags no faster than the inverted
+  pendulum, so the deck does not run ahead of it; above ``v_foot_up`` the foot lifts and the roll
+  loop takes over without a step: the hand-over offset ``e`` starts from the reference it had on
+  the foot (or, if the foot never found the ground, from the roll and roll rate of that moment) and
+  decays to zero (critically damped at ``handover_omega``); the feedback's share rises at
+  ``1 / handover_ramp`` per second.
+The rider stands upright on the deck throughout (the ``rider_lean`` servo holds zero).
 """
 
 from __future__ import annotations
@@ -30,6 +57,11 @@ from ecas_mj.sim import constants as C
 from ecas_mj.types import Command
 
 G = 9.81  # m/s^2
+
+# phases of the rider's balance
+RIDE = 0  # both feet on the deck (one may be held ready above the ground): the roll loop balances
+DOWN = 1  # a support foot on (or going to) the ground
+LIFT = 2  # pushing off the foot: the leg sets the deck upright before the foot lifts
 
 
 @dataclass(frozen=True)
@@ -63,13 +95,41 @@ class LowLevelConfig:
     roll_max: float = 0.45  # rad, largest desired lean
     steer_max: float = 0.6  # rad, handlebar angle limit (the servo's ctrlrange)
     steer_rate_max: float = 4.0  # rad/s, handlebar rate limit
+    brake_anticipation: float = 0.4  # s, while braking the desired lean is that of the speed this far ahead
+    brake_free_lean: float = 0.08  # rad, braking is not limited below this lean
+    v_stand_up: float = 2.5  # m/s, a deeper lean must be gone before the speed falls to this
+    stand_up_rate: float = 0.2  # rad/s, how fast the rider steers out of a lean while braking (conservative)
+    lean_brake_min: float = 0.5  # m/s^2, braking allowed in any lean
     # foot down (below walking pace)
     v_foot_down: float = 1.0  # m/s, put the foot down below this speed
     v_foot_up: float = 1.6  # m/s, lift it above this speed
-    foot_lean: float = -0.07  # rad, rider lean over the support foot (negative = right)
+    v_foot_ready: float = 1.6  # m/s, slowing below this, hold the foot on the lean side just above the ground
+    v_lift: float = 0.3  # m/s, accelerating above this, the leg pushes the deck upright for the lift
+    v_balance: float = 0.8  # m/s, on the foot, the roll feedback fades in from this speed to v_foot_up
+    v_lift_latest: float = 2.0  # m/s, the foot lifts at this speed even if the deck is not yet upright
+    slowing_accel: float = -0.2  # m/s^2, an acceleration demand below this counts as slowing down
+    foot_clearance: float = 0.04  # m, height of the held-ready foot above the ground
+    foot_side_lean: float = 0.02  # rad, least lean toward the held-ready foot
+    side_lean_rate: float = 0.2  # rad/s, how fast that least lean is brought in
+    side_preview: float = 0.2  # s, the lean side is that of roll + side_preview * roll rate
+    rescue_roll: float = 0.12  # rad, below v_foot_up a roll error this large and growing puts the foot down at once
+    stand_lean: float = 0.04  # rad, the deck's lean onto the support foot when standing
+    lift_lean: float = 0.0  # rad, the deck lean toward the foot at lift-off (the extended leg's own mass
+    #   then still puts the centre of mass about 0.01 rad toward the foot, which its retraction removes)
+    catch_roll_max: float = 0.25  # rad, the largest lean the leg catches the deck at
+    turn_lean_tau: float = 0.1  # s, filter of the turn's lean atan(v r / g) the legs add to theirs
+    switch_roll: float = 0.015  # rad, on a foot, a lean this far to the other side and growing puts the other foot down
+    stand_tau: float = 0.35  # s, time constant of the leg's moves of the deck's lean; a foot only pushes, so
+    #   this is no faster than the inverted pendulum's own sqrt(h / g) = 0.32 s (the deck never runs ahead)
+    stand_tau_start: float = 0.1  # s, a first lag before it, so that each move starts at zero rate
+    stand_tol: float = 0.003  # rad, the foot lifts once the deck is this close to lift_lean
     foot_preload: float = 0.0  # m, support-leg extension past ground contact
+    foot_reach: float = 0.01  # m, how far past the ground a foot going down reaches for it
+    foot_touch: float = 0.001  # m, a foot this close to the ground has touched it
     lean_rate_max: float = 0.5  # rad/s, how fast the rider shifts the lean
     foot_rate_max: float = 1.0  # m/s, how fast the support leg extends or retracts (0.25 m in 0.25 s)
+    handover_omega: float = 8.0  # rad/s, decay of the roll reference from the lift-off roll to phi_d
+    handover_ramp: float = 0.15  # s, time for the roll feedback's share to go from 0 to 1 (or back)
 
 
 class LowLevelController:
@@ -86,10 +146,28 @@ class LowLevelController:
         self.v_ref = 0.0
         self.steer_cmd = 0.0
         self.lean_cmd = 0.0
-        self.foot_cmd = 0.0
-        self.foot_down = False
+        self.foot_cmd = 0.0  # m, right support leg
+        self.foot_cmd_left = 0.0  # m, left support leg
+        self.phase = RIDE
+        self.side = 0  # support (or held-ready) foot: -1 right, +1 left, 0 none
+        self.ready = False  # in RIDE: a foot is held just above the ground
+        self.side_lean = 0.0  # rad, the least lean toward the ready foot now (rate-limited)
+        self.stand_roll = 0.0  # rad, the deck roll the support leg holds now
+        self.stand_to = 0.0  # rad, where the leg moves it
+        self.stand_mid = 0.0  # rad, state of the first lag of that move
+        self.stand_rate = 0.0  # rad/s, rate of stand_roll
+        self.turn_lean = 0.0  # rad, atan(lateral acceleration / g) of the turn being ridden (filtered)
+        self.planted = False  # the support foot has touched the ground since it went down
+        self.handover = 0.0  # rad, offset of the roll reference from phi_d (hand-over from the foot)
+        self.handover_rate = 0.0  # rad/s
+        self.feedback_weight = 1.0  # 0..1, share of the roll feedback in the handlebar angle
         self.last_motor_torque = 0.0  # N m, for logs
         self.last_brake_torque = 0.0  # N m, total demanded
+
+    @property
+    def foot_down(self) -> bool:
+        """True while a support foot is on (or going to) the ground."""
+        return self.phase != RIDE
 
     def _bind(self, world) -> None:
         d = world.data
@@ -98,7 +176,29 @@ class LowLevelController:
         self.steer_cmd = float(d.qpos[world.q_steer])
         self.lean_cmd = float(d.qpos[world.q_lean])
         self.foot_cmd = float(d.qpos[world.q_foot])
-        self.foot_down = self.foot_cmd > 0.5 * world.foot_ground_extension(0.0)
+        self.foot_cmd_left = float(d.qpos[world.q_foot_left])
+        self.phase, self.side, self.ready = RIDE, 0, False
+        self.feedback_weight = 1.0
+        if self.foot_cmd > 0.5 * world.foot_ground_extension(self.lean_cmd, 0.0, -1):
+            self.phase, self.side = DOWN, -1
+        elif self.foot_cmd_left > 0.5 * world.foot_ground_extension(self.lean_cmd, 0.0, 1):
+            self.phase, self.side = DOWN, 1
+        if self.phase == DOWN:
+            self.feedback_weight = 0.0
+            self._start_stand(world.ego_state().roll, self.side * self.config.stand_lean)
+        self.planted = self.phase == DOWN
+        self.turn_lean = 0.0
+        self.handover = self.handover_rate = 0.0
+        self.side_lean = 0.0
+
+    def _lean_side(self, roll: float, roll_rate: float, kappa: float) -> int:
+        """The side the scooter leans to (+1 left, -1 right): by the previewed roll, else the turn, else right."""
+        pred = roll + self.config.side_preview * roll_rate
+        if abs(pred) > 0.005:
+            return 1 if pred > 0 else -1
+        if kappa != 0.0:
+            return 1 if kappa > 0 else -1
+        return -1
 
     def apply(self, world, command: Command) -> None:
         """Set ``world.data.ctrl`` for this physics step from the held ``command``."""
@@ -115,6 +215,12 @@ class LowLevelController:
         roll = -math.atan2(2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy))
         roll_rate = -qvel[v0 + 3]  # body-x angular velocity, positive = leaning further left
         v = qvel[v0] * math.cos(yaw) + qvel[v0 + 1] * math.sin(yaw)
+        yaw_rate = (2 * (qx * qz - w * qy) * qvel[v0 + 3] + 2 * (qy * qz + w * qx) * qvel[v0 + 4]
+                    + (1 - 2 * (qx * qx + qy * qy)) * qvel[v0 + 5])  # world z of the body angular velocity
+        # the lean that balances the turn being ridden (the rider feels the lateral acceleration)
+        turn_lean = math.atan(v * yaw_rate / G)
+        self.turn_lean += (turn_lean - self.turn_lean) * dt / cfg.turn_lean_tau
+        roll_e = roll - self.turn_lean  # the lean the support foot has to carry
 
         # --- speed loop ------------------------------------------------------------------------
         if command.speed is None:
@@ -131,7 +237,14 @@ class LowLevelController:
             else:
                 a_d = rate if gap > 0 else -rate
                 self.v_ref += a_d * dt
-        a_d = max(a_d, -cfg.max_decel)
+        a_demand = a_d
+        a_lim = cfg.max_decel
+        excess = abs(roll) - cfg.brake_free_lean
+        if excess > 0.0 and self.phase == RIDE:
+            a_lim = min(a_lim, max((v - cfg.v_stand_up) * cfg.stand_up_rate / excess, cfg.lean_brake_min))
+        if a_d < -a_lim:
+            self.v_ref -= (a_d + a_lim) * dt  # undo the part of this step's integration beyond the limit
+            a_d = -a_lim
         lo, hi = v - cfg.ref_lead_max, v + cfg.ref_lead_max
         self.v_ref = min(max(self.v_ref, lo, 0.0), hi, cfg.v_max)
         force = cfg.mass * (a_d + cfg.speed_kp * (self.v_ref - v))
@@ -162,36 +275,150 @@ class LowLevelController:
             ctrl[world.act_rear_brake] = min(rear / (cfg.brake_kv * max(abs(omega_rear), 1e-3)), 1.0)
             self.last_motor_torque, self.last_brake_torque = 0.0, front + rear
 
-        # --- foot: hysteresis on speed --------------------------------------------------------
-        if self.foot_down and v > cfg.v_foot_up:
-            self.foot_down = False
-        elif not self.foot_down and v < cfg.v_foot_down:
-            self.foot_down = True
-
-        # --- handlebar -------------------------------------------------------------------------
+        # --- the roll loop's reference ----------------------------------------------------------
         L = cfg.wheelbase
         kappa = math.tan(command.steer) / L
         delta = math.atan(L * kappa)
-        if self.foot_down:
-            lean_target = cfg.foot_lean
+        # braking: the lean of the speed brake_anticipation ahead, at the demanded deceleration
+        v_a = max(v + min(a_demand, 0.0) * cfg.brake_anticipation, 0.0)
+        phi_d = math.atan(v_a * v_a * kappa / G)
+        phi_d = min(max(phi_d, -cfg.roll_max), cfg.roll_max)
+        # the least lean toward a held-ready foot: it grows as the speed falls to v_foot_down, and is
+        # brought in and out at a limited rate
+        side_lean = 0.0
+        if self.phase == RIDE and self.ready:
+            closeness = (cfg.v_foot_ready - v) / (cfg.v_foot_ready - cfg.v_foot_down)
+            side_lean = cfg.foot_side_lean * min(max(closeness, 0.0), 1.0)
+        smax = cfg.side_lean_rate * dt
+        if side_lean != self.side_lean:
+            self.side_lean += min(max(side_lean - self.side_lean, -smax), smax)
+        if self.side != 0 and self.side_lean > 0.0:
+            phi_d = self.side * max(self.side * phi_d, self.side_lean)
+
+        # --- feet: which phase (the legs work on roll_e, the lean beyond the turn's) ---------------
+        slowing = a_d < cfg.slowing_accel
+        phase = self.phase
+        if phase == RIDE:
+            err = roll - phi_d - self.handover
+            runaway = v < cfg.v_foot_up and abs(err) > cfg.rescue_roll and err * roll_rate > 0.0
+            if v < cfg.v_foot_down or runaway:
+                if runaway:
+                    side = 1 if roll > 0 else -1
+                elif self.ready:
+                    side = self.side
+                else:
+                    side = self._lean_side(roll, roll_rate, kappa)
+                # the foot reaches for the ground; the leg catches the deck at its lean on touching it
+                self.phase, self.side, self.ready, self.planted = DOWN, side, False, False
+            elif v < cfg.v_foot_ready and slowing:
+                lean_side = self._lean_side(roll, roll_rate, kappa)
+                if not self.ready:
+                    self.ready, self.side = True, lean_side
+                elif lean_side != self.side and abs(roll) > 2.0 * cfg.foot_side_lean:
+                    self.side = lean_side  # the lean went over: hold the other foot ready
+            elif self.ready and (a_d >= 0.0 or v > cfg.v_foot_up):
+                self.ready = False  # not slowing down any more: the foot back on the deck
+        elif v < cfg.v_foot_up and self._tipping_away(roll, roll_e, roll_rate):
+            # the deck tips away from the support foot (a foot only pushes): put the other one down
+            self.phase, self.side, self.planted = DOWN, -self.side, False
+        elif phase == DOWN:
+            if self.planted and (v > cfg.v_foot_up or (v > cfg.v_lift and a_d > 0.0)):
+                # push off: the leg sets the deck upright (its load goes), then the foot lifts
+                self.phase = LIFT
+                self._start_stand(self.stand_roll, self.side * cfg.lift_lean)
+            elif v > cfg.v_foot_up:
+                # fast again before the foot found the ground: the roll loop takes over from now
+                self.phase, self.ready = RIDE, False
+                self.handover, self.handover_rate = roll - phi_d, roll_rate
+        elif phase == LIFT:
+            if v < cfg.v_lift or slowing:
+                self.phase = DOWN
+                self._start_stand(self.stand_roll, self.side * cfg.stand_lean)
+            elif v > cfg.v_foot_up and (abs(self.stand_roll - self.stand_to) < cfg.stand_tol or v > cfg.v_lift_latest):
+                # lift-off: the roll loop goes on from the reference it had on the foot
+                self.phase, self.ready = RIDE, False
+                self.handover = self.turn_lean + self.stand_roll - phi_d
+                self.handover_rate = self.stand_rate
+
+        # --- support leg: the lean it holds ----------------------------------------------------------
+        foot_ext = 0.0
+        if self.phase != RIDE and not self.planted:
+            # reaching for the ground at the present lean; the leg takes the deck once the foot is on it
+            foot_ext = world.foot_ground_extension(self.lean_cmd, roll, self.side) + cfg.foot_reach
+            foot = world.geom_support_foot_left if self.side > 0 else world.geom_support_foot
+            if d.geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
+                self.planted = True
+                s = self.side
+                self._start_stand(s * min(max(s * roll_e, 0.0), cfg.catch_roll_max), s * cfg.stand_lean)
+        elif self.phase != RIDE:
+            # the lean it holds beyond the turn's: two first-order lags toward stand_to
+            self.stand_mid += (self.stand_to - self.stand_mid) * dt / cfg.stand_tau_start
+            self.stand_rate = (self.stand_mid - self.stand_roll) / cfg.stand_tau
+            self.stand_roll += self.stand_rate * dt
+            foot_ext = world.foot_ground_extension(self.lean_cmd, self.stand_roll + self.turn_lean, self.side)
+            foot_ext += cfg.foot_preload
+        elif self.ready:
+            foot_ext = world.foot_ground_extension(float(qpos[world.q_lean]), roll, self.side)
+            foot_ext = max(foot_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+
+        # --- handlebar: kinematic demand + roll feedback ------------------------------------------
+        if self.handover != 0.0 or self.handover_rate != 0.0:
+            wn_h = cfg.handover_omega
+            self.handover_rate += (-2.0 * wn_h * self.handover_rate - wn_h * wn_h * self.handover) * dt
+            self.handover += self.handover_rate * dt
+            if abs(self.handover) < 1e-7 and abs(self.handover_rate) < 1e-6:
+                self.handover = self.handover_rate = 0.0  # decayed: the plain roll loop again
+        if self.phase == RIDE:
+            w_target = 1.0
+            phi_r, phi_r_rate = phi_d + self.handover, self.handover_rate
         else:
-            lean_target = 0.0
+            # on (or reaching for) the foot the rider steers along the lean the leg holds (toward the
+            # foot), the more the faster, but only while the foot carries no weight (on the ground
+            # the foot holds the lean; steering would only turn the scooter)
+            w_target = min(max((v - cfg.v_balance) / (cfg.v_foot_up - cfg.v_balance), 0.0), 1.0)
+            foot = world.geom_support_foot_left if self.side > 0 else world.geom_support_foot
+            if d.geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
+                w_target = 0.0
+            if self.planted:
+                phi_r, phi_r_rate = self.turn_lean + self.stand_roll, self.stand_rate
+            else:
+                phi_r, phi_r_rate = self.turn_lean + self.side * cfg.stand_lean, 0.0
+        ramp = dt / cfg.handover_ramp
+        if w_target != self.feedback_weight:
+            self.feedback_weight += min(max(w_target - self.feedback_weight, -ramp), ramp)
+        if self.feedback_weight > 0.0:
             vs = max(v, cfg.v_schedule_min)
-            phi_d = math.atan(v * v * kappa / G)
-            phi_d = min(max(phi_d, -cfg.roll_max), cfg.roll_max)
             h, wn, zeta = cfg.com_height, cfg.roll_omega, cfg.roll_zeta
             gain = L / (vs * vs)
-            delta += gain * ((G + h * wn * wn) * (roll - phi_d) + 2.0 * zeta * wn * h * roll_rate)
+            fb = gain * ((G + h * wn * wn) * (roll - phi_r) + 2.0 * zeta * wn * h * (roll_rate - phi_r_rate))
+            delta += self.feedback_weight * fb
         delta = min(max(delta, -cfg.steer_max), cfg.steer_max)
         dmax = cfg.steer_rate_max * dt
         self.steer_cmd += min(max(delta - self.steer_cmd, -dmax), dmax)
         ctrl[world.act_steer] = self.steer_cmd
 
-        # --- rider lean and support leg --------------------------------------------------------
+        # --- rider (upright on the deck) and support legs ----------------------------------------
         lmax = cfg.lean_rate_max * dt
-        self.lean_cmd += min(max(lean_target - self.lean_cmd, -lmax), lmax)
+        if self.lean_cmd != 0.0:
+            self.lean_cmd += min(max(-self.lean_cmd, -lmax), lmax)
         ctrl[world.act_lean] = self.lean_cmd
-        foot_target = world.foot_ground_extension(self.lean_cmd) + cfg.foot_preload if self.foot_down else 0.0
+        right, left = (0.0, foot_ext) if self.side > 0 else (foot_ext, 0.0)
         fmax = cfg.foot_rate_max * dt
-        self.foot_cmd += min(max(foot_target - self.foot_cmd, -fmax), fmax)
+        if right != self.foot_cmd:
+            self.foot_cmd += min(max(right - self.foot_cmd, -fmax), fmax)
+        if left != self.foot_cmd_left:
+            self.foot_cmd_left += min(max(left - self.foot_cmd_left, -fmax), fmax)
         ctrl[world.act_foot] = self.foot_cmd
+        ctrl[world.act_foot_left] = self.foot_cmd_left
+
+    def _tipping_away(self, roll: float, roll_e: float, roll_rate: float) -> bool:
+        """True if the deck leans to the other side of the support foot and, beyond the turn's lean,
+        away from it by switch_roll, and keeps going."""
+        s = self.side
+        return s * roll < 0.0 and s * roll_e < -self.config.switch_roll and s * roll_rate < 0.0
+
+    def _start_stand(self, roll_from: float, roll_to: float) -> None:
+        """Move the deck roll the support leg holds from ``roll_from`` toward ``roll_to`` [rad]."""
+        self.stand_roll = self.stand_mid = roll_from
+        self.stand_to = roll_to
+        self.stand_rate = 0.0

@@ -45,8 +45,9 @@ class WorldConfig:
     ground_margin: float = 10.0  # m of floor beyond the drivable area's bounding box
     pedestrian: PedestrianConfig = field(default_factory=PedestrianConfig)
     offscreen_size: tuple[int, int] = (1280, 720)  # px, largest frame a Renderer may ask for
-    foot_down_below: float = 1.0  # m/s, reset_scooter puts the foot on the ground below this speed
-    foot_lean: float = -0.07  # rad, rider lean (negative = right, over the support foot) with the foot down
+    foot_down_below: float = 1.0  # m/s, reset_scooter puts the (right) foot on the ground below this speed
+    foot_lean: float = 0.0  # rad, rider lean on the deck with the foot down at reset (negative = right)
+    foot_roll: float = -0.04  # rad, deck lean onto the right foot at reset (LowLevelConfig.stand_lean, negative = right)
     foot_preload: float = 0.0  # m, extension of the support leg past first ground contact
 
 
@@ -208,7 +209,8 @@ class World:
         self.body_frame = int(m.body(P).id)
         self.body_deck = int(m.body(P + C.DECK).id)
         self.body_rider = int(m.body(P + C.RIDER).id)
-        self.body_leg = int(m.body(P + C.SUPPORT_LEG).id)
+        self.body_leg = int(m.body(P + C.SUPPORT_LEG).id)  # right (rear) shank and foot
+        self.body_leg_left = int(m.body(P + C.SUPPORT_LEG_LEFT).id)  # left (front) shank and foot
 
         def jq(name):
             return int(m.joint(P + name).qposadr[0])
@@ -218,7 +220,8 @@ class World:
 
         self.q_steer, self.v_steer = jq(C.STEER_JOINT), jv(C.STEER_JOINT)
         self.q_lean, self.v_lean = jq(C.LEAN_JOINT), jv(C.LEAN_JOINT)
-        self.q_foot, self.v_foot = jq(C.FOOT_JOINT), jv(C.FOOT_JOINT)
+        self.q_foot, self.v_foot = jq(C.FOOT_JOINT), jv(C.FOOT_JOINT)  # right foot
+        self.q_foot_left, self.v_foot_left = jq(C.FOOT_LEFT_JOINT), jv(C.FOOT_LEFT_JOINT)
         self.q_front, self.v_front = jq(C.FRONT_WHEEL), jv(C.FRONT_WHEEL)
         self.q_rear, self.v_rear = jq(C.REAR_WHEEL), jv(C.REAR_WHEEL)
         self.act_motor = int(m.actuator(P + C.ACT_MOTOR).id)
@@ -226,8 +229,10 @@ class World:
         self.act_rear_brake = int(m.actuator(P + C.ACT_REAR_BRAKE).id)
         self.act_steer = int(m.actuator(P + C.ACT_STEER).id)
         self.act_lean = int(m.actuator(P + C.ACT_LEAN).id)
-        self.act_foot = int(m.actuator(P + C.ACT_FOOT).id)
-        self.geom_support_foot = int(m.geom(P + C.SUPPORT_FOOT_GEOM).id)
+        self.act_foot = int(m.actuator(P + C.ACT_FOOT).id)  # right foot
+        self.act_foot_left = int(m.actuator(P + C.ACT_FOOT_LEFT).id)
+        self.geom_support_foot = int(m.geom(P + C.SUPPORT_FOOT_GEOM).id)  # right foot
+        self.geom_support_foot_left = int(m.geom(P + C.SUPPORT_FOOT_LEFT_GEOM).id)
         self.geom_floor = int(m.geom("floor").id)
         # geoms of the scooter and the rider (bodies in the scooter's subtree)
         scooter_bodies = {b for b in range(m.nbody) if self._in_subtree(b, self.body_frame)}
@@ -258,21 +263,41 @@ class World:
         mujoco.mj_step(self.model, self.data)
 
     # --- scooter -----------------------------------------------------------------------------------
-    def foot_ground_extension(self, lean: float) -> float:
-        """Support-leg extension [m] that puts the foot on the ground, scooter upright, rider lean [rad]."""
-        # rider_lean turns about -x (positive = left): the rider frame's z of a rider-frame vector v
-        # is v_y * sin(-lean)... written out for the rotation by -lean about +x
-        s, c = math.sin(-lean), math.cos(-lean)
-        p0, a = C.FOOT_CENTRE_0, C.FOOT_AXIS
+    def foot_ground_extension(self, lean: float, roll: float = 0.0, side: int = -1) -> float:
+        """Support-leg extension [m] that puts a foot on the ground.
+
+        ``lean`` [rad] is the rider's lean on the deck, ``roll`` [rad] the deck's (both positive =
+        left); ``side`` -1 is the right (rear) foot, +1 the left (front) foot. The deck rolls about
+        the tyres' contact line, where the rider frame's origin is ``RIDER_HINGE_HEIGHT`` up.
+        """
+        # roll and rider_lean both turn about -x (positive = left): a rider-frame vector v has the
+        # world height v_y sin(-(roll + lean)) + v_z cos(roll + lean)
+        tilt = roll + lean
+        s, c = math.sin(-tilt), math.cos(tilt)
+        p0, a = (C.FOOT_LEFT_CENTRE_0, C.FOOT_LEFT_AXIS) if side > 0 else (C.FOOT_CENTRE_0, C.FOOT_AXIS)
         z0 = p0[1] * s + p0[2] * c
         za = a[1] * s + a[2] * c
-        return (C.FOOT_RADIUS - C.RIDER_HINGE_HEIGHT - z0) / za
+        return (C.FOOT_RADIUS - C.RIDER_HINGE_HEIGHT * math.cos(roll) - z0) / za
+
+    def foot_load(self, side: int = -1) -> float:
+        """Normal force [N] of the floor on a support foot now (``side`` -1 right, +1 left; 0 if in the air)."""
+        m, d = self.model, self.data
+        foot = self.geom_support_foot_left if side > 0 else self.geom_support_foot
+        total = 0.0
+        force = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {int(c.geom1), int(c.geom2)} == {foot, self.geom_floor}:
+                mujoco.mj_contactForce(m, d, i, force)
+                total += float(force[0])
+        return total
 
     def reset_scooter(self, x: float, y: float, yaw: float, speed: float = 0.0, foot_down: bool | None = None) -> None:
-        """Put the scooter upright at rear-axle point (x, y) [m], heading yaw [rad], forward speed [m/s].
+        """Put the scooter at rear-axle point (x, y) [m], heading yaw [rad], forward speed [m/s].
 
         Resets the scooter's joints, velocities and controls and the time to 0; pedestrians keep their poses.
-        ``foot_down`` None: the support foot is on the ground when ``speed < config.foot_down_below``.
+        ``foot_down`` None: the right support foot is on the ground when ``speed < config.foot_down_below``.
+        With the foot down the scooter stands leaning ``config.foot_roll`` onto it; otherwise upright.
         """
         m, d = self.model, self.data
         mocap_pos, mocap_quat = d.mocap_pos.copy(), d.mocap_quat.copy()
@@ -281,15 +306,22 @@ class World:
         if foot_down is None:
             foot_down = speed < self.config.foot_down_below
         q = self.qadr_root
-        d.qpos[q : q + 3] = [x, y, 0.0]
-        d.qpos[q + 3 : q + 7] = _yaw_quat(yaw)
+        roll = self.config.foot_roll if foot_down else 0.0
+        # heading, then the roll about the tyres' contact line (positive = left = about -x)
+        cz, sz = math.cos(yaw / 2), math.sin(yaw / 2)
+        cx, sx = math.cos(-roll / 2), math.sin(-roll / 2)
+        qw, qx, qy, qz = cz * cx, cz * sx, sz * sx, sz * cx
+        d.qpos[q + 3 : q + 7] = [qw, qx, qy, qz]
+        # the frame sits on the ground under the rear axle: place it so that the axle is over (x, y)
+        r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
+        d.qpos[q : q + 3] = [x - C.WHEEL_RADIUS * r02, y - C.WHEEL_RADIUS * r12, 0.0]
         v = self.vadr_root
         d.qvel[v : v + 3] = [speed * math.cos(yaw), speed * math.sin(yaw), 0.0]
         d.qvel[self.v_front] = d.qvel[self.v_rear] = speed / C.WHEEL_RADIUS
         if foot_down:
             lean = self.config.foot_lean
             d.qpos[self.q_lean] = lean
-            d.qpos[self.q_foot] = self.foot_ground_extension(lean)
+            d.qpos[self.q_foot] = self.foot_ground_extension(lean, roll, -1)
             d.ctrl[self.act_lean] = lean
             d.ctrl[self.act_foot] = d.qpos[self.q_foot] + self.config.foot_preload
         mujoco.mj_forward(m, d)
@@ -325,7 +357,7 @@ class World:
         return -math.atan2(2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy))
 
     def fallen(self, max_roll: float = math.radians(50)) -> bool:
-        """True if the scooter lies over (|roll| > max_roll) or the rider's body other than the foot touches the ground."""
+        """True if the scooter lies over (|roll| > max_roll) or the rider's body other than the feet touches the ground."""
         if abs(self.roll()) > max_roll:
             return True
         d = self.data

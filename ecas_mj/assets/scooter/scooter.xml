@@ -93,13 +93,13 @@
 
       <!-- the rider stands on the deck top (z 0.05 in the deck frame), feet one behind the other -->
       <body name="rider" pos="0.33 0 0.05">
-        <!-- 70.7 kg: head, trunk, arms, front leg and rear thigh (de Leva 1996), 1.75 m stature -->
-        <inertial pos="0.0589 0.0015 1.0022" mass="70.725" fullinertia="9.9327 9.889 1.3276 -0.1079 -0.22391 0.10113"/>
+        <!-- 66.45 kg: head, trunk, arms and both thighs (de Leva 1996), 1.75 m stature -->
+        <inertial pos="0.0548 -0.0008 1.0524" mass="66.450" fullinertia="7.0576 6.9961 1.2921 -0.097348 -0.44738 -0.023093"/>
         <!-- sideways lean of the whole body over the feet (ankles, knees, hips), positive = left -->
         <joint name="rider_lean" type="hinge" axis="-1 0 0" range="-0.3 0.3" damping="5"/>
         <geom name="torso_collision" class="rider_collision" type="capsule" fromto="0.08 0 1.36 -0.01 0 0.92" size="0.15"/>
         <geom name="head_collision" class="rider_collision" type="sphere" pos="0.10 0 1.60" size="0.10"/>
-        <geom name="front_leg_collision" class="rider_collision" type="capsule" fromto="0.02 0.09 0.84 0.11 0.03 0.10" size="0.06"/>
+        <geom name="front_thigh_collision" class="rider_collision" type="capsule" fromto="0.02 0.09 0.84 0.14 0.05 0.50" size="0.065"/>
         <geom name="rear_thigh_collision" class="rider_collision" type="capsule" fromto="-0.03 -0.09 0.84 -0.07 -0.06 0.50" size="0.065"/>
         <geom name="arm_left_collision" class="rider_collision" type="capsule" fromto="0.08 0.18 1.40 0.335 0.21 0.92" size="0.045"/>
         <geom name="arm_right_collision" class="rider_collision" type="capsule" fromto="0.08 -0.18 1.40 0.335 -0.21 0.92" size="0.045"/>
@@ -116,11 +116,11 @@
         <geom name="forearm_right" class="skin" type="capsule" fromto="0.19 -0.24 1.14 0.335 -0.21 0.92" size="0.035"/>
         <geom name="hand_right" class="skin" type="sphere" pos="0.355 -0.20 0.89" size="0.04"/>
         <geom name="thigh_left" class="trousers" type="capsule" fromto="0.02 0.09 0.88 0.14 0.05 0.48" size="0.07"/>
-        <geom name="shank_left" class="trousers" type="capsule" fromto="0.14 0.05 0.48 0.10 0.03 0.08" size="0.05"/>
-        <geom name="foot_left" class="visual" type="box" pos="0.13 0.03 0.035" size="0.13 0.045 0.035" rgba="0.9 0.9 0.9 1"/>
         <geom name="thigh_right" class="trousers" type="capsule" fromto="-0.03 -0.09 0.88 -0.07 -0.06 0.48" size="0.07"/>
 
-        <!-- the rear (right) shank and foot: lowered along the leg to the ground below walking pace -->
+        <!-- either foot can go down (the one on the side of the lean): each shank and foot slides down
+             and out along its leg to the ground below walking pace -->
+        <!-- the rear (right) shank and foot -->
         <body name="support_leg">
           <inertial pos="-0.09 -0.0476 0.2249" mass="4.275" fullinertia="0.093296 0.098622 0.011134 0.00020596 -0.0040163 0.0039595"/>
           <joint name="foot_down" type="slide" axis="0 -0.819152 -0.573576" range="0 0.32" damping="20"/>
@@ -129,6 +129,15 @@
           <!-- the shank reaches up into the thigh, so the extended leg shows no gap at the knee -->
           <geom name="shank_right" class="trousers" type="capsule" fromto="-0.07 -0.06 0.72 -0.11 -0.04 0.08" size="0.05"/>
           <geom name="foot_right" class="visual" type="box" pos="-0.09 -0.04 0.035" size="0.13 0.045 0.035" rgba="0.9 0.9 0.9 1"/>
+        </body>
+        <!-- the front (left) shank and foot -->
+        <body name="support_leg_left">
+          <inertial pos="0.1262 0.0438 0.2249" mass="4.275" fullinertia="0.093147 0.098448 0.010838 -5.7697e-05 -0.0020355 -0.0019794"/>
+          <joint name="foot_down_left" type="slide" axis="0 0.819152 -0.573576" range="0 0.32" damping="20"/>
+          <geom name="support_shank_left_collision" class="rider_collision" type="capsule" fromto="0.14 0.05 0.48 0.11 0.04 0.12" size="0.05"/>
+          <geom name="support_foot_left" class="foot" pos="0.11 0.05 0.045"/>
+          <geom name="shank_left" class="trousers" type="capsule" fromto="0.14 0.05 0.72 0.11 0.04 0.08" size="0.05"/>
+          <geom name="foot_left" class="visual" type="box" pos="0.13 0.04 0.035" size="0.13 0.045 0.035" rgba="0.9 0.9 0.9 1"/>
         </body>
       </body>
     </body>
@@ -139,6 +148,7 @@
     <exclude name="deck_front_wheel" body1="deck" body2="front_wheel"/>
     <exclude name="fork_rider" body1="fork" body2="rider"/>
     <exclude name="deck_support_leg" body1="deck" body2="support_leg"/>
+    <exclude name="deck_support_leg_left" body1="deck" body2="support_leg_left"/>
   </contact>
 
   <actuator>
@@ -151,12 +161,13 @@
     <position name="steer" joint="steer" kp="150" kv="6" ctrlrange="-0.6 0.6" forcerange="-40 40"/>
     <!-- the rider's sideways lean [rad] -->
     <position name="rider_lean" joint="rider_lean" kp="3000" kv="250" ctrlrange="-0.25 0.25" forcerange="-600 600"/>
-    <!-- the support leg's extension [m] -->
-    <position name="foot_down" joint="foot_down" kp="60000" kv="2000" ctrlrange="0 0.32" forcerange="-1500 1500"/>
+    <!-- the support legs' extensions [m], right (rear) and left (front) foot -->
+    <position name="foot_down" joint="foot_down" kp="60000" kv="6000" ctrlrange="0 0.32" forcerange="-1500 1500"/>
+    <position name="foot_down_left" joint="foot_down_left" kp="60000" kv="6000" ctrlrange="0 0.32" forcerange="-1500 1500"/>
   </actuator>
 
   <keyframe>
-    <!-- standing still, foot down on the ground -->
-    <key name="home" qpos="0 0 0.11 1 0 0 0  0  0  0  -0.05  0.27" ctrl="0 0 0 0 -0.05 0.27"/>
+    <!-- standing still, right foot down on the ground -->
+    <key name="home" qpos="0 0 0.11 1 0 0 0  0  0  0  -0.05  0.27  0" ctrl="0 0 0 0 -0.05 0.27 0"/>
   </keyframe>
 </mujoco>
