@@ -44,7 +44,48 @@ def run_one(controller: str, path: str, speed: float, plant_kind: str, params, m
 
 def _ms(result) -> str:
     s = result.solve_ms
-    return f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.1f}" if s else ""
+    if not s:
+        return " | "
+    return f"{s['median']:.2f} / {s['p95']:.2f} / {s['max']:.1f} | {s['cpu_median']:.2f} / {s['cpu_p95']:.2f} / {s['cpu_max']:.1f}"
+
+
+def _load() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "?"
+
+
+def plot(traces: dict, paths, out: Path) -> None:
+    """Top row: each path at 3 m/s with the three controllers' tracks; bottom: their cross-track error over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"mpc": "tab:red", "pure-pursuit": "tab:blue", "stanley": "tab:green"}
+    fig, axes = plt.subplots(2, len(paths), figsize=(4.2 * len(paths), 7.5), squeeze=False)
+    for j, path in enumerate(paths):
+        ref = builtin_path(path, 3.0)
+        ax = axes[0, j]
+        ax.plot(ref.xy[:, 0], ref.xy[:, 1], color="0.6", lw=3, label="reference")
+        for c in CONTROLLERS:
+            tr = traces.get((path, 3.0, c))
+            if tr:
+                ax.plot(tr["x"], tr["y"], color=colours[c], lw=1, label=c)
+                axes[1, j].plot(tr["t"], np.array(tr["lateral"]) * 100, color=colours[c], lw=1, label=c)
+        ax.set_aspect("equal")
+        ax.set_title(f"{path}, 3 m/s")
+        ax.set_xlabel("x [m]")
+        axes[1, j].set_xlabel("t [s]")
+        axes[1, j].axhline(0, color="0.6", lw=0.5)
+    axes[0, 0].set_ylabel("y [m]")
+    axes[1, 0].set_ylabel("cross-track error [cm] (left +)")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paths", nargs="*", default=list(PATHS), choices=PATHS)
     ap.add_argument("--skip-solvers", action="store_true", help="only the controller table")
     ap.add_argument("--json", type=Path, default=None, help="write every run's metrics here")
+    ap.add_argument("--plot", type=Path, default=None, help="write a figure of the 3 m/s runs (cross-track error along each path)")
     args = ap.parse_args(argv)
 
     params = load_vehicle_params()
@@ -61,18 +103,21 @@ def main(argv: list[str] | None = None) -> int:
     records = []
     cmd = "python benchmarks/tracking.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
-    print(f"<!-- {cmd.strip()} | {time.strftime('%Y-%m-%d %H:%M %Z')} | commit {commit} | {platform.processor() or platform.machine()} -->")
+    print(f"<!-- {cmd.strip()} | {time.strftime('%Y-%m-%d %H:%M %Z')} | commit {commit} | {platform.processor() or platform.machine()} "
+          f"| load average at start {_load()} -->")
     print(f"Plant: {args.plant}; vehicle parameters {params}; MPC solver {mpc_config.solver}, "
           f"horizon {mpc_config.horizon} x {mpc_config.dt} s.\n")
-    print("| path | speed [m/s] | controller | cross-track RMS [m] | cross-track max [m] | heading RMS [rad] | speed RMS [m/s] | completed | solve ms median / p95 / max |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| path | speed [m/s] | controller | cross-track RMS [m] | cross-track max [m] | heading RMS [rad] | speed RMS [m/s] | completed | solve wall ms median / p95 / max | solve CPU ms median / p95 / max |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     best_ok = []
+    traces = {}
     for path in args.paths:
         for speed in SPEEDS:
             row = {}
             for controller in CONTROLLERS:
                 r, wall = run_one(controller, path, speed, args.plant, params, mpc_config)
                 row[controller] = r
+                traces[(path, speed, controller)] = r.trajectory
                 records.append({**r.summary(), "wall_s": wall})
                 bold = "**" if controller == "mpc" else ""
                 print(f"| {path} | {speed:.0f} | {controller} | {bold}{r.cross_track_rms_m:.4f}{bold} | {r.cross_track_max_m:.3f} | "
@@ -85,14 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     mpc_rows = [r for r in records if r["controller"] == "mpc"]
     all_ms = [r["solve_ms"] for r in mpc_rows if r["solve_ms"]]
     if all_ms:
-        print(f"MPC ({mpc_config.solver}) over all runs: worst median {max(s['median'] for s in all_ms):.2f} ms, "
-              f"worst p95 {max(s['p95'] for s in all_ms):.2f} ms, fallback steps {sum(r['fallback_steps'] for r in mpc_rows)}")
+        print(f"MPC ({mpc_config.solver}) over all runs: worst median {max(s['median'] for s in all_ms):.2f} ms wall "
+              f"({max(s['cpu_median'] for s in all_ms):.2f} ms CPU), worst p95 {max(s['p95'] for s in all_ms):.2f} ms wall "
+              f"({max(s['cpu_p95'] for s in all_ms):.2f} ms CPU), fallback steps {sum(r['fallback_steps'] for r in mpc_rows)} "
+              f"of {sum(r['steps'] for r in mpc_rows)}; load average now {_load()}")
 
     if not args.skip_solvers:
         print(f"\nSolvers: the MPC at its default horizon ({mpc_config.horizon} x {mpc_config.dt} s) on the {args.plant} plant, "
               "same problem, warm-started; solve time is the wall time of the solver call.\n")
-        print("| solver | path | speed [m/s] | solve ms median | p95 | max | failed / over 50 ms / solves | cross-track RMS [m] |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| solver | path | speed [m/s] | wall ms median / p95 / max | CPU ms median / p95 / max | failed / over 50 ms wall / solves | cross-track RMS [m] |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
         # a generous timeout here, so that slow solves are measured rather than cut off
         for solver in SOLVERS:
             cfg = replace(mpc_config, solver=solver, timeout=1.0)
@@ -101,8 +148,11 @@ def main(argv: list[str] | None = None) -> int:
                 records.append({**r.summary(), "solver": solver, "wall_s": wall})
                 s = r.solve_ms
                 over = int(np.sum(np.array(r.trajectory["solve_ms"]) > 50.0))  # missed the 20 Hz period
-                print(f"| {solver} | {path} | {speed:.0f} | {s['median']:.2f} | {s['p95']:.2f} | {s['max']:.1f} | "
-                      f"{r.fallback_steps} / {over} / {s['n']} | {r.cross_track_rms_m:.4f} |", flush=True)
+                print(f"| {solver} | {path} | {speed:.0f} | {_ms(r)} | {r.fallback_steps} / {over} / {s['n']} | "
+                      f"{r.cross_track_rms_m:.4f}{'' if r.completed else ' (NOT completed: ' + r.reason + ')'} |", flush=True)
+        print(f"\nload average at the end {_load()}")
+    if args.plot:
+        plot(traces, args.paths, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(records, indent=2) + "\n")

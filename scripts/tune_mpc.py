@@ -1,7 +1,8 @@
 """Tune the MPC's cost weights (or a baseline's gains) with Optuna over a tracking suite; write the best config as JSON.
 
 Objective (lower is better), averaged over the suite's runs:
-    cross-track RMS [m] + effort_weight * (steering-rate RMS [rad/s] * 0.1 + jerk RMS [m/s^3] * 0.01)
+    cross-track RMS [m] + 0.2 s * speed RMS [m/s]
+    + effort_weight * (steering-rate RMS [rad/s] * 0.1 + jerk RMS [m/s^3] * 0.01)
     + 1.0 for every run that does not complete, + 0.01 per fallback step
 so the search cannot buy tracking with a twitchy handlebar. The weights are searched on a log scale.
 
@@ -49,20 +50,21 @@ BASELINE_SPACE = {
 }
 SPACE = {
     "w_lateral": (1.0, 500.0),
-    "w_longitudinal": (0.01, 20.0),
+    "w_longitudinal": (0.05, 20.0),
     "w_heading": (0.1, 100.0),
-    "w_speed": (0.01, 20.0),
+    "w_speed": (2.0, 50.0),  # below ~2 a rider knocked off the path would rather stop than steer back
     "w_steer": (1e-5, 0.1),
     "w_steer_rate": (0.002, 2.0),
     "w_jerk": (0.001, 5.0),
     "terminal_factor": (0.1, 50.0),
+    "bias_rate": (0.01, 3.0),
 }
 
 
 def objective_of(results, effort_weight: float) -> float:
     total = 0.0
     for r in results:
-        total += r.cross_track_rms_m
+        total += r.cross_track_rms_m + 0.2 * r.speed_rms_mps
         total += effort_weight * (0.1 * r.effort.get("steer_rate_rms", 0.0) + 0.01 * r.effort.get("jerk_rms", 0.0))
         total += 0.0 if r.completed else 1.0
         total += 0.01 * r.fallback_steps
@@ -105,9 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     # the current defaults are the first trial, so the result is never worse than what ships
     study.enqueue_trial({k: min(max(getattr(base, k), lo), hi) for k, (lo, hi) in space.items()})
 
+    # solve-time timeouts depend on the machine's load, not on the weights: off while searching
+    search_base = replace(base, timeout=1.0) if args.controller == "mpc" else base
+
     def trial_fn(trial: optuna.Trial) -> float:
         values = {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
-        score, results = evaluate(args.controller, replace(base, **values), suite, args.plant, params, schedule, args.effort_weight)
+        score, results = evaluate(args.controller, replace(search_base, **values), suite, args.plant, params, schedule, args.effort_weight)
         trial.set_user_attr("cross_track_rms_m", [round(r.cross_track_rms_m, 5) for r in results])
         trial.set_user_attr("completed", [r.completed for r in results])
         print(f"trial {trial.number:3d}: objective {score:.5f}  rms {[round(r.cross_track_rms_m, 4) for r in results]}", flush=True)

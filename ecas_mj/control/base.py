@@ -15,6 +15,7 @@ class ControlStatus:
 
     mode: str  # "ok": nominal; "shifted": replaying the previous plan after a failed solve; "stop": controlled stop
     solve_ms: float = float("nan")  # ms, wall time of the optimiser call (NaN for a tracker without one)
+    solve_cpu_ms: float = float("nan")  # ms, CPU time of this thread in that call (what load on a shared machine does not inflate)
     solver_status: str = ""  # the solver's own return status, e.g. "Solve_Succeeded"
     iterations: int = 0  # optimiser iterations of the last solve
     failures: int = 0  # consecutive failed (or timed-out) solves up to this step

@@ -55,14 +55,14 @@ def _track(args: argparse.Namespace) -> int:
     table = Table(title=f"{args.controller} on {result.path} at {args.speed} m/s ({args.plant})")
     for col in ("metric", "value"):
         table.add_column(col, justify="left" if col == "metric" else "right")
-    table.add_row("cross-track RMS [m]", f"{result.cross_track_rms_m:.4f}")
-    table.add_row("cross-track max [m]", f"{result.cross_track_max_m:.4f}")
-    table.add_row("heading RMS [rad]", f"{result.heading_rms_rad:.4f}")
-    table.add_row("speed RMS [m/s]", f"{result.speed_rms_mps:.4f}")
+    table.add_row("cross-track RMS \\[m]", f"{result.cross_track_rms_m:.4f}")
+    table.add_row("cross-track max \\[m]", f"{result.cross_track_max_m:.4f}")
+    table.add_row("heading RMS \\[rad]", f"{result.heading_rms_rad:.4f}")
+    table.add_row("speed RMS \\[m/s]", f"{result.speed_rms_mps:.4f}")
     table.add_row("completed", f"{result.completed} ({result.reason})")
     if result.solve_ms:
         s = result.solve_ms
-        table.add_row(f"solve [ms] ({config.solver})", f"median {s['median']:.2f}, p95 {s['p95']:.2f}, max {s['max']:.2f}")
+        table.add_row(f"solve \\[ms] ({config.solver})", f"median {s['median']:.2f}, p95 {s['p95']:.2f}, max {s['max']:.2f}")
         table.add_row("fallback steps", str(result.fallback_steps))
     console.print(table)
     if args.json:

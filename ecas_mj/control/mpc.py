@@ -34,7 +34,7 @@ import numpy as np
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
 from ecas_mj.control.progress import horizon_arc_lengths, project, sample
 from ecas_mj.control.vehicle_model import (IA, IACMD, IDCMD, IV, IX, IXI, IXID, IY, IYAW, NU, NX, VehicleParams,
-                                           NTHETA, OperatingSchedule, discrete_model, settled_filters, steer_output,
+                                           NTHETA, OperatingSchedule, discrete_model, settled_filters, stable_substeps, steer_output,
                                            steer_theta)
 from ecas_mj.types import Command, EgoState
 
@@ -50,25 +50,28 @@ class MPCConfig:
     horizon: int = 20  # stages N
     dt: float = 0.1  # s, length of every stage after the first (the first lasts one control period)
     solver: str = "fatrop"  # one of SOLVERS
-    substeps: int = 2  # RK4 sub-steps per stage
+    jit: bool = False  # compile the problem's functions to C at start-up (gcc; seconds of build time)
+    substeps: int = 1  # RK4 sub-steps per stage, at least (more when the model's filters need them to stay stable)
     max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
-    tol: float = 1e-6  # optimiser tolerance
+    tol: float = 1e-4  # optimiser tolerance
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
+    # the weights below are the best of `python scripts/tune_mpc.py --controller mpc --suite medium --trials 60
+    # --minutes 20` on the MuJoCo scooter (rounded; the full record is ecas_mj/control/mpc_tuned.json)
     max_jerk: float = 20.0  # m/s^3, |rate of change of the acceleration demand|
-    w_lateral: float = 40.0  # 1/m^2, cross-track error
-    w_longitudinal: float = 1.0  # 1/m^2, along-track lag behind the reference point
-    w_heading: float = 4.0  # 1/rad^2 (of 2(1-cos), ~ heading error^2 for small errors)
-    w_speed: float = 1.0  # s^2/m^2, speed error
-    w_steer: float = 0.002  # steering demand (keeps the plan from needless lean): s^4/m^2 of lateral accel (1/rad^2 if not lateral_smoothness)
+    w_lateral: float = 375.0  # 1/m^2, cross-track error
+    w_longitudinal: float = 0.137  # 1/m^2, along-track lag behind the reference point
+    w_heading: float = 1.15  # 1/rad^2 (of 2(1-cos), ~ heading error^2 for small errors)
+    w_speed: float = 4.8  # s^2/m^2, speed error
+    w_steer: float = 4.6e-05  # steering demand (keeps the plan from needless lean): s^4/m^2 of lateral accel (1/rad^2 if not lateral_smoothness)
     w_accel: float = 0.05  # s^4/m^2, acceleration demand
-    w_steer_rate: float = 0.05  # steering-demand rate: s^6/m^2 of lateral jerk (s^2/rad^2 if not lateral_smoothness)
-    w_jerk: float = 0.05  # s^6/m^2, acceleration-demand rate
-    terminal_factor: float = 5.0  # -, extra weight of the last stage's tracking terms
+    w_steer_rate: float = 0.063  # steering-demand rate: s^6/m^2 of lateral jerk (s^2/rad^2 if not lateral_smoothness)
+    w_jerk: float = 1.66  # s^6/m^2, acceleration-demand rate
+    terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
     smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting
     steer_observer_gain: float = 0.0  # -, share of the measured-minus-predicted steering (from the yaw rate) fed back into the filter state
-    bias_rate: float = 0.5  # 1/s, how fast the steering-bias estimate follows the measured-minus-predicted steering (0: no bias estimate)
+    bias_rate: float = 0.088  # 1/s, how fast the steering-bias estimate follows the measured-minus-predicted steering (0: no bias estimate)
     max_bias: float = 0.03  # rad, bound of the steering-bias estimate
     max_shift_time: float = 1.0  # s, how long the previous plan may be replayed before a controlled stop
     stop_decel: float = 2.0  # m/s^2, deceleration of the controlled stop (<= limits.max_decel)
@@ -139,8 +142,10 @@ class MPCController:
         self.stage_dt = np.array([control_dt] + [config.dt] * (n - 1))  # s, (N,)
         self.stage_times = np.concatenate([[0.0], np.cumsum(self.stage_dt)])  # s, (N+1,)
         self._xi, self._ui = _ocp_layout(n)
-        self._F_control = discrete_model(params, control_dt, config.substeps)  # the first stage; propagates the filters
-        self._F_stage = discrete_model(params, config.dt, config.substeps)  # every later stage
+        every = [params] + ([q for row in schedule.params for q in row] if schedule is not None else [])
+        self.substeps = stable_substeps(every, config.dt, config.substeps)  # RK4 sub-steps per stage actually used
+        self._F_control = discrete_model(params, control_dt, self.substeps)  # the first stage; propagates the filters
+        self._F_stage = discrete_model(params, config.dt, self.substeps)  # every later stage
         self._build()
         self.reset()
 
@@ -220,6 +225,8 @@ class MPCController:
     def _make_solver(self, nlp: dict) -> ca.Function:
         cfg = self.config
         common = {"expand": True, "print_time": False, "error_on_fail": False}
+        if cfg.jit:
+            common.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}})
         if cfg.solver == "fatrop":
             opts = {**common, "structure_detection": "auto", "debug": False, "equality": [bool(e) for e in self._equality],
                     "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol}}
@@ -261,6 +268,8 @@ class MPCController:
         self._filt: np.ndarray | None = None  # model state holding the filter states at _filt_t
         self._filt_t = 0.0
         self._bias = 0.0  # rad, the steering-bias estimate
+        self._solve_cpu_ms = float("nan")
+        self._cpu_ms = 0.0
         self._theta = steer_theta(self.params)
 
     def _filter_state(self, ego: EgoState) -> np.ndarray:
@@ -359,22 +368,18 @@ class MPCController:
         self.last_window = window
         p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
-        args = {"x0": x0, "p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg}
-        if cfg.solver == "ipopt" and self._lam_g is not None:
-            args["lam_x0"], args["lam_g0"] = self._lam_x, self._lam_g
-        start = time.perf_counter()
-        try:
-            sol = self._solver(**args)
-            error = ""
-        except RuntimeError as err:  # a solver that throws (evaluation error, bad QP) is a failed solve
-            sol, error = None, f"solver raised: {err}"
-        solve_ms = (time.perf_counter() - start) * 1e3
-        try:
-            stats = self._solver.stats()
-        except RuntimeError:  # some plugins have no stats after a failed call
-            stats = {}
+        sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
         solver_status = str(stats.get("return_status", ""))
         iters = int(stats.get("iter_count", 0) or 0)
+        if sol is not None and self._stalls(sol, window):
+            # the plan brakes to a standstill the reference does not ask for: a local minimum the
+            # warm start (or the straight-ahead cold start) led into; try from a pursuit of the path
+            sol2, error2, stats2, ms2 = self._solve(self._pursuit_guess(z0, window), p, warm=False)
+            solve_ms += ms2
+            if sol2 is not None and stats2.get("success", False) and float(sol2["f"]) < float(sol["f"]):
+                sol, error, stats = sol2, error2, stats2
+                solver_status, iters = str(stats.get("return_status", "")), iters + int(stats.get("iter_count", 0) or 0)
+        self._solve_cpu_ms = self._cpu_ms
         if sol is None:
             return self._fallback(ego, error, solver_status, iters, solve_ms)
         w = np.asarray(sol["x"]).ravel()
@@ -388,8 +393,57 @@ class MPCController:
         z1 = self.plan.z[1]
         cmd = Command(accel=float(z1[IACMD]), steer=float(z1[IDCMD]))  # an acceleration demand; the speed loop integrates it
         self._failures, self._failed_since = 0, None
-        self.status = ControlStatus("ok", solve_ms, solver_status, iters, 0, "")
+        self.status = ControlStatus("ok", solve_ms, self._solve_cpu_ms, solver_status, iters, 0, "")
         return self._emit(cmd, ego.speed)
+
+    def _solve(self, x0: np.ndarray, p: np.ndarray, warm: bool):
+        """One solver call: (solution or None, error text, stats, wall ms); CPU ms accumulate in _cpu_ms."""
+        args = {"x0": x0, "p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg}
+        if warm and self.config.solver == "ipopt" and self._lam_g is not None:
+            args["lam_x0"], args["lam_g0"] = self._lam_x, self._lam_g
+        if warm:
+            self._cpu_ms = 0.0
+        start, cpu_start = time.perf_counter(), time.thread_time()
+        try:
+            sol, error = self._solver(**args), ""
+        except RuntimeError as err:  # a solver that throws (evaluation error, bad QP) is a failed solve
+            sol, error = None, f"solver raised: {err}"
+        ms = (time.perf_counter() - start) * 1e3
+        self._cpu_ms += (time.thread_time() - cpu_start) * 1e3
+        try:
+            stats = self._solver.stats()
+        except RuntimeError:  # some plugins have no stats after a failed call
+            stats = {}
+        return sol, error, stats, ms
+
+    def _stalls(self, sol, window: np.ndarray) -> bool:
+        """Does the solution stop (v < 0.2 m/s) where the reference keeps moving (> 1 m/s)?"""
+        v = np.asarray(sol["x"]).ravel()[self._xi[:, IV]]
+        return bool(np.any((v < 0.2) & (window[3] > 1.0)))
+
+    def _pursuit_guess(self, z0: np.ndarray, window: np.ndarray) -> np.ndarray:
+        """A dynamically feasible guess: the model driven by pure pursuit of the window, within the rate limits."""
+        cfg, lim, n = self.config, self.config.limits, self.config.horizon
+        guess = np.zeros(self._nw)
+        z = z0.copy()
+        guess[self._xi[0]] = z
+        L = self.params.wheelbase
+        for k in range(n):
+            j = min(k + 10, n)  # about a second ahead
+            dx, dy = window[0, j] - z[IX], window[1, j] - z[IY]
+            dist = max(math.hypot(dx, dy), 0.5)
+            alpha = math.atan2(dy, dx) - z[IYAW]
+            steer = float(np.clip(math.atan(2 * L * math.sin(alpha) / dist), -lim.max_steer, lim.max_steer))
+            accel = float(np.clip(window[3, k] - z[IV], -lim.max_decel, lim.max_accel))
+            dt = self.stage_dt[k]
+            u = np.array([np.clip((steer - z[IDCMD]) / dt, -lim.max_steer_rate, lim.max_steer_rate),
+                          np.clip((accel - z[IACMD]) / dt, -cfg.max_jerk, cfg.max_jerk)])
+            guess[self._ui[k]] = u
+            F = self._F_control if k == 0 else self._F_stage
+            z = np.asarray(F(z, u, self._theta)).ravel()
+            z[IV] = max(z[IV], 0.0)
+            guess[self._xi[k + 1]] = z
+        return np.clip(guess, self._lbw, self._ubw)
 
     def _check_solution(self, w: np.ndarray, p: np.ndarray, success: bool, solver_status: str, solve_ms: float) -> str:
         """Empty when the solution may be used; otherwise why not."""
@@ -423,7 +477,8 @@ class MPCController:
             # controlled stop: brake at stop_decel to standstill, steering held where it was
             accel = -cfg.stop_decel if ego.speed > 0.05 else 0.0
             mode, cmd = "stop", Command(accel=accel, steer=self._last.steer, speed=0.0)
-        self.status = ControlStatus(mode, solve_ms, solver_status, iters, self._failures, reason)
+        cpu = self._solve_cpu_ms if math.isfinite(solve_ms) else float("nan")
+        self.status = ControlStatus(mode, solve_ms, cpu, solver_status, iters, self._failures, reason)
         return self._emit(cmd, ego.speed)
 
     def _emit(self, cmd: Command, speed: float) -> Command:

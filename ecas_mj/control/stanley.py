@@ -17,11 +17,13 @@ from ecas_mj.types import Command, EgoState
 class StanleyConfig:
     """Settings of the Stanley tracker."""
 
-    gain: float = 1.5  # 1/s, cross-track gain k in atan(k e / (v_soft + v))
+    # gains tuned on the MuJoCo scooter: scripts/tune_mpc.py --controller stanley --suite medium --trials 60
+    # (the original law, k_h = 1 with no damping or feedforward, leaves the path on this scooter at every gain tried)
+    gain: float = 0.29  # 1/s, cross-track gain k in atan(k e / (v_soft + v))
     soft_speed: float = 1.0  # m/s, keeps the cross-track term bounded at low speed
-    heading_gain: float = 1.0  # -, weight of the heading error (1 in the original law)
-    yaw_rate_gain: float = 0.0  # s, yaw-rate damping k_d (r_path - r) of Hoffmann et al. (r_path = v * curvature)
-    feedforward: float = 0.0  # -, weight of the path-curvature feedforward atan(L * curvature) (0 in the original law)
+    heading_gain: float = 0.24  # -, weight of the heading error (1 in the original law)
+    yaw_rate_gain: float = 0.044  # s, yaw-rate damping k_d (r_path - r) of Hoffmann et al. (r_path = v * curvature)
+    feedforward: float = 0.64  # -, weight of the path-curvature feedforward atan(L * curvature) (0 in the original law)
     speed_gain: float = 1.0  # 1/s, acceleration demand per m/s of speed error
     speed_preview: float = 0.5  # s, the speed target is the reference's this far ahead in its timing (moves off from rest)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands

@@ -68,7 +68,7 @@ class TrackingResult:
     completed: bool
     duration_s: float  # s, simulated time until completion or abort
     reason: str  # why the run ended
-    solve_ms: dict | None  # {"median", "p95", "max"} in ms, or None for a tracker without a solver
+    solve_ms: dict | None  # {"median", "p95", "max", "n"} wall ms (and "cpu_*": thread CPU ms), or None for a tracker without a solver
     fallback_steps: int  # control steps in a fallback mode (MPC)
     steps: int  # control steps
     effort: dict = field(default_factory=dict)  # rms steering rate [rad/s], rms jerk [m/s^3] of the demands
@@ -104,7 +104,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     t_limit = 1.5 * float(finite_t[-1]) + config.time_margin
 
     rows: list[tuple] = []
-    lat, head, spd, solve, steers, accels = [], [], [], [], [], []
+    lat, head, spd, solve, solve_cpu, steers, accels = [], [], [], [], [], [], []
     fallback = 0
     s_hint = None
     reason = "time limit"
@@ -138,6 +138,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         status = tracker.status
         if math.isfinite(status.solve_ms):
             solve.append(status.solve_ms)
+            solve_cpu.append(getattr(status, "solve_cpu_ms", float("nan")))
         if status.mode != "ok":
             fallback += 1
         steers.append(command.steer)
@@ -157,6 +158,9 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     if solve:
         sa = np.array(solve)
         solve_ms = {"median": float(np.median(sa)), "p95": float(np.percentile(sa, 95)), "max": float(sa.max()), "n": int(sa.size)}
+        ca_ = np.array(solve_cpu)
+        if np.isfinite(ca_).all():
+            solve_ms.update({"cpu_median": float(np.median(ca_)), "cpu_p95": float(np.percentile(ca_, 95)), "cpu_max": float(ca_.max())})
     dt = config.control_dt
     effort = {}
     if len(steers) > 1:

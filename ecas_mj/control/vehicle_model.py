@@ -36,6 +36,7 @@ smoothness be costed without coupling two stages, which fatrop needs.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -254,6 +255,25 @@ def settled_filters(z: np.ndarray, dcmd: float, p: VehicleParams, theta=None, ac
     if accel is not None:
         z[IA], z[IACMD] = p.accel_gain * accel, accel
     return z
+
+
+def fastest_rate(p: VehicleParams) -> float:
+    """The fastest pole [1/s] of p's filters (0 without filters): what an explicit integrator must resolve."""
+    rates = [0.0]
+    if p.steer_filtered:
+        z = p.steer_zeta
+        rates.append(p.steer_wn * (z + math.sqrt(z * z - 1)) if z >= 1 else p.steer_wn)
+    if p.steer_leadlag:
+        rates.append(1.0 / p.steer_T)
+    if p.accel_filtered:
+        rates.append(1.0 / p.accel_tau)
+    return max(rates)
+
+
+def stable_substeps(params: list[VehicleParams], dt: float, at_least: int = 1) -> int:
+    """RK4 sub-steps over dt [s] that keep h * (fastest pole) <= 2 for every p (RK4 is stable to about 2.8)."""
+    fastest = max(fastest_rate(p) for p in params)
+    return max(at_least, int(math.ceil(dt * fastest / 2.0)))
 
 
 def discrete_model(p: VehicleParams, dt: float, substeps: int = 2) -> ca.Function:
