@@ -27,18 +27,20 @@ from ecas_mj.control.base import load_tracker
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, load_mpc_config
 from ecas_mj.control.paths import PATHS, builtin_path
 from ecas_mj.control.tracking import TrackingConfig, make_plant, run_tracking
-from ecas_mj.control.vehicle_model import load_vehicle_params
+from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
 
 CONTROLLERS = ("mpc", "pure-pursuit", "stanley")
 SPEEDS = (3.0, 5.0)
 SOLVER_RUNS = [("lane-change", 3.0), ("s-curve", 3.0), ("figure8", 5.0)]
 
 
-def run_one(controller: str, path: str, speed: float, plant_kind: str, params, mpc_config: MPCConfig):
+def run_one(controller: str, path: str, speed: float, plant_kind: str, params, mpc_config: MPCConfig, schedule=None):
     plant = make_plant(plant_kind, params if plant_kind == "kinematic" else None)
-    tracker = load_tracker(controller, params, mpc_config if controller == "mpc" else None, control_dt=0.05)
+    build = time.perf_counter()
+    tracker = load_tracker(controller, params, mpc_config if controller == "mpc" else None, control_dt=0.05, schedule=schedule)
     start = time.perf_counter()
     result = run_tracking(tracker, plant, builtin_path(path, speed), path, plant_kind, TrackingConfig())
+    result.build_s = start - build  # s, building the tracker (the NLP and its solver; compiling with jit)
     return result, time.perf_counter() - start
 
 
@@ -74,18 +76,40 @@ def plot(traces: dict, paths, out: Path) -> None:
             if tr:
                 ax.plot(tr["x"], tr["y"], color=colours[c], lw=1, label=c)
                 axes[1, j].plot(tr["t"], np.array(tr["lateral"]) * 100, color=colours[c], lw=1, label=c)
-        ax.set_aspect("equal")
-        ax.set_title(f"{path}, 3 m/s")
+        if path in ("circle", "figure8"):
+            ax.set_aspect("equal")
+            ax.set_title(f"{path}, 3 m/s")
+        else:
+            ax.set_title(f"{path}, 3 m/s (y stretched)")
         ax.set_xlabel("x [m]")
         axes[1, j].set_xlabel("t [s]")
         axes[1, j].axhline(0, color="0.6", lw=0.5)
     axes[0, 0].set_ylabel("y [m]")
     axes[1, 0].set_ylabel("cross-track error [cm] (left +)")
-    axes[0, 0].legend(fontsize=8)
+    axes[0, -1].legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=80)
     plt.close(fig)
+
+
+def model_check(params, schedule, segments: int = 40, seed: int = 1) -> int:
+    """The identified model's 2 s open-loop position error against the MuJoCo scooter (as scripts/identify_vehicle.py checks it)."""
+    from ecas_mj.control.identification import open_loop_check
+    from ecas_mj.control.vehicle_model import VehicleParams
+
+    models = {"identified, scheduled by speed (the MPC's)": schedule, "identified, one set for all speeds": params,
+              "kinematic bicycle (no lag, geometric wheelbase)": VehicleParams(wheelbase=params.wheelbase)}
+    check = open_loop_check({k: m for k, m in models.items() if m is not None}, np.random.default_rng(seed), segments=segments)
+    print(f"<!-- python benchmarks/tracking.py --model-check | {time.strftime('%Y-%m-%d %H:%M %Z')} -->")
+    print(f"{segments} random 2 s segments of steering steps (+-0.1 rad) and acceleration steps (-1.5..1 m/s^2) "
+          "from settled turns at 2-5 m/s; position error of the open-loop prediction:\n")
+    print("| model | mean [m] | median | p95 | max | heading error mean [rad] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name, c in check.items():
+        print(f"| {name} | {c['final_mean_m']:.3f} | {c['final_median_m']:.3f} | {c['final_p95_m']:.3f} | "
+              f"{c['final_max_m']:.3f} | {c['heading_final_mean_rad']:.4f} |")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,28 +118,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mpc-config", type=Path, default=None, help="MPC settings JSON (default: MPCConfig())")
     ap.add_argument("--paths", nargs="*", default=list(PATHS), choices=PATHS)
     ap.add_argument("--skip-solvers", action="store_true", help="only the controller table")
+    ap.add_argument("--only-solvers", action="store_true", help="only the solver table")
+    ap.add_argument("--jit", action="store_true", help="also fatrop with its functions compiled by gcc (minutes of build time)")
+    ap.add_argument("--model-check", action="store_true", help="only the 2 s open-loop check of the identified model against MuJoCo")
+    ap.add_argument("--unscheduled", action="store_true", help="the MPC with the one all-speed parameter set instead of the speed schedule")
     ap.add_argument("--json", type=Path, default=None, help="write every run's metrics here")
     ap.add_argument("--plot", type=Path, default=None, help="write a figure of the 3 m/s runs (cross-track error along each path)")
     args = ap.parse_args(argv)
 
-    params = load_vehicle_params()
+    params, schedule = load_vehicle_params(), load_schedule()  # the MPC uses the per-speed schedule
+    if args.model_check:
+        return model_check(params, schedule)
+    if args.unscheduled:
+        schedule = None
     mpc_config = load_mpc_config(args.mpc_config) if args.mpc_config else MPCConfig()
     records = []
     cmd = "python benchmarks/tracking.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
     print(f"<!-- {cmd.strip()} | {time.strftime('%Y-%m-%d %H:%M %Z')} | commit {commit} | {platform.processor() or platform.machine()} "
           f"| load average at start {_load()} -->")
-    print(f"Plant: {args.plant}; vehicle parameters {params}; MPC solver {mpc_config.solver}, "
-          f"horizon {mpc_config.horizon} x {mpc_config.dt} s.\n")
+    print(f"Plant: {args.plant}; MPC model: ecas_mj/control/vehicle_params.json ("
+          f"{f'scheduled by speed, {len(schedule.speeds)} points' if schedule else 'one all-speed set, unscheduled'}); MPC solver {mpc_config.solver}, horizon {mpc_config.horizon} x {mpc_config.dt} s.\n")
     print("| path | speed [m/s] | controller | cross-track RMS [m] | cross-track max [m] | heading RMS [rad] | speed RMS [m/s] | completed | solve wall ms median / p95 / max | solve CPU ms median / p95 / max |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     best_ok = []
     traces = {}
-    for path in args.paths:
+    for path in ([] if args.only_solvers else args.paths):
         for speed in SPEEDS:
             row = {}
             for controller in CONTROLLERS:
-                r, wall = run_one(controller, path, speed, args.plant, params, mpc_config)
+                r, wall = run_one(controller, path, speed, args.plant, params, mpc_config, schedule)
                 row[controller] = r
                 traces[(path, speed, controller)] = r.trajectory
                 records.append({**r.summary(), "wall_s": wall})
@@ -125,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
             m = row["mpc"].cross_track_rms_m
             best_ok.append((path, speed, m < row["pure-pursuit"].cross_track_rms_m and m < row["stanley"].cross_track_rms_m))
     lower = [f"{p}@{v:.0f}" for p, v, ok in best_ok if not ok]
+    if not best_ok:
+        lower = []
     print(f"\nMPC lower cross-track RMS than both baselines: {sum(ok for *_, ok in best_ok)}/{len(best_ok)} path-speed pairs"
           + (f" (not on {', '.join(lower)})" if lower else ""))
     mpc_rows = [r for r in records if r["controller"] == "mpc"]
@@ -138,18 +172,20 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_solvers:
         print(f"\nSolvers: the MPC at its default horizon ({mpc_config.horizon} x {mpc_config.dt} s) on the {args.plant} plant, "
               "same problem, warm-started; solve time is the wall time of the solver call.\n")
-        print("| solver | path | speed [m/s] | wall ms median / p95 / max | CPU ms median / p95 / max | failed / over 50 ms wall / solves | cross-track RMS [m] |")
-        print("| --- | --- | --- | --- | --- | --- | --- |")
+        print("| solver | path | speed [m/s] | wall ms median / p95 / max | CPU ms median / p95 / max | failed / over 50 ms wall / solves | cross-track RMS [m] | build [s] |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
         # a generous timeout here, so that slow solves are measured rather than cut off
-        for solver in SOLVERS:
-            cfg = replace(mpc_config, solver=solver, timeout=1.0)
+        variants = [(s, replace(mpc_config, solver=s, timeout=1.0)) for s in SOLVERS]
+        if args.jit:
+            variants.insert(1, ("fatrop (jit)", replace(mpc_config, solver="fatrop", jit=True, timeout=1.0)))
+        for solver, cfg in variants:
             for path, speed in SOLVER_RUNS:
-                r, wall = run_one("mpc", path, speed, args.plant, params, cfg)
+                r, wall = run_one("mpc", path, speed, args.plant, params, cfg, schedule)
                 records.append({**r.summary(), "solver": solver, "wall_s": wall})
                 s = r.solve_ms
                 over = int(np.sum(np.array(r.trajectory["solve_ms"]) > 50.0))  # missed the 20 Hz period
                 print(f"| {solver} | {path} | {speed:.0f} | {_ms(r)} | {r.fallback_steps} / {over} / {s['n']} | "
-                      f"{r.cross_track_rms_m:.4f}{'' if r.completed else ' (NOT completed: ' + r.reason + ')'} |", flush=True)
+                      f"{r.cross_track_rms_m:.4f}{'' if r.completed else ' (NOT completed: ' + r.reason + ')'} | {r.build_s:.1f} |", flush=True)
         print(f"\nload average at the end {_load()}")
     if args.plot:
         plot(traces, args.paths, args.plot)

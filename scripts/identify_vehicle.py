@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         params, schedule, record = identify(rng, speeds=tuple(args.speeds), lateral_accels=tuple(args.lateral_accels),
                                             duration=args.duration)
     print(f"identified (all speeds): {params}")
-    models = {"identified, scheduled by speed and lateral acceleration (what the MPC uses)": schedule,
+    axes = "speed" if schedule is None or len(schedule.lateral_accels) == 1 else "speed and lateral acceleration"
+    models = {f"identified, scheduled by {axes} (what the MPC uses)": schedule,
               "identified, one set (all speeds, straight)": params,
               "kinematic bicycle (no filters, geometric wheelbase)": VehicleParams(wheelbase=params.wheelbase)}
     models = {k: m for k, m in models.items() if m is not None}

@@ -166,11 +166,6 @@ def fit_steering_full(runs: list[dict], wheelbase: float) -> SteerFit:
     return SteerFit(coef["gain"], coef["wn"], coef["zeta"], coef["b1"], coef["b2"], coef["T"], coef["c"], rms, grid.signal_rms_rad)
 
 
-def _steer_template() -> VehicleParams:
-    """The model structure the steering fit fills in: second order and lead-lag both present."""
-    return VehicleParams(wheelbase=1.0, steer_wn=1.0, steer_T=1.0, steer_c=1.0)
-
-
 def fit_steering_nls(runs: list[dict], wheelbase: float, start: SteerFit, skip: float = 1.0,
                      starts_T: tuple[float, ...] = (0.1, 0.3, 1.0)) -> tuple[dict, float]:
     """Least-squares fit of the full steering response (second order and lead-lag) with CasADi/IPOPT.
@@ -181,7 +176,7 @@ def fit_steering_nls(runs: list[dict], wheelbase: float, start: SteerFit, skip: 
     """
     import casadi as ca
 
-    from ecas_mj.control.vehicle_model import IDCMD, NTHETA, NX, discrete_model, steer_output
+    from ecas_mj.control.vehicle_model import IDCMD, NX, discrete_model, steer_output
 
     tmpl = VehicleParams(wheelbase=wheelbase, steer_wn=1.0, steer_T=1.0, steer_c=1.0)
     F = discrete_model(tmpl, CONTROL_DT, substeps=2)
@@ -215,7 +210,6 @@ def fit_steering_nls(runs: list[dict], wheelbase: float, start: SteerFit, skip: 
         if best is None or rms < best[1]:
             best = (np.asarray(sol["x"]).ravel(), rms)
     x, rms = best
-    assert NTHETA == 8
     names = ("gain", "wn", "zeta", "b1", "b2", "T", "c")
     return {n: float(v) for n, v in zip(names, x)}, rms
 

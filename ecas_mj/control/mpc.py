@@ -33,7 +33,7 @@ import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
 from ecas_mj.control.progress import horizon_arc_lengths, project, sample
-from ecas_mj.control.vehicle_model import (IA, IACMD, IDCMD, IV, IX, IXI, IXID, IY, IYAW, NU, NX, VehicleParams,
+from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IXI, IY, IYAW, NU, NX, VehicleParams,
                                            NTHETA, OperatingSchedule, discrete_model, settled_filters, stable_substeps, steer_output,
                                            steer_theta)
 from ecas_mj.types import Command, EgoState

@@ -18,6 +18,7 @@ class StanleyConfig:
     """Settings of the Stanley tracker."""
 
     # gains tuned on the MuJoCo scooter: scripts/tune_mpc.py --controller stanley --suite medium --trials 60
+    # (a second search of 60 trials from these found nothing better)
     # (the original law, k_h = 1 with no damping or feedforward, leaves the path on this scooter at every gain tried)
     gain: float = 0.29  # 1/s, cross-track gain k in atan(k e / (v_soft + v))
     soft_speed: float = 1.0  # m/s, keeps the cross-track term bounded at low speed

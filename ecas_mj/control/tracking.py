@@ -129,7 +129,8 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         if abs(proj.lateral) > config.max_offset:
             reason = f"left the path by {abs(proj.lateral):.2f} m at s = {proj.s:.1f} m"
             break
-        if abs(ego.roll) > config.max_roll:
+        fallen = getattr(plant, "fallen", None)
+        if abs(ego.roll) > config.max_roll or (fallen is not None and fallen()):
             reason = f"fell (roll {ego.roll:.2f} rad) at s = {proj.s:.1f} m"
             break
         if t > t_limit:
