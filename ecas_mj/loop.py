@@ -27,6 +27,7 @@ import numpy as np
 from ecas_mj.config import RunConfig
 from ecas_mj.control.base import load_tracker
 from ecas_mj.control.low_level import LowLevelController
+from ecas_mj.control.progress import project
 from ecas_mj.planning.base import make_planner
 from ecas_mj.planning.reference import build_reference
 from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
@@ -124,23 +125,6 @@ class BodyDistance:
         if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
             best = nearest_centre - 1.0
         return best, nearest_centre
-
-
-def _cross_track(reference, p: np.ndarray) -> float:
-    d = np.hypot(reference.xy[:, 0] - p[0], reference.xy[:, 1] - p[1])
-    k = int(np.argmin(d))
-    # refine on the two segments around the closest sample
-    best = d[k]
-    for a, b in ((k - 1, k), (k, k + 1)):
-        if a < 0 or b >= len(d):
-            continue
-        seg = reference.xy[b] - reference.xy[a]
-        L2 = float(seg @ seg)
-        if L2 <= 0:
-            continue
-        u = min(max(float((p - reference.xy[a]) @ seg) / L2, 0.0), 1.0)
-        best = min(best, float(np.hypot(*(reference.xy[a] + u * seg - p))))
-    return best
 
 
 # --- the stages -------------------------------------------------------------------------------
@@ -331,7 +315,7 @@ def _record(rec: Records, ego: EgoState, command: Command, reference, body_d: fl
     rec.steer.append(ego.steer)
     rec.accel_cmd.append(command.accel)
     rec.steer_cmd.append(command.steer)
-    rec.cross_track.append(_cross_track(reference, ego.position()) if reference is not None else math.nan)
+    rec.cross_track.append(abs(project(reference, ego.position()).lateral) if reference is not None else math.nan)
     rec.min_distance.append(body_d)
     rec.nearest_centre.append(centre_d)
     rec.tracker_mode.append(status.mode if status is not None else "ok")
