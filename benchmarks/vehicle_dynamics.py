@@ -6,7 +6,12 @@ steering into the lean, foot down below walking pace) through ``LowLevelControll
 The references beside each number are the kinematic bicycle (yaw rate v tan(delta) / L) and the
 steady-turn lean atan(v^2 / (g R)); the physics-speed baseline is raw ``mj_step`` of the same model.
 
-Run: ``python benchmarks/vehicle_dynamics.py [--data-dir D] [--json out.json] [--quick]``
+Physics speed is measured in separate processes, alternating this tree with the ``ecas_mj`` of an
+earlier revision (``--baseline REV``, extracted with ``git archive``; ``--no-baseline`` to skip), in
+``--physics-rounds`` rounds (medians), in wall time and in the process's CPU time, with a table of
+where a step's time goes (each part timed alone). ``--physics-only`` runs just those tables.
+
+Run: ``python benchmarks/vehicle_dynamics.py [--data-dir D] [--json out.json] [--quick] [--physics-only]``
 (prints the markdown tables of BENCHMARKS.md, section "Vehicle dynamics").
 """
 
@@ -19,7 +24,9 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -36,6 +43,7 @@ DT = 0.002  # s
 CONTROL_EVERY = 25  # physics steps per 20 Hz control update
 G = 9.81
 V_MAX = 20 / 3.6
+PHYSICS_BASELINE = "634bd49"  # the revision before the physics-speed work (pedestrians with mass, Python-heavy updates)
 
 
 def _ride(world, ctrl, command_fn, seconds, on_step=None):
@@ -141,17 +149,29 @@ def steady_turn(world, speed: float, radius: float) -> dict:
 
 
 def path_ride(world, speed: float, seconds: float, path_y, lookahead_time: float, half_width: float,
-              pushes: bool, rng: np.random.Generator) -> dict:
-    """Ride along y = path_y(x) with pure pursuit at ``speed``; optional random lateral pushes."""
+              pushes: bool, rng: np.random.Generator, lean_rate_limit: float | None = None) -> dict:
+    """Ride along y = path_y(x) with pure pursuit at ``speed``; optional random lateral pushes.
+
+    ``lean_rate_limit`` [rad/s]: the tracker's curvature command moves at most as fast as asks the
+    steady-turn lean atan(v^2 kappa / g) to change at this rate (kappa rate <= limit g / v^2, v at
+    least 1.3 m/s), a rider-like limit on how fast the lean demand changes; None: no limit.
+    """
     world.reset_scooter(0.0, path_y(0.0), math.atan2(path_y(0.1) - path_y(0.0), 0.1), speed=speed)
     ctrl = LowLevelController()
     next_push = rng.uniform(1.0, 3.0) if pushes else math.inf
     push_end = -1.0
     st = {"max_err": 0.0, "max_abs_y": 0.0, "max_roll": 0.0, "fallen": False, "n_push": 0, "speeds": []}
 
+    held = {"kappa": None}
+
     def command(e):
         look = max(2.0, lookahead_time * e.speed)
         kappa = pure_pursuit_curvature(e.x, e.y, e.yaw, e.x + look, path_y(e.x + look))
+        if lean_rate_limit is not None:
+            prev = kappa if held["kappa"] is None else held["kappa"]
+            step = lean_rate_limit * G / max(e.speed, 1.3) ** 2 * CONTROL_EVERY * DT
+            kappa = prev + min(max(kappa - prev, -step), step)
+            held["kappa"] = kappa
         return Command(accel=0.0, steer=math.atan(WHEELBASE * kappa), speed=speed)
 
     def on_step(i, w):
@@ -180,6 +200,7 @@ def path_ride(world, speed: float, seconds: float, path_y, lookahead_time: float
         "max_path_error": st["max_err"], "max_abs_y": st["max_abs_y"], "half_width": half_width,
         "left_lane": bool(st["max_abs_y"] > half_width), "max_roll_deg": math.degrees(st["max_roll"]),
         "mean_speed": float(np.mean(st["speeds"])), "pushes": st["n_push"], "fallen": st["fallen"],
+        "lean_rate_limit": lean_rate_limit,
     }
 
 
@@ -261,6 +282,134 @@ def physics_speed(world_empty, world_peds, replay, seconds: float) -> list[dict]
     return rows
 
 
+def step_costs(world_empty, world_peds, replay, n: int = 5000) -> list[dict]:
+    """Where a step's time goes: CPU microseconds per call of each part, measured alone."""
+    rows = []
+
+    def timed(label, world, body):
+        world.reset_scooter(2.0, 6.0, 0.0, speed=4.0)  # inside the pedestrians' area
+        if world.n_pedestrians:
+            world.set_pedestrians(*replay.poses(5.0))  # the crowd of t = 5 s, standing
+        c = time.process_time()
+        body(world)
+        rows.append({"part": label, "us_per_call_cpu": (time.process_time() - c) / n * 1e6})
+
+    def step(world):
+        m, d = world.model, world.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+
+    def control(world):
+        ctrl, cmd = LowLevelController(), Command(0.0, 0.0, 4.0)
+        for _ in range(n):
+            ctrl.apply(world, cmd)
+
+    def poses(world):
+        for i in range(n):
+            replay.poses(i * DT)
+
+    def set_peds(world):
+        xy, yaw, visible = replay.poses(5.0)
+        for _ in range(n):
+            world.set_pedestrians(xy, yaw, visible)
+
+    timed("mj_step, scooter only", world_empty, step)
+    timed(f"mj_step, scooter + {world_peds.n_pedestrians} pedestrians (t = 5 s, standing)", world_peds, step)
+    timed("LowLevelController.apply", world_empty, control)
+    timed("PedestrianReplay.poses", world_peds, poses)
+    timed("World.set_pedestrians", world_peds, set_peds)
+    return rows
+
+
+def physics_only(data_dir, seconds: float) -> dict:
+    """The physics-speed and step-cost tables alone (what ``--physics-json`` runs in a subprocess)."""
+    from ecas_mj.control import low_level
+    from ecas_mj.sim.replay import load_replay
+
+    flat = build_world((-10.0, -40.0, 400.0, 40.0))
+    replay = load_replay("zara1", 0.0, 60.0, data_dir)
+    peds = build_world((-1.0, 1.0, 16.5, 12.0), replay.n_slots)
+    for world in (flat, peds):  # warm-up (first calls, caches): 2 s of each world, not timed
+        world.reset_scooter(0.0, 0.0, 0.0, speed=4.0)
+        ctrl = LowLevelController()
+        for i in range(1000):
+            if i % 5 == 0 and world.n_pedestrians:
+                world.set_pedestrians(*replay.poses(i * DT))
+            ctrl.apply(world, Command(0.0, 0.0, 4.0))
+            mujoco.mj_step(world.model, world.data)
+    load0 = os.getloadavg()[0]
+    res = {"physics": physics_speed(flat, peds, replay, seconds), "costs": step_costs(flat, peds, replay),
+           "load_1min": [load0, os.getloadavg()[0]], "_module": low_level.__file__}
+    return res
+
+
+def physics_rounds(rev: str | None, rounds: int, data_dir, seconds: float) -> dict:
+    """``rounds`` alternating subprocess runs of ``physics_only`` on this tree and (if ``rev``) on git
+    revision ``rev`` (its ``ecas_mj`` extracted with ``git archive``); the median of each number."""
+    root = Path(__file__).resolve().parents[1]
+    script = str(Path(__file__).resolve())
+    runs: dict = {"new": [], "baseline": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        if rev:
+            archive = subprocess.run(["git", "-C", str(root), "archive", rev, "ecas_mj"], capture_output=True, check=True)
+            subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+        for r in range(rounds):
+            for which in (("new", "baseline") if rev else ("new",)):
+                out = Path(tmp) / f"{which}_{r}.json"
+                cmd = [sys.executable, script, "--physics-json", str(out), "--physics-seconds", str(seconds)]
+                if data_dir:
+                    cmd += ["--data-dir", str(data_dir)]
+                env = dict(os.environ, PYTHONPATH=tmp) if which == "baseline" else dict(os.environ)
+                subprocess.run(cmd, cwd=tmp if which == "baseline" else str(root), env=env, check=True)
+                res = json.loads(out.read_text())
+                from_tree = res["_module"].startswith(str(root))
+                if from_tree != (which == "new"):
+                    raise RuntimeError(f"{which} physics run imported {res['_module']}")
+                runs[which].append(res)
+
+    def median(rs):
+        if not rs:
+            return None
+        phys = [{"case": row["case"], **{k: float(np.median([r["physics"][i][k] for r in rs]))
+                                         for k in ("steps_per_s", "x_real_time", "x_real_time_cpu")}}
+                for i, row in enumerate(rs[0]["physics"])]
+        costs = [{"part": row["part"], "us_per_call_cpu": float(np.median([r["costs"][i]["us_per_call_cpu"] for r in rs]))}
+                 for i, row in enumerate(rs[0]["costs"])]
+        loads = [x for r in rs for x in r["load_1min"]]
+        return {"physics": phys, "costs": costs, "load_1min_range": [min(loads), max(loads)], "rounds": len(rs)}
+
+    return {"new": median(runs["new"]), "baseline": median(runs["baseline"]), "baseline_rev": rev, "runs": runs}
+
+
+def print_physics(ph: dict) -> None:
+    new, base, rev = ph["new"], ph["baseline"], ph["baseline_rev"]
+    head = "| physics speed (2 ms step, no rendering) | steps/s (wall) | x real time (wall) | x real time (process CPU time) |"
+    sep = "| --- | --- | --- | --- |"
+    if base:
+        head += f" baseline {rev}: x real time (wall) | baseline {rev}: x real time (CPU) |"
+        sep += " --- | --- |"
+    print(head + "\n" + sep)
+    for i, p in enumerate(new["physics"]):
+        line = f"| {p['case']} | {p['steps_per_s']:.0f} | {p['x_real_time']:.1f} | {p['x_real_time_cpu']:.1f} |"
+        if base:
+            b = base["physics"][i]
+            line += f" {b['x_real_time']:.1f} | {b['x_real_time_cpu']:.1f} |"
+        print(line)
+    head = "\n| where a step's time goes (each part alone) | CPU time per call [us] |"
+    sep = "| --- | --- |"
+    if base:
+        head += f" baseline {rev} [us] |"
+        sep += " --- |"
+    print(head + "\n" + sep)
+    for i, c in enumerate(new["costs"]):
+        line = f"| {c['part']} | {c['us_per_call_cpu']:.1f} |"
+        if base:
+            line += f" {base['costs'][i]['us_per_call_cpu']:.1f} |"
+        print(line)
+    loads = new["load_1min_range"] + (base["load_1min_range"] if base else [])
+    print(f"\n(median of {new['rounds']} alternating rounds; 1-min load average during them {min(loads):.2f}-{max(loads):.2f})")
+
+
 def render_speed(world_peds, replay, frames: int) -> list[dict]:
     from ecas_mj.sim.render import RenderConfig, SceneRenderer, VideoWriter
 
@@ -302,8 +451,30 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--quick", action="store_true", help="shorter timing runs")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--physics-only", action="store_true", help="only the physics-speed tables (about 1 min)")
+    ap.add_argument("--physics-rounds", type=int, default=5, help="alternating rounds of the physics-speed runs")
+    ap.add_argument("--physics-seconds", type=float, default=None, help="simulated seconds per physics-speed row")
+    ap.add_argument("--baseline", default=PHYSICS_BASELINE, help="git revision whose physics speed is shown beside")
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--physics-json", default=None, help=argparse.SUPPRESS)  # one physics run (a subprocess)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
+    seconds = args.physics_seconds or (6.0 if args.quick else 20.0)
+    if args.physics_json:
+        with open(args.physics_json, "w") as f:
+            json.dump(physics_only(args.data_dir, seconds), f, default=float)
+        return 0
+    rev = None if args.no_baseline else args.baseline
+    if args.physics_only:
+        load = os.getloadavg()
+        date = subprocess.run(["date"], capture_output=True, text=True).stdout.strip()
+        ph = physics_rounds(rev, args.physics_rounds, args.data_dir, seconds)
+        print(f"Date: {date}; mujoco {mujoco.__version__}; load average at start {', '.join(f'{x:.2f}' for x in load)}\n")
+        print_physics(ph)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"physics": ph, "load_avg_start": load, "date": date}, f, indent=2, default=float)
+        return 0
     from ecas_mj.sim.replay import load_replay
 
     t_start = time.perf_counter()
@@ -318,10 +489,13 @@ def main(argv=None) -> int:
     res["straight"] = [path_ride(lane, 4.0, 60.0, lambda x: 0.0, 2.0, 0.75, pushes, rng) for pushes in (False, True)]
     slalom_y = lambda x: 1.0 * math.sin(2 * math.pi * x / 20.0)  # noqa: E731  cones 10 m apart, +-1 m
     corridor = build_world((-10.0, -2.5, 260.0, 2.5))
-    res["slalom"] = [path_ride(corridor, 4.0, 40.0, slalom_y, lt, 2.0, False, rng) for lt in (1.0, 1.5, 2.0)]
+    # 1.0 s: a tracker-gain demonstration (too fast for the rider's roll loop), also with a
+    # rider-like 1 rad/s limit on the lean demand's rate; 1.25 s: near the stability edge
+    res["slalom"] = [path_ride(corridor, 4.0, 40.0, slalom_y, lt, 2.0, False, rng, limit)
+                     for lt, limit in ((1.0, None), (1.0, 1.0), (1.25, None), (1.5, None), (2.0, None))]
     replay = load_replay("zara1", 0.0, 60.0, args.data_dir)
     peds = build_world((-1.0, 1.0, 16.5, 12.0), replay.n_slots)
-    res["physics"] = physics_speed(flat, peds, replay, 6.0 if args.quick else 20.0)
+    res["physics"] = physics_rounds(rev, args.physics_rounds, args.data_dir, seconds)
     res["render"] = render_speed(peds, replay, 30 if args.quick else 90)
     res["meta"] = {
         "date": subprocess.run(["date"], capture_output=True, text=True).stdout.strip(),
@@ -351,7 +525,12 @@ def main(argv=None) -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, rows in (("straight, 1.5 m lane", res["straight"]), ("slalom +-1 m, cones 10 m apart", res["slalom"])):
         for r in rows:
-            print(f"| {name}{' + random 40-80 N pushes' if r['pushes'] else ''} | {r['lookahead_s']:.1f} | {r['seconds']:.0f} | {r['distance']:.1f} | {r['max_path_error']:.3f} | "
+            note = " + random 40-80 N pushes" if r["pushes"] else ""
+            if r["lean_rate_limit"] is not None:
+                note += f", command rate-limited (lean demand <= {r['lean_rate_limit']:g} rad/s)"
+            if name.startswith("slalom") and r["lookahead_s"] < 1.1:
+                note += " (tracker-gain demonstration)"
+            print(f"| {name}{note} | {r['lookahead_s']:g} | {r['seconds']:.0f} | {r['distance']:.1f} | {r['max_path_error']:.3f} | "
                   f"{r['max_abs_y']:.3f} | {r['half_width']:.2f} | {_fmt(r['left_lane'])} | {r['max_roll_deg']:.2f} | {r['pushes']} | {_fmt(r['fallen'])} |")
     c = res["coast"]
     pts = ", ".join(f"{f:.1f} N at {v:.2f} m/s" for v, f in c["points"])
@@ -359,9 +538,8 @@ def main(argv=None) -> int:
     print("\n| baseline: handlebar held straight, no rider balance | time to fall [s] |\n| --- | --- |")
     for h in res["held"]:
         print(f"| {h['speed']:.1f} m/s | {_fmt(h['t_fall'])} |")
-    print("\n| physics speed (2 ms step, no rendering) | steps/s (wall) | x real time (wall) | x real time (process CPU time) |\n| --- | --- | --- | --- |")
-    for p in res["physics"]:
-        print(f"| {p['case']} | {p['steps_per_s']:.0f} | {p['x_real_time']:.1f} | {p['x_real_time_cpu']:.1f} |")
+    print()
+    print_physics(res["physics"])
     print("\n| rendering (EGL, llvmpipe, no shadows/reflections/multisampling) | frames/s |\n| --- | --- |")
     for r in res["render"]:
         print(f"| {r['case']} | {r['fps']:.1f} |")

@@ -112,3 +112,20 @@ def test_observed_history_matches_the_data(data_dir):
 def test_bad_window_is_refused(data_dir):
     with pytest.raises(ValueError, match="past the file's end"):
         load_replay("zara1", 1e6, 10.0, data_dir)
+
+
+def test_poses_are_the_hermite_spline_between_annotations(data_dir):
+    """poses() (a precomputed polynomial per interval) equals the Hermite formula written out."""
+    replay = load_replay("zara1", 3.0, 30.0, data_dir)
+    rng = np.random.default_rng(0)
+    for t in rng.uniform(0.0, 30.0, 200):
+        k, f = replay._grid(t)
+        xy, yaw, vis = replay.poses(t)
+        np.testing.assert_array_equal(vis, replay.link[k] if f > 1e-9 else replay.walk[k] >= 0)
+        h00, h10, h01, h11 = 2 * f**3 - 3 * f**2 + 1, f**3 - 2 * f**2 + f, -2 * f**3 + 3 * f**2, f**3 - f**2
+        ref = h00 * replay.pos[k] + h10 * replay.tan[k] + h01 * replay.pos[k + 1] + h11 * replay.tan[k + 1]
+        np.testing.assert_allclose(xy[vis], ref[vis], atol=1e-9)
+        dyaw = (replay.yaw[k + 1] - replay.yaw[k] + np.pi) % (2 * np.pi) - np.pi
+        ref_yaw = replay.yaw[k] + f * dyaw
+        err = (yaw - ref_yaw + np.pi) % (2 * np.pi) - np.pi
+        np.testing.assert_allclose(err[vis], 0.0, atol=1e-9)

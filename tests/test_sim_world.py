@@ -116,3 +116,62 @@ def test_rides_straight_and_turns_upright():
     assert not world.fallen()
     np.testing.assert_allclose(e.yaw_rate, 4.0 / 8.0, rtol=0.15)
     np.testing.assert_allclose(e.roll, math.atan(4.0**2 / (9.81 * 8.0)), atol=math.radians(3))
+
+
+def test_contact_bookkeeping_ids(world):
+    m = world.model
+    scooter = set(world.scooter_geom_ids.tolist())
+    for g in range(m.ngeom):
+        name = m.geom(g).name
+        assert (g in scooter) == name.startswith("scooter/"), name
+        slot = world.pedestrian_of_geom(g)
+        if name.startswith("ped_"):
+            assert slot == int(name.split("_")[1]) == world.geom_pedestrian[g]
+            assert g in world.pedestrian_geom_ids(slot)
+        else:
+            assert slot is None and world.geom_pedestrian[g] == -1
+    collision = world.scooter_collision_geom_ids
+    assert set(collision.tolist()) <= scooter
+    assert all(m.geom_contype[g] or m.geom_conaffinity[g] for g in collision)
+    assert {m.geom(g).name for g in collision} >= {"scooter/front_tyre", "scooter/torso_collision"}
+    assert [len(world.pedestrian_geom_ids(i)) for i in range(4)] == [3] * 4
+    # the private names loop.py used still work and agree
+    np.testing.assert_array_equal(np.nonzero(world._scooter_geom)[0], world.scooter_geom_ids)
+    np.testing.assert_array_equal(world._ped_of_geom, world.geom_pedestrian)
+    for arr in (world.scooter_geom_ids, world.scooter_collision_geom_ids, world.scooter_geom_mask, world.geom_pedestrian):
+        with pytest.raises(ValueError):
+            arr[0] = arr[0]  # read-only
+    with pytest.raises(IndexError):
+        world.pedestrian_of_geom(m.ngeom)
+    with pytest.raises(IndexError):
+        world.pedestrian_geom_ids(4)
+
+
+def test_pedestrians_touch_only_the_scooter_and_rider_and_carry_no_mass(world):
+    m = world.model
+    ped_geoms = np.nonzero(world.geom_pedestrian >= 0)[0]
+    for g in ped_geoms:
+        for other in range(m.ngeom):
+            can = bool(m.geom_contype[g] & m.geom_conaffinity[other]) or bool(m.geom_contype[other] & m.geom_conaffinity[g])
+            if can:
+                assert world.scooter_geom_mask[other], (m.geom(g).name, m.geom(other).name)
+    # the body and the head of each pedestrian can touch the rider (the nose is visual only)
+    torso = m.geom("scooter/torso_collision").id
+    for i in range(4):
+        touching = [g for g in world.pedestrian_geom_ids(i) if m.geom_contype[g] & m.geom_conaffinity[torso]]
+        assert {m.geom(g).name for g in touching} == {f"ped_{i}_body", f"ped_{i}_head"}
+        assert m.body_mass[m.body(f"ped_{i}").id] == 0.0
+
+
+def test_set_pedestrians_checks_shapes_and_ignores_hidden_values(world):
+    xy = np.array([[1.0, 0.0], [np.nan, np.nan], [3.0, -1.0], [4.0, 2.0]])
+    yaw = np.array([0.0, np.nan, 1.0, np.inf])
+    visible = np.array([True, False, True, True])
+    world.set_pedestrians(xy, yaw, visible)
+    pos, quat = world.data.mocap_pos[world.ped_mocap], world.data.mocap_quat[world.ped_mocap]
+    assert np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
+    np.testing.assert_allclose(pos[1], [0.0, 0.0, -world.config.pedestrian.hidden_depth])
+    np.testing.assert_allclose(quat[3], [1.0, 0.0, 0.0, 0.0])  # a non-finite yaw faces +x
+    np.testing.assert_allclose(pos[2], [3.0, -1.0, 0.0])
+    with pytest.raises(ValueError, match=r"\(4,\)"):
+        world.set_pedestrians(xy, yaw[:3], visible)

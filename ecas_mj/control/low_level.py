@@ -1,7 +1,9 @@
 """Commands -> the scooter's actuators: the motor controller's speed loop and the rider's balance.
 
 ``LowLevelController.apply(world, command)`` runs every physics step (2 ms) with the ``Command``
-held between the tracker's 20 Hz updates. It is plain-float Python (no arrays, no allocation).
+held between the tracker's 20 Hz updates. It is plain-float Python (no arrays, no allocation): the
+state is read as Python floats in two slices, and MjData's arrays, the element ids and the timestep
+are looked up once per world (``_bind``; a controller follows a new world, or ``reset()``).
 
 Speed (the hub-motor controller): a speed reference ``v_ref`` integrates the acceleration demand
 (or moves toward ``command.speed`` at ``|command.accel|``); the wheel force is
@@ -172,6 +174,14 @@ class LowLevelController:
     def _bind(self, world) -> None:
         d = world.data
         self._world = world
+        # looked up once: MjData's arrays (views that stay valid), element ids, the timestep
+        self._qpos, self._qvel, self._ctrl, self._geom_xpos = d.qpos, d.qvel, d.ctrl, d.geom_xpos
+        self._dt = float(world.model.opt.timestep)
+        self._q, self._v0 = world.qadr_root, world.vadr_root
+        self._v_rear, self._v_front, self._q_lean = world.v_rear, world.v_front, world.q_lean
+        self._acts = (world.act_motor, world.act_front_brake, world.act_rear_brake, world.act_steer,
+                      world.act_lean, world.act_foot, world.act_foot_left)
+        self._feet = (world.geom_support_foot, world.geom_support_foot_left)  # right, left
         self.v_ref = max(0.0, world.ego_state().speed)
         self.steer_cmd = float(d.qpos[world.q_steer])
         self.lean_cmd = float(d.qpos[world.q_lean])
@@ -205,18 +215,19 @@ class LowLevelController:
         if world is not self._world:
             self._bind(world)
         cfg = self.config
-        d = world.data
-        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        dt = world.model.opt.timestep
+        qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
+        act_motor, act_front_brake, act_rear_brake, act_steer, act_lean, act_foot, act_foot_left = self._acts
+        dt = self._dt
         # --- state (plain floats) ---------------------------------------------------------------
-        q, v0 = world.qadr_root, world.vadr_root
-        w, qx, qy, qz = qpos[q + 3], qpos[q + 4], qpos[q + 5], qpos[q + 6]
+        q, v0 = self._q, self._v0
+        w, qx, qy, qz = qpos[q + 3 : q + 7].tolist()
+        vx, vy, _, wx, wy, wz = qvel[v0 : v0 + 6].tolist()  # world linear, body angular velocity
         yaw = math.atan2(2 * (qx * qy + w * qz), 1 - 2 * (qy * qy + qz * qz))
         roll = -math.atan2(2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy))
-        roll_rate = -qvel[v0 + 3]  # body-x angular velocity, positive = leaning further left
-        v = qvel[v0] * math.cos(yaw) + qvel[v0 + 1] * math.sin(yaw)
-        yaw_rate = (2 * (qx * qz - w * qy) * qvel[v0 + 3] + 2 * (qy * qz + w * qx) * qvel[v0 + 4]
-                    + (1 - 2 * (qx * qx + qy * qy)) * qvel[v0 + 5])  # world z of the body angular velocity
+        roll_rate = -wx  # body-x angular velocity, positive = leaning further left
+        v = vx * math.cos(yaw) + vy * math.sin(yaw)
+        yaw_rate = (2 * (qx * qz - w * qy) * wx + 2 * (qy * qz + w * qx) * wy
+                    + (1 - 2 * (qx * qx + qy * qy)) * wz)  # world z of the body angular velocity
         # the lean that balances the turn being ridden (the rider feels the lateral acceleration)
         turn_lean = math.atan(v * yaw_rate / G)
         self.turn_lean += (turn_lean - self.turn_lean) * dt / cfg.turn_lean_tau
@@ -250,8 +261,8 @@ class LowLevelController:
         force = cfg.mass * (a_d + cfg.speed_kp * (self.v_ref - v))
         if v > 0.05:
             force += cfg.rolling_resistance + 0.6125 * cfg.drag_area * v * v
-        omega_rear = qvel[world.v_rear]
-        omega_front = qvel[world.v_front]
+        omega_rear = qvel[self._v_rear].item()
+        omega_front = qvel[self._v_front].item()
         if force > 0.0 and not (self.v_ref <= 0.0 and a_d <= 0.0):
             torque = force * cfg.wheel_radius
             torque = min(torque, cfg.motor_torque_max)
@@ -259,20 +270,20 @@ class LowLevelController:
                 torque = min(torque, cfg.motor_power_max / omega_rear)
             fade = (cfg.v_max + 0.5 * cfg.governor_band - v) / cfg.governor_band
             torque *= min(max(fade, 0.0), 1.0)
-            ctrl[world.act_motor] = torque
-            ctrl[world.act_front_brake] = 0.0
-            ctrl[world.act_rear_brake] = 0.0
+            ctrl[act_motor] = torque
+            ctrl[act_front_brake] = 0.0
+            ctrl[act_rear_brake] = 0.0
             self.last_motor_torque, self.last_brake_torque = torque, 0.0
         else:
-            ctrl[world.act_motor] = 0.0
+            ctrl[act_motor] = 0.0
             brake = -force * cfg.wheel_radius
             if self.v_ref <= 0.0 and a_d <= 0.0 and v < 0.3:
                 brake = cfg.brake_front_torque_max + cfg.brake_rear_torque_max  # hold at standstill
             front = min(brake * cfg.brake_front_share, cfg.brake_front_torque_max)
             rear = min(brake - front, cfg.brake_rear_torque_max)
             # damper brakes: torque = kv * ctrl * |omega| until the torque limit
-            ctrl[world.act_front_brake] = min(front / (cfg.brake_kv * max(abs(omega_front), 1e-3)), 1.0)
-            ctrl[world.act_rear_brake] = min(rear / (cfg.brake_kv * max(abs(omega_rear), 1e-3)), 1.0)
+            ctrl[act_front_brake] = min(front / (cfg.brake_kv * max(abs(omega_front), 1e-3)), 1.0)
+            ctrl[act_rear_brake] = min(rear / (cfg.brake_kv * max(abs(omega_rear), 1e-3)), 1.0)
             self.last_motor_torque, self.last_brake_torque = 0.0, front + rear
 
         # --- the roll loop's reference ----------------------------------------------------------
@@ -345,8 +356,8 @@ class LowLevelController:
         if self.phase != RIDE and not self.planted:
             # reaching for the ground at the present lean; the leg takes the deck once the foot is on it
             foot_ext = world.foot_ground_extension(self.lean_cmd, roll, self.side) + cfg.foot_reach
-            foot = world.geom_support_foot_left if self.side > 0 else world.geom_support_foot
-            if d.geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
+            foot = self._feet[1] if self.side > 0 else self._feet[0]
+            if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
                 self.planted = True
                 s = self.side
                 self._start_stand(s * min(max(s * roll_e, 0.0), cfg.catch_roll_max), s * cfg.stand_lean)
@@ -358,7 +369,7 @@ class LowLevelController:
             foot_ext = world.foot_ground_extension(self.lean_cmd, self.stand_roll + self.turn_lean, self.side)
             foot_ext += cfg.foot_preload
         elif self.ready:
-            foot_ext = world.foot_ground_extension(float(qpos[world.q_lean]), roll, self.side)
+            foot_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, self.side)
             foot_ext = max(foot_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
 
         # --- handlebar: kinematic demand + roll feedback ------------------------------------------
@@ -376,8 +387,8 @@ class LowLevelController:
             # foot), the more the faster, but only while the foot carries no weight (on the ground
             # the foot holds the lean; steering would only turn the scooter)
             w_target = min(max((v - cfg.v_balance) / (cfg.v_foot_up - cfg.v_balance), 0.0), 1.0)
-            foot = world.geom_support_foot_left if self.side > 0 else world.geom_support_foot
-            if d.geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
+            foot = self._feet[1] if self.side > 0 else self._feet[0]
+            if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + cfg.foot_touch:
                 w_target = 0.0
             if self.planted:
                 phi_r, phi_r_rate = self.turn_lean + self.stand_roll, self.stand_rate
@@ -395,21 +406,21 @@ class LowLevelController:
         delta = min(max(delta, -cfg.steer_max), cfg.steer_max)
         dmax = cfg.steer_rate_max * dt
         self.steer_cmd += min(max(delta - self.steer_cmd, -dmax), dmax)
-        ctrl[world.act_steer] = self.steer_cmd
+        ctrl[act_steer] = self.steer_cmd
 
         # --- rider (upright on the deck) and support legs ----------------------------------------
         lmax = cfg.lean_rate_max * dt
         if self.lean_cmd != 0.0:
             self.lean_cmd += min(max(-self.lean_cmd, -lmax), lmax)
-        ctrl[world.act_lean] = self.lean_cmd
+        ctrl[act_lean] = self.lean_cmd
         right, left = (0.0, foot_ext) if self.side > 0 else (foot_ext, 0.0)
         fmax = cfg.foot_rate_max * dt
         if right != self.foot_cmd:
             self.foot_cmd += min(max(right - self.foot_cmd, -fmax), fmax)
         if left != self.foot_cmd_left:
             self.foot_cmd_left += min(max(left - self.foot_cmd_left, -fmax), fmax)
-        ctrl[world.act_foot] = self.foot_cmd
-        ctrl[world.act_foot_left] = self.foot_cmd_left
+        ctrl[act_foot] = self.foot_cmd
+        ctrl[act_foot_left] = self.foot_cmd_left
 
     def _tipping_away(self, roll: float, roll_e: float, roll_rate: float) -> bool:
         """True if the deck leans to the other side of the support foot and, beyond the turn's lean,

@@ -47,19 +47,42 @@ class ScenarioCrowd:
                 track = np.vstack([track, end])
             tracks.append(track)
         self._tracks = tracks
+        # the tracks padded to one length for vectorised interpolation: times (S, K) padded with +inf,
+        # positions (S, K, 2) padded with the last row; n (S,) rows of each track
+        S, K = self.n_slots, max((len(tr) for tr in tracks), default=0)
+        self._n = np.array([len(tr) for tr in tracks], dtype=int)
+        self._t = np.full((S, K), np.inf)
+        self._xy = np.zeros((S, K, 2))
+        for i, tr in enumerate(tracks):
+            self._t[i, : len(tr)] = tr[:, 0]
+            self._xy[i, : len(tr)] = tr[:, 1:3]
+            self._xy[i, len(tr):] = tr[-1, 1:3]
+        self._first = self._t[:, 0] if K else np.zeros(S)
+        self._last = self._t[np.arange(S), np.maximum(self._n - 1, 0)] if K else np.zeros(S)
+        self._rows = np.arange(S)
 
-    def _positions(self, t: float) -> np.ndarray:
-        out = np.full((self.n_slots, 2), np.nan)
-        for i, tr in enumerate(self._tracks):
-            if tr[0, 0] <= t <= tr[-1, 0]:
-                out[i, 0] = np.interp(t, tr[:, 0], tr[:, 1])
-                out[i, 1] = np.interp(t, tr[:, 0], tr[:, 2])
+    def _positions_at(self, times) -> np.ndarray:
+        """(len(times), S, 2) [m]: every track linearly interpolated at each time, NaN outside its span."""
+        times = np.asarray(times, dtype=float).reshape(-1, 1)  # (J, 1)
+        S = self.n_slots
+        if S == 0 or self._t.shape[1] == 0:
+            return np.full((times.shape[0], S, 2), np.nan)
+        # interval k..k+1 with t_k <= t < t_k+1 (the last interval at a track's end), (J, S)
+        k = np.clip((self._t[None] <= times[:, :, None]).sum(axis=2) - 1, 0, np.maximum(self._n - 2, 0))
+        k1 = np.minimum(k + 1, self._n - 1)
+        t0, t1 = self._t[self._rows, k], self._t[self._rows, k1]
+        dt = t1 - t0
+        f = np.divide(times - t0, dt, out=np.zeros_like(dt), where=dt > 0)
+        p0 = self._xy[self._rows, k]
+        out = p0 + (self._xy[self._rows, k1] - p0) * f[..., None]
+        out[~((self._first <= times) & (times <= self._last))] = np.nan
         return out
 
+    def _positions(self, t: float) -> np.ndarray:
+        return self._positions_at([t])[0]
+
     def poses(self, t: float):
-        xy = self._positions(t)
-        ahead = self._positions(t + 0.2)
-        behind = self._positions(t - 0.2)
+        xy, ahead, behind = self._positions_at([t, t + 0.2, t - 0.2])
         d = np.where(np.isnan(ahead), xy - behind, ahead - xy)
         yaw = np.arctan2(d[:, 1], d[:, 0])
         visible = ~np.isnan(xy[:, 0])

@@ -120,6 +120,19 @@ class PedestrianReplay:
             self.yaw[a : b + 1, s] = heading
             self.walk[a : b + 1, s] = w
             self.link[a:b, s] = True
+        # per annotation interval k -> k+1, the polynomial in the fraction f of every slot, for poses():
+        # coef[k] (4, S, 3) with [..., :2] the Hermite spline's xy and [..., 2] the linear yaw
+        p0, p1 = self.pos[:-1], self.pos[1:]
+        m0, m1 = self.tan[:-1], self.tan[1:]
+        coef = np.zeros((max(K - 1, 0), 4, S, 3))
+        coef[:, 0, :, :2] = p0
+        coef[:, 1, :, :2] = m0
+        coef[:, 2, :, :2] = -3 * p0 - 2 * m0 + 3 * p1 - m1
+        coef[:, 3, :, :2] = 2 * p0 + m0 - 2 * p1 + m1
+        coef[:, 0, :, 2] = self.yaw[:-1]
+        coef[:, 1, :, 2] = _wrap(self.yaw[1:] - self.yaw[:-1])
+        coef *= self.link[:-1][:, None, :, None]  # where no walk goes on to k+1 the slot is empty: 0
+        self._coef = coef.reshape(max(K - 1, 0), 4, S * 3)
 
     # --- queries -----------------------------------------------------------------------------------
     def _grid(self, t: float) -> tuple[int, float]:
@@ -141,12 +154,9 @@ class PedestrianReplay:
             visible = self.walk[k] >= 0
             return self.pos[k].copy(), self.yaw[k].copy(), visible
         visible = self.link[k].copy()
-        f2, f3 = f * f, f * f * f
-        h00, h10, h01, h11 = 2 * f3 - 3 * f2 + 1, f3 - 2 * f2 + f, -2 * f3 + 3 * f2, f3 - f2
-        xy = h00 * self.pos[k] + h10 * self.tan[k] + h01 * self.pos[k + 1] + h11 * self.tan[k + 1]
-        yaw = self.yaw[k] + f * _wrap(self.yaw[k + 1] - self.yaw[k])
-        xy[~visible] = 0.0
-        return xy, _wrap(yaw), visible
+        # cubic Hermite xy and linear yaw of every slot in one product with the interval's coefficients
+        out = np.dot((1.0, f, f * f, f * f * f), self._coef[k]).reshape(S, 3)
+        return out[:, :2], _wrap(out[:, 2]), visible
 
     def ped_ids(self, t: float) -> np.ndarray:
         """(S,) the file's pedestrian id in each slot at run time t, -1 where the slot is empty."""

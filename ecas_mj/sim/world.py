@@ -7,7 +7,14 @@ Pedestrians are mocap bodies (a capsule body of ``radius`` and a head): their co
 scooter and rider are real MuJoCo contacts (a mocap body has infinite mass, so a pedestrian that
 walks into the scooter pushes it). A pedestrian that is not present is parked ``hidden_depth``
 below the floor, where nothing can touch it and no camera sees it (its geoms never collide with the
-ground: contact bits, see constants.py).
+ground: contact bits, see constants.py). Pedestrian geoms touch only the scooter's and the rider's
+(contype ``BIT_PEDESTRIAN``, conaffinity 0: never the ground, the kerbs or each other) and carry no
+mass (density 0): a mocap body moves as told whatever its mass, and a massive one would cost MuJoCo's
+air-drag model (``option.density``) and its velocity derivatives every step for nothing.
+
+Ids for contact bookkeeping: ``World.scooter_geom_ids``, ``World.scooter_collision_geom_ids``,
+``World.geom_pedestrian`` (geom id -> pedestrian slot, -1 otherwise), ``World.pedestrian_of_geom``,
+``World.pedestrian_geom_ids``.
 """
 
 from __future__ import annotations
@@ -161,7 +168,8 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), to
     shoulder = ped.height - 2 * ped.head_radius - 0.06  # m, top of the body capsule
     for i in range(n_pedestrians):
         body = arena.worldbody.add("body", name=f"ped_{i}", mocap=True, pos=[0.0, 0.0, -ped.hidden_depth])
-        bits = dict(contype=C.BIT_PEDESTRIAN, conaffinity=0, group=1)
+        # touch only the scooter and rider (their conaffinity has BIT_PEDESTRIAN); no mass (mocap)
+        bits = dict(contype=C.BIT_PEDESTRIAN, conaffinity=0, group=1, density=0.0)
         body.add("geom", name=f"ped_{i}_body", type="capsule", size=[ped.radius],
                  fromto=[0, 0, ped.radius, 0, 0, shoulder - ped.radius], rgba=_pedestrian_rgba(i), **bits)
         body.add("geom", name=f"ped_{i}_head", type="sphere", size=[ped.head_radius],
@@ -169,7 +177,7 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), to
         # a nose marks the facing direction in a top view (visual only)
         body.add("geom", name=f"ped_{i}_nose", type="box", size=[0.1, 0.05, 0.04],
                  pos=[ped.radius * 0.75, 0, shoulder - 0.2], rgba=[0.1, 0.1, 0.1, 1.0],
-                 contype=0, conaffinity=0, group=1)
+                 contype=0, conaffinity=0, group=1, density=0.0)
 
     # --- top-down camera over the area or the given view (fovy 45 deg, 4:3 frames) ------------
     v_lo, v_hi = (lo, hi) if top_view is None else (np.asarray(top_view[:2], float), np.asarray(top_view[2:], float))
@@ -236,15 +244,68 @@ class World:
         self.geom_floor = int(m.geom("floor").id)
         # geoms of the scooter and the rider (bodies in the scooter's subtree)
         scooter_bodies = {b for b in range(m.nbody) if self._in_subtree(b, self.body_frame)}
-        self._scooter_geom = np.array([m.geom_bodyid[g] in scooter_bodies for g in range(m.ngeom)])
+        self._scooter_geom = np.array([m.geom_bodyid[g] in scooter_bodies for g in range(m.ngeom)])  # (ngeom,) bool
+        self._scooter_geom.flags.writeable = False
+        self._scooter_geom_ids = np.nonzero(self._scooter_geom)[0]
+        self._scooter_geom_ids.flags.writeable = False
+        collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+        self._scooter_collision_geom_ids = np.nonzero(self._scooter_geom & collides)[0]
+        self._scooter_collision_geom_ids.flags.writeable = False
         # pedestrians: mocap ids and geom ids
         self.ped_mocap = np.array([int(m.body_mocapid[m.body(f"ped_{i}").id]) for i in range(n_pedestrians)], dtype=int)
-        self._ped_of_geom = np.full(m.ngeom, -1)
+        self._ped_of_geom = np.full(m.ngeom, -1)  # (ngeom,) pedestrian slot of each geom, -1 otherwise
         for i in range(n_pedestrians):
             for g in np.nonzero(m.geom_bodyid == m.body(f"ped_{i}").id)[0]:
                 self._ped_of_geom[g] = i
+        self._ped_of_geom.flags.writeable = False
+        self._ped_geom_ids = [np.nonzero(self._ped_of_geom == i)[0] for i in range(n_pedestrians)]
+        for ids in self._ped_geom_ids:
+            ids.flags.writeable = False
+        # mocap rows of the pedestrians: one slice when contiguous (as build_mjcf makes them), so that
+        # set_pedestrians writes views of MjData's arrays (cached: MjData never reallocates them)
+        self._mocap_pos = self.data.mocap_pos
+        self._mocap_quat = self.data.mocap_quat
+        lo = int(self.ped_mocap[0]) if n_pedestrians else 0
+        if n_pedestrians and np.array_equal(self.ped_mocap, np.arange(lo, lo + n_pedestrians)):
+            self._ped_rows = slice(lo, lo + n_pedestrians)
+        else:
+            self._ped_rows = self.ped_mocap
         self._ped_visible = np.zeros(n_pedestrians, dtype=bool)
         self.reset_scooter(0.0, 0.0, 0.0)
+
+    # --- ids for contact bookkeeping (read-only arrays) ---------------------------------------------
+    @property
+    def scooter_geom_ids(self) -> np.ndarray:
+        """Ids of every geom of the scooter and the rider (visual ones included), sorted, read-only."""
+        return self._scooter_geom_ids
+
+    @property
+    def scooter_collision_geom_ids(self) -> np.ndarray:
+        """Ids of the scooter's and rider's geoms that take part in contacts (contype or conaffinity set)."""
+        return self._scooter_collision_geom_ids
+
+    @property
+    def scooter_geom_mask(self) -> np.ndarray:
+        """(ngeom,) bool, True for a geom of the scooter or the rider; read-only."""
+        return self._scooter_geom
+
+    @property
+    def geom_pedestrian(self) -> np.ndarray:
+        """(ngeom,) int: the pedestrian slot a geom belongs to, -1 for any other geom; read-only."""
+        return self._ped_of_geom
+
+    def pedestrian_of_geom(self, geom_id: int) -> int | None:
+        """The pedestrian slot that geom ``geom_id`` belongs to, or None (not a pedestrian's geom)."""
+        if not 0 <= geom_id < self.model.ngeom:
+            raise IndexError(f"pedestrian_of_geom: geom id {geom_id} outside 0..{self.model.ngeom - 1}")
+        i = int(self._ped_of_geom[geom_id])
+        return i if i >= 0 else None
+
+    def pedestrian_geom_ids(self, i: int) -> np.ndarray:
+        """Ids of pedestrian slot ``i``'s geoms (body, head, nose), sorted, read-only."""
+        if not 0 <= i < self.n_pedestrians:
+            raise IndexError(f"pedestrian_geom_ids: slot {i} outside 0..{self.n_pedestrians - 1}")
+        return self._ped_geom_ids[i]
 
     def _in_subtree(self, body: int, root: int) -> bool:
         while body != 0:
@@ -379,31 +440,40 @@ class World:
             raise ValueError(f"set_pedestrians: xy must be ({n}, 2), got {xy.shape}")
         visible = np.asarray(visible, dtype=bool)
         yaw = np.asarray(yaw, dtype=float)
-        pos = self.data.mocap_pos
-        ids = self.ped_mocap
-        pos[ids, 0] = np.where(visible, xy[:, 0], 0.0)
-        pos[ids, 1] = np.where(visible, xy[:, 1], 0.0)
-        pos[ids, 2] = np.where(visible, 0.0, -self.config.pedestrian.hidden_depth)
-        quat = self.data.mocap_quat
-        half = 0.5 * np.where(np.isfinite(yaw), yaw, 0.0)
-        quat[ids, 0] = np.cos(half)
-        quat[ids, 1] = 0.0
-        quat[ids, 2] = 0.0
-        quat[ids, 3] = np.sin(half)
+        if visible.shape != (n,) or yaw.shape != (n,):
+            raise ValueError(f"set_pedestrians: yaw and visible must be ({n},), got {yaw.shape} and {visible.shape}")
+        # whole-array writes into MjData's mocap rows (no Python loop over pedestrians)
+        rows = self._ped_rows
+        if isinstance(rows, slice):  # views: written in place
+            pos, quat = self._mocap_pos[rows], self._mocap_quat[rows]
+        else:
+            pos, quat = np.empty((n, 3)), np.empty((n, 4))
+        pos[:, :2] = xy
+        pos[:, 2] = 0.0
+        hidden = ~visible
+        if hidden.any():
+            pos[hidden] = (0.0, 0.0, -self.config.pedestrian.hidden_depth)
+        half = 0.5 * yaw
+        finite = np.isfinite(half)
+        if not finite.all():
+            half[~finite] = 0.0
+        np.cos(half, out=quat[:, 0])
+        quat[:, 1:3] = 0.0
+        np.sin(half, out=quat[:, 3])
+        if not isinstance(rows, slice):
+            self._mocap_pos[rows], self._mocap_quat[rows] = pos, quat
         self._ped_visible = visible.copy()
 
     def pedestrian_contacts(self) -> np.ndarray:
         """Indices of the pedestrians in contact with the scooter or the rider now (sorted, unique)."""
         d = self.data
-        hits = set()
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            p1, p2 = self._ped_of_geom[g1], self._ped_of_geom[g2]
-            if p1 >= 0 and self._scooter_geom[g2]:
-                hits.add(int(p1))
-            elif p2 >= 0 and self._scooter_geom[g1]:
-                hits.add(int(p2))
-        return np.array(sorted(hits), dtype=int)
+        if self.n_pedestrians == 0 or d.ncon == 0:
+            return np.zeros(0, dtype=int)
+        geoms = d.contact.geom  # (ncon, 2) geom ids of every active contact
+        p1, p2 = self._ped_of_geom[geoms[:, 0]], self._ped_of_geom[geoms[:, 1]]
+        s1, s2 = self._scooter_geom[geoms[:, 0]], self._scooter_geom[geoms[:, 1]]
+        hits = np.concatenate([p1[(p1 >= 0) & s2], p2[(p2 >= 0) & s1]])
+        return np.unique(hits).astype(int)
 
 
 def build_world(area, n_pedestrians: int = 0, config: WorldConfig = WorldConfig(), top_view=None) -> World:
