@@ -3,7 +3,8 @@
     python benchmarks/prediction_latency.py [--split zara1] [--repeats 200]
 
 Scenes of 10, 20 and 50 pedestrians, one torch thread; median and p95 per model, constant velocity
-in the same run for comparison.
+in the same run for comparison. ``predict`` runs SR-LSTM on dense (N, N) pair tensors; the row
+"edge-list path" times the same model through ``predict_windows`` (the batched evaluation path).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ def main() -> None:
     parser.add_argument("--split", default="zara1")
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--models", nargs="+", default=["cv", "lstm", "sr-lstm"])
+    parser.add_argument("--no-edges", action="store_true", help="skip SR-LSTM's batched edge-list path (the one predict() used before)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
@@ -38,18 +40,22 @@ def main() -> None:
           f"date {time.strftime('%Y-%m-%d')}\n")
     print("| model | pedestrians | median [ms] | p95 [ms] |")
     print("| --- | --- | --- | --- |")
+    scenes = {n: scene(n, rng) for n in (10, 20, 50)}
     for name in args.models:
         model = load_predictor(name, split=args.split)
-        for n in (10, 20, 50):
-            hist = scene(n, rng)
-            for _ in range(10):  # warm-up
-                model.predict(hist)
-            times = []
-            for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                model.predict(hist)
-                times.append((time.perf_counter() - t0) * 1e3)
-            print(f"| {name} | {n} | {np.median(times):.2f} | {np.percentile(times, 95):.2f} |")
+        calls = {name: model.predict}
+        if name == "sr-lstm" and not args.no_edges:  # the batched edge-list path, for comparison
+            calls[f"{name} (edge-list path)"] = lambda h, m=model: m.predict_windows(h, np.zeros(h.shape[0], dtype=np.int64))
+        for label, call in calls.items():
+            for n, hist in scenes.items():
+                for _ in range(10):  # warm-up
+                    call(hist)
+                times = []
+                for _ in range(args.repeats):
+                    t0 = time.perf_counter()
+                    call(hist)
+                    times.append((time.perf_counter() - t0) * 1e3)
+                print(f"| {label} | {n} | {np.median(times):.2f} | {np.percentile(times, 95):.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -154,3 +154,38 @@ def test_train_resumes_from_checkpoint(data_dir, tmp_path):
     # same configuration: the finished run resumes at its end and does no more epochs
     rec2 = train(cfg, out=out, data_dir=data_dir, progress=False, max_batches=3, evaluate_test=False)
     assert rec2["log"] == rec1["log"]
+
+
+def test_dense_scene_path_matches_the_edge_list():
+    """predict()'s dense (N, N) path is the batched edge-list path (in float64: to round-off)."""
+    rng = np.random.default_rng(7)
+    h = walkers(9, rng)
+    h[0, :4] = np.nan  # appears late
+    h[1, 6:] = np.nan  # gone now
+    h[2] += 15.0  # beyond the radius of the others
+    model = trained_like(2, seed=8).double()
+    ht = torch.as_tensor(h, dtype=torch.float64)
+    with torch.inference_mode():
+        dense = model(ht, None)
+        edges = model(ht, torch.zeros(9, dtype=torch.long))
+    torch.testing.assert_close(dense["future"], edges["future"], atol=1e-9, rtol=0)
+    torch.testing.assert_close(dense["obs_offsets"], edges["obs_offsets"], atol=1e-9, rtol=0)
+
+
+def test_time_resampling_stretches_the_steps():
+    from ecas_mj.prediction.data import SceneTracks, resample_scene
+
+    t = np.arange(30.0)
+    pos = np.full((30, 2, 2), np.nan)
+    pos[:, 0] = np.stack([0.3 * t, -0.1 * t], axis=1)  # a straight walk, 0.316 m per step
+    pos[10:20, 1] = [1.0, 2.0]  # a pedestrian standing for 10 steps only
+    scene = SceneTracks("s", None, 0, np.array([1, 2]), pos)
+    out = resample_scene(scene, 10 / 6)
+    steps = np.diff(out.positions[:, 0], axis=0)
+    np.testing.assert_allclose(steps, np.tile([0.3 * 10 / 6, -0.1 * 10 / 6], (len(steps), 1)), atol=1e-12)
+    assert out.n_steps == 18  # times 0, 1.67, ..., 28.3 steps
+    seen = ~np.isnan(out.positions[:, 1, 0])
+    # kept exactly where both neighbouring annotations exist: times 10.0 .. 18.3 -> steps 6..11
+    assert seen.nonzero()[0].tolist() == [6, 7, 8, 9, 10, 11]
+    np.testing.assert_allclose(out.positions[seen, 1], [[1.0, 2.0]] * 6)
+    assert resample_scene(scene, 1.0) is scene

@@ -237,6 +237,36 @@ def read_scene_file(path: str | os.PathLike) -> SceneTracks:
     return SceneTracks(name=stem, path=path, frame0=frame0, ped_ids=ped_ids, positions=positions)
 
 
+def resample_scene(scene: SceneTracks, stretch: float) -> SceneTracks:
+    """The same tracks sampled every ``stretch`` annotation steps (a time-scale change).
+
+    Step k of the result is the original track at time t_k = k * stretch steps, linearly
+    interpolated between the annotations floor(t_k) and floor(t_k) + 1:
+        p'(k) = (1 - a) p(floor(t_k)) + a p(floor(t_k) + 1),  a = t_k - floor(t_k),
+    NaN where either annotation is missing (where a = 0 only p(floor(t_k)) is needed). With
+    stretch = 10/6 this is exactly how ``biwi_eth.txt`` was made from its 0.4 s annotation (its
+    steps are 0.667 s), so a 0.4 s training scene resampled so looks like ETH's timing: people move
+    ``stretch`` times further per step and turn more per step; stretch = 0.6 takes ``biwi_eth``
+    back to 0.4 s steps. ``stretch`` = 1 returns the scene.
+    """
+    if not stretch > 0.0:
+        raise ValueError(f"{scene.path}: stretch must be positive, got {stretch}")
+    if abs(stretch - 1.0) < 1e-12:
+        return scene
+    pos = scene.positions
+    n = int(np.floor((pos.shape[0] - 1) / stretch)) + 1
+    t = np.arange(n) * stretch
+    i0 = np.minimum(np.floor(t + 1e-9).astype(np.int64), pos.shape[0] - 1)
+    a = np.clip(t - i0, 0.0, 1.0)
+    i1 = np.minimum(i0 + 1, pos.shape[0] - 1)
+    p0, p1 = pos[i0], pos[i1]
+    exact = (a < 1e-9)[:, None, None]
+    # where a == 0 the missing p1 must not poison the result
+    out = np.where(exact, p0, (1.0 - a)[:, None, None] * p0 + a[:, None, None] * p1)
+    name = f"{scene.name}@x{stretch:.3g}"
+    return SceneTracks(name=name, path=scene.path, frame0=scene.frame0, ped_ids=scene.ped_ids, positions=out)
+
+
 # --- windows ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class WindowBatch:
@@ -324,13 +354,42 @@ def make_windows(scene: SceneTracks, min_agents: int = 2) -> WindowBatch:
     )
 
 
-def load_windows(paths: list[Path], min_agents: int = 2) -> WindowBatch:
-    """Windows of several files, concatenated (windows never span two files)."""
-    return WindowBatch.concatenate([make_windows(read_scene_file(p), min_agents) for p in paths])
+def file_dt(path: Path) -> float:
+    """Real seconds per annotation step of a data file (``biwi_eth*``: 0.667 s, the others 0.4 s)."""
+    stem = Path(path).stem
+    for suffix in ("_train", "_val"):
+        if stem.endswith(suffix):
+            stem = stem[: -len(suffix)]
+    return scene_dt(stem, real_time=True)
+
+
+def load_windows(
+    paths: list[Path], min_agents: int = 2, stretches: tuple[float, ...] = (1.0,), time_step: float | None = None
+) -> WindowBatch:
+    """Windows of several files, concatenated (windows never span two files).
+
+    ``time_step`` [s]: first resample every file to this real step (stretch = time_step / its real
+    step, file_dt), so that files of different frame rates look alike; then, with ``stretches``
+    other than (1,), take the windows of each file resampled in time by each factor (resample_scene).
+    """
+    scenes = [read_scene_file(p) for p in paths]
+    if time_step is not None:
+        scenes = [resample_scene(s, time_step / file_dt(p)) for s, p in zip(scenes, paths)]
+    return WindowBatch.concatenate([make_windows(resample_scene(s, k), min_agents) for k in stretches for s in scenes])
 
 
 def load_split(
-    split: str, part: str, data_dir: str | os.PathLike | None = None, min_agents: int = 2
+    split: str, part: str, data_dir: str | os.PathLike | None = None, min_agents: int = 2,
+    stretches: tuple[float, ...] = (1.0,), time_step: float | None = None,
 ) -> WindowBatch:
-    """Windows of one part (train/val/test) of a leave-one-out split."""
-    return load_windows(split_files(split, part, data_dir), min_agents)
+    """Windows of one part (train/val/test) of a leave-one-out split (``stretches``, ``time_step``:
+    load_windows)."""
+    return load_windows(split_files(split, part, data_dir), min_agents, stretches, time_step)
+
+
+def split_test_dt(split: str) -> float:
+    """Real seconds per step of a split's test scene(s) (ETH: 0.667 s, the others 0.4 s)."""
+    steps = {scene_dt(s, real_time=True) for s in SPLIT_TEST_SCENES[split]}
+    if len(steps) != 1:
+        raise ValueError(f"split {split}: test scenes of different time steps {sorted(steps)}")
+    return steps.pop()

@@ -44,7 +44,9 @@ class SRLSTMConfig:
     refine_passes: int = 2  # SR passes per step (SR-LSTM-2); 0 = vanilla LSTM
     dropout: float = 0.1  # on the embeddings, training only
     radius: float = 10.0  # m, neighbours within |dx| <= radius and |dy| <= radius
-    offset_scale: float = 0.5  # m per step, divides the input offsets
+    offset_scale: float = 0.5  # m per step, divides the input offsets (and scales the output)
+    speed_norm_floor: float = 0.0  # m per step; > 0: each pedestrian's offsets are divided instead by
+    # its own mean observed step length, at least this (speed-normalised inputs); 0 = off
     rel_scale: float = 5.0  # m, divides the relative positions before their embedding
     heading_frame: bool = True  # express each pedestrian's inputs, outputs and relative positions in
     # its own frame (x along its last observed direction of motion): rotation invariant by construction
@@ -90,13 +92,17 @@ class StatesRefinement(nn.Module):
         self.message = nn.Linear(hid, hid, bias=False)  # W_n
         self.rel_scale = cfg.rel_scale
 
+    def rel_features(self, rel: torch.Tensor) -> torch.Tensor:
+        """(..., 2) p_i - p_j [m] -> (..., 64 + 32): the r_ij part of the gate and attention inputs,
+        [W_g; W_a]_r r_ij + [b_g; b_a] with r_ij = ReLU(W_r (p_i - p_j) / rel_scale + b_r)."""
+        return self.pair_r(torch.relu(self.rel(rel / self.rel_scale)))
+
     def forward(self, h, c, o, rel, src, dst):
         """h, c, o: (B, H); rel: (E, 2) p_i - p_j [m] of the active pairs j=src -> i=dst."""
         n = h.shape[0]
         if src.numel() == 0:
             return h, c
-        r = torch.relu(self.rel(rel / self.rel_scale))  # r_ij
-        pre = self.pair_r(r) + self.pair_i(h)[dst] + self.pair_j(h)[src]  # (E, 64 + 32)
+        pre = self.rel_features(rel) + self.pair_i(h)[dst] + self.pair_j(h)[src]  # (E, 64 + 32)
         g = torch.sigmoid(pre[:, : self.hid])  # motion gate g_ij, element-wise over the 64 units
         e = self.att_out(torch.relu(pre[:, self.hid :])).squeeze(-1)  # attention score e_ij
         # a_ij = exp(e_ij) / Σ_k exp(e_ik): softmax over the neighbours of i (scatter over dst)
@@ -105,6 +111,22 @@ class StatesRefinement(nn.Module):
         denom = torch.zeros(n, dtype=w.dtype).index_add(0, dst, w)
         a = w / denom[dst]
         pooled = torch.zeros_like(h).index_add(0, dst, a[:, None] * g * h[src])  # Σ_j a_ij g_ij ⊙ h_j
+        c = c + self.message(pooled)  # refined cell state c_i'
+        h = o * torch.tanh(c)  # refined hidden state h_i'
+        return h, c
+
+    def dense(self, h, c, o, rel_pre, mask):
+        """The same pass for one scene of N pedestrians on dense (N, N) pair tensors (inference).
+
+        rel_pre: (N, N, 64 + 32) rel_features of p_i - p_j (row i, column j); mask: (N, N) bool,
+        j is a neighbour of i. Identical maths to ``forward``; no gathers or scatters."""
+        hi, hj = torch.nn.functional.linear(h, torch.cat([self.pair_i.weight, self.pair_j.weight])).chunk(2, dim=-1)
+        pre = rel_pre + hi[:, None] + hj[None]  # (N, N, 64 + 32)
+        g = torch.sigmoid(pre[..., : self.hid])  # motion gate g_ij
+        e = self.att_out(torch.relu(pre[..., self.hid :])).squeeze(-1)  # attention score e_ij
+        # a_ij = softmax over the neighbours j of i; a row without neighbours gets a = 0 (no message)
+        a = torch.softmax(e.masked_fill(~mask, float("-inf")), dim=1).masked_fill(~mask, 0.0)
+        pooled = ((a[..., None] * g) * h[None]).sum(dim=1)  # Σ_j a_ij g_ij ⊙ h_j
         c = c + self.message(pooled)  # refined cell state c_i'
         h = o * torch.tanh(c)  # refined hidden state h_i'
         return h, c
@@ -125,29 +147,46 @@ class SRLSTM(nn.Module):
             self.out.weight.zero_()
             self.out.bias.zero_()
 
-    def _step(self, offset, pos, h, c, src, dst, active, frame):
+    def _step(self, offset, pos, h, c, src, dst, active, frame, dense=None, scale=None):
         """One step for everyone: world offset (B, 2) and position (B, 2) in, next world offset out.
 
         ``frame`` (B, 2, 2): columns are each pedestrian's local x and y axes in the world frame.
+        ``scale`` (B, 1) m per step divides the offsets (default ``offset_scale``).
+        Neighbours: the edge list ``src``/``dst`` masked by ``active``, or, for one scene,
+        ``dense`` = (per pass rel_features (N, N, 96) or None to compute them from ``pos``, mask (N, N)).
         """
-        local = torch.einsum("bij,bi->bj", frame, offset)  # R_i^T v_i
-        x = self.drop(torch.relu(self.embed(local / self.cfg.offset_scale)))  # e_i = ReLU(W_e v_i + b_e)
+        local = torch.bmm(offset[:, None, :], frame)[:, 0]  # R_i^T v_i
+        scale = self.cfg.offset_scale if scale is None else scale
+        x = torch.relu(self.embed(local / scale))  # e_i = ReLU(W_e v_i / s_i + b_e)
+        if self.training:
+            x = self.drop(x)
         h, c, o = self.cell(x, h, c)
-        if self.refine:
+        if self.refine and dense is not None:
+            rel_pre, mask = dense
+            if rel_pre is None:
+                rel = dense_rel(pos[None], frame)[0]  # (N, N, 2) p_i - p_j in i's frame
+                rel_pre = [sr.rel_features(rel) for sr in self.refine]
+            for sr, rp in zip(self.refine, rel_pre):
+                h, c = sr.dense(h, c, o, rp, mask)
+        elif self.refine:
             s, d = src[active], dst[active]  # only the pairs that are neighbours at this step
             rel = torch.einsum("eij,ei->ej", frame[d], pos[d] - pos[s])  # p_i - p_j in i's frame
             for sr in self.refine:
                 h, c = sr(h, c, o, rel, s, d)
-        delta = torch.einsum("bij,bj->bi", frame, self.out(h)) * self.cfg.offset_scale
-        next_offset = offset + delta  # v_{t+1} = v_t + R_i W_o h_i'
+        delta = torch.bmm(frame, self.out(h)[:, :, None])[..., 0] * scale
+        next_offset = offset + delta  # v_{t+1} = v_t + s_i R_i W_o h_i'
         return next_offset, h, c
 
-    def forward(self, history: torch.Tensor, window: torch.Tensor, n_future: int = PRED_LEN):
+    def forward(self, history: torch.Tensor, window: torch.Tensor | None, n_future: int = PRED_LEN):
         """history (B, 8, 2) m with NaN where absent, window (B,) int -> dict of
 
         ``future`` (B, n_future, 2) predicted positions [m] and ``obs_offsets`` (B, 7, 2), the one-step
         predictions of offsets 1..7 made at observed steps 0..6 (NaN-free; mask them yourself).
+        ``window=None``: all rows are one scene, computed on dense (B, B) pair tensors (the fast
+        path for one scene instant; same result as one window id for every row).
         """
+        if window is None:
+            return self._forward_scene(history, n_future)
         b = history.shape[0]
         present = ~torch.isnan(history[..., 0])  # (B, 8)
         pos_all = torch.nan_to_num(history, nan=0.0)
@@ -160,6 +199,7 @@ class SRLSTM(nn.Module):
             src = dst = torch.zeros(0, dtype=torch.long)
         frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
             torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
+        scale = offset_scales(offsets, present, self.cfg)
         hid = self.cfg.hidden
         h = history.new_zeros(b, hid)
         c = history.new_zeros(b, hid)
@@ -167,7 +207,7 @@ class SRLSTM(nn.Module):
         next_offset = offsets[:, 0]
         for t in range(OBS_LEN):
             active = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
-            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame)
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame, scale=scale)
             keep = present[:, t : t + 1]
             h = torch.where(keep, h_new, h)
             c = torch.where(keep, c_new, c)
@@ -184,8 +224,75 @@ class SRLSTM(nn.Module):
             future.append(pos)
             if k == n_future - 1:
                 break
-            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame)
+            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame, scale=scale)
         return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
+
+    def _forward_scene(self, history: torch.Tensor, n_future: int):
+        """``forward`` for one scene on dense pair tensors: the relative-position features of the
+        8 observed steps and the neighbour masks are computed for all steps at once."""
+        b = history.shape[0]
+        present = ~torch.isnan(history[..., 0])  # (B, 8)
+        pos_all = torch.nan_to_num(history, nan=0.0)
+        offsets = torch.zeros_like(pos_all)
+        both = present[:, 1:] & present[:, :-1]
+        offsets[:, 1:] = torch.where(both[..., None], pos_all[:, 1:] - pos_all[:, :-1], 0.0)
+        frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
+            torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
+        scale = offset_scales(offsets, present, self.cfg)
+        pos_t = pos_all.transpose(0, 1)  # (8, B, 2)
+        if self.refine:
+            masks = dense_masks(pos_t, present.transpose(0, 1), self.cfg.radius)  # (8, B, B)
+            rel = dense_rel(pos_t, frame)  # (8, B, B, 2)
+            rel_pre = [sr.rel_features(rel) for sr in self.refine]  # per pass (8, B, B, 96)
+        h = history.new_zeros(b, self.cfg.hidden)
+        c = history.new_zeros(b, self.cfg.hidden)
+        obs_pred = []
+        next_offset = offsets[:, 0]
+        for t in range(OBS_LEN):
+            dense = ([rp[t] for rp in rel_pre], masks[t]) if self.refine else None
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, None, None, None, frame, dense, scale)
+            keep = present[:, t : t + 1]
+            h = torch.where(keep, h_new, h)
+            c = torch.where(keep, c_new, c)
+            next_offset = nxt
+            if t < OBS_LEN - 1:
+                obs_pred.append(nxt)
+        pos = pos_all[:, -1]
+        future = []
+        for k in range(n_future):
+            pos = pos + next_offset
+            future.append(pos)
+            if k == n_future - 1:
+                break
+            dense = (None, masks[-1]) if self.refine else None  # neighbour set frozen at the last observed step
+            next_offset, h, c = self._step(next_offset, pos, h, c, None, None, None, frame, dense, scale)
+        return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
+
+
+def offset_scales(offsets: torch.Tensor, present: torch.Tensor, cfg: SRLSTMConfig):
+    """The m-per-step scale s_i of each pedestrian's offsets: ``offset_scale`` (a number) or, with
+    speed normalisation, (B, 1) s_i = max(mean_k |v_i,k| over its real observed offsets, floor)."""
+    if cfg.speed_norm_floor <= 0.0:
+        return cfg.offset_scale
+    both = (present[:, 1:] & present[:, :-1]).to(offsets.dtype)
+    length = torch.linalg.vector_norm(offsets[:, 1:], dim=-1)
+    mean = (length * both).sum(1) / both.sum(1).clamp_min(1.0)
+    return mean.clamp_min(cfg.speed_norm_floor)[:, None]
+
+
+def dense_rel(pos: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+    """(T, N, 2) positions, (N, 2, 2) frames -> (T, N, N, 2): p_i - p_j in i's frame (row i, column j)."""
+    d = pos[:, :, None, :] - pos[:, None, :, :]
+    return torch.einsum("iab,tija->tijb", frame, d)
+
+
+def dense_masks(pos: torch.Tensor, present: torch.Tensor, radius: float) -> torch.Tensor:
+    """(T, N, 2), (T, N) -> (T, N, N) bool: j is a neighbour of i (both present, i != j,
+    |dx|, |dy| <= radius), the dense form of ``neighbour_mask``."""
+    d = (pos[:, :, None, :] - pos[:, None, :, :]).abs()
+    n = pos.shape[1]
+    near = (d[..., 0] <= radius) & (d[..., 1] <= radius)
+    return near & present[:, :, None] & present[:, None, :] & ~torch.eye(n, dtype=torch.bool)
 
 
 def heading_frames(offsets: torch.Tensor, present: torch.Tensor, min_step: float = 0.02) -> torch.Tensor:
@@ -263,6 +370,7 @@ class SRLSTMPredictor:
         self.model = model.eval()
         self.name = name
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
+        self.dense_max = 400  # predict(): dense (N, N) pair tensors up to this many pedestrians
         # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
         # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
         torch.set_num_threads(1)
@@ -284,6 +392,19 @@ class SRLSTMPredictor:
         return out
 
     def predict(self, history: np.ndarray) -> np.ndarray:
-        """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2)."""
-        history = np.asarray(history, dtype=np.float64)
-        return self.predict_windows(history, np.zeros(history.shape[0], dtype=np.int64))
+        """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2).
+
+        One scene: the dense pair path (``window=None``), up to ``dense_max`` pedestrians."""
+        from ecas_mj.prediction.base import check_history
+
+        history = check_history(history)
+        if history.shape[0] > self.dense_max:
+            return self.predict_windows(history, np.zeros(history.shape[0], dtype=np.int64))
+        with torch.inference_mode():
+            out = self.model(torch.as_tensor(history, dtype=torch.float32), None)["future"].numpy().astype(np.float64)
+        gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
+        if gone.any():
+            from ecas_mj.prediction.constant_velocity import ConstantVelocity
+
+            out[gone] = ConstantVelocity().predict(history[gone])
+        return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ecas_mj.prediction.data import WindowBatch, load_split
+from ecas_mj.prediction.data import WindowBatch, load_split, split_test_dt
 from ecas_mj.prediction.metrics import ade, fde
 from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig, SRLSTMPredictor
 
@@ -39,6 +40,15 @@ class TrainConfig:
     train_min_agents: int = 1  # training windows need this many agents
     scale_augment: tuple[float, float] = (1.0, 1.0)  # each batch's positions scaled by a factor drawn
     # log-uniformly from this range (a speed / time-scale augmentation); (1, 1) = off
+    time_stretch: tuple[float, ...] = (1.0,)  # training windows come from every file resampled in
+    # time by each of these factors (data.resample_scene; 10/6 = biwi_eth's 0.667 s steps); (1,) = off
+    val_stretch: tuple[float, ...] = (1.0,)  # the checkpoint is picked on the mean val ADE over the
+    # val files resampled by each of these factors
+    ema_decay: float = 0.0  # > 0: validate and ship the exponential moving average of the weights,
+    # w_ema <- d w_ema + (1 - d) w after every step (Polyak averaging); 0 = the weights themselves
+    match_test_dt: bool = False  # first resample every train and val file to the real time step of
+    # the split's test scene (data.split_test_dt: ETH 0.667 s, the others 0.4 s; a fact of the data
+    # set's documentation, not of its test tracks), so the model learns the time step it is tested at
     seed: int = 0
     model_config: SRLSTMConfig = field(default_factory=SRLSTMConfig)
 
@@ -138,6 +148,19 @@ def evaluate_model(model: SRLSTM, data: WindowTensors, max_rows: int = 4000) -> 
     return {"ade": float(a.mean()), "fde": float(f.mean()), "n": int(a.size)}
 
 
+def evaluate_val(model: SRLSTM, val_sets: dict[float, WindowTensors]) -> dict:
+    """Val ADE/FDE: the mean over the val files resampled by each stretch (one set: its score)."""
+    scores = {k: evaluate_model(model, d) for k, d in val_sets.items()}
+    if len(scores) == 1:
+        return next(iter(scores.values()))
+    return {
+        "ade": float(np.mean([v["ade"] for v in scores.values()])),
+        "fde": float(np.mean([v["fde"] for v in scores.values()])),
+        "n": int(sum(v["n"] for v in scores.values())),
+        "by_stretch": {f"{k:.4g}": v for k, v in scores.items()},
+    }
+
+
 # --- the training run -------------------------------------------------------------------------
 def weights_path(model: str, split: str) -> Path:
     return WEIGHTS_DIR / f"{model}_{split}.pt"
@@ -175,11 +198,13 @@ def train(
     model_cfg = replace(cfg.model_config, refine_passes=MODELS[cfg.model])
     model = SRLSTM(model_cfg)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    ema = copy.deepcopy(model) if cfg.ema_decay > 0 else None  # the averaged weights
     out = Path(out) if out else weights_path(cfg.model, cfg.split)
     checkpoint = Path(checkpoint) if checkpoint else out.with_suffix(".ckpt")
 
-    train_data = WindowTensors.from_batch(load_split(cfg.split, "train", data_dir, cfg.train_min_agents))
-    val_data = WindowTensors.from_batch(load_split(cfg.split, "val", data_dir, 2))
+    dt = split_test_dt(cfg.split) if cfg.match_test_dt else None
+    train_data = WindowTensors.from_batch(load_split(cfg.split, "train", data_dir, cfg.train_min_agents, tuple(cfg.time_stretch), dt))
+    val_sets = {k: WindowTensors.from_batch(load_split(cfg.split, "val", data_dir, 2, (k,), dt)) for k in cfg.val_stretch}
 
     state = {"epoch": 0, "best_val": None, "best_state": None, "log": [], "train_seconds": 0.0}
     if checkpoint.exists():
@@ -187,6 +212,8 @@ def train(
         if blob["train_config"] != _jsonable(cfg):
             raise ValueError(f"{checkpoint}: checkpoint of a different training configuration; delete it or pick another --out")
         model.load_state_dict(blob["model"])
+        if ema is not None:
+            ema.load_state_dict(blob["ema"])
         opt.load_state_dict(blob["optimizer"])
         rng.bit_generator.state = blob["rng"]
         torch.set_rng_state(blob["torch_rng"])
@@ -224,23 +251,30 @@ def train(
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 opt.step()
+                if ema is not None:
+                    with torch.no_grad():
+                        for pe, pm in zip(ema.parameters(), model.parameters()):
+                            pe.lerp_(pm, 1.0 - cfg.ema_decay)  # w_ema += (1 - d) (w - w_ema)
                 running = fut_err.item() if running is None else 0.98 * running + 0.02 * fut_err.item()
                 bar.update(task, advance=1, info=f"train ADE {running:.3f} m")
-            val = evaluate_model(model, val_data)
+            scored = ema if ema is not None else model  # the weights that are validated and shipped
+            val = evaluate_val(scored, val_sets)
             seconds = time.perf_counter() - start
             state["train_seconds"] += seconds
             state["epoch"] = epoch + 1
-            state["log"].append({"epoch": epoch + 1, "lr": lr, "train_ade": running, "val_ade": val["ade"], "val_fde": val["fde"], "seconds": seconds})
+            state["log"].append({"epoch": epoch + 1, "lr": lr, "train_ade": running, "val_ade": val["ade"], "val_fde": val["fde"],
+                                 **({"val_by_stretch": val["by_stretch"]} if "by_stretch" in val else {}), "seconds": seconds})
             if state["best_val"] is None or val["ade"] < state["best_val"]["ade"]:
                 state["best_val"] = {**val, "epoch": epoch + 1}
-                state["best_state"] = {k: v.clone() for k, v in model.state_dict().items()}
+                state["best_state"] = {k: v.clone() for k, v in scored.state_dict().items()}
             bar.update(task, info=f"train ADE {running:.3f}  val {val['ade']:.3f}/{val['fde']:.3f} m  ({seconds:.0f} s)")
             if progress:  # one line per epoch, also where the bar cannot redraw (a log file)
                 bar.console.print(f"epoch {epoch + 1}/{cfg.epochs}: lr {lr:.2e}, train ADE {running:.3f} m, "
                                   f"val ADE/FDE {val['ade']:.3f}/{val['fde']:.3f} m, {seconds:.1f} s", highlight=False)
             checkpoint.parent.mkdir(parents=True, exist_ok=True)
             torch.save(
-                {"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
+                {"model": model.state_dict(), "ema": ema.state_dict() if ema is not None else None,
+                 "optimizer": opt.state_dict(), "rng": rng.bit_generator.state,
                  "torch_rng": torch.get_rng_state(), "state": state, "train_config": _jsonable(cfg)},
                 checkpoint,
             )
@@ -257,7 +291,7 @@ def train(
         "seed": cfg.seed,
         "train_seconds": round(state["train_seconds"], 1),
         "torch_threads": torch.get_num_threads(),
-        "val": {k: state["best_val"][k] for k in ("ade", "fde", "n")},
+        "val": {k: state["best_val"][k] for k in ("ade", "fde", "n", "by_stretch") if k in state["best_val"]},
         "log": state["log"],
     }
     if evaluate_test:
