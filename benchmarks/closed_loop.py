@@ -21,7 +21,8 @@ from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.replay_scenarios import benchmark_windows
 
 DEFAULT_CONFIGS = (
-    "straight+cv+mpc",
+    "straight+cv+mpc+constant",
+    "straight+oracle+mpc",
     "paper+cv+mpc",
     "paper+sr-lstm+mpc",
     "temporal+sr-lstm+mpc",
@@ -32,7 +33,9 @@ DEFAULT_CONFIGS = (
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-scene", type=int, default=10, help="replay windows per scene (5 scenes)")
-    parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS), help="planner+predictor+controller")
+    parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS),
+                        help="planner+predictor+controller[+speed mode: timed (default), proximity, constant]")
+    parser.add_argument("--verbose", action="store_true", help="print every run's outcome")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data-dir", default=None)
@@ -43,10 +46,14 @@ def main() -> None:
     scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
     configs, keys = [], []
     for combo in args.configs:
-        planner, predictor, controller = combo.split("+")
+        parts = combo.split("+")
+        if len(parts) not in (3, 4):
+            parser.error(f"--configs {combo!r}: expected planner+predictor+controller[+speed mode]")
+        planner, predictor, controller = parts[:3]
+        speed_mode = parts[3] if len(parts) == 4 else "timed"
         for spec in scenarios:
             configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
-                                     seed=args.seed, video=VideoConfig(enabled=False)))
+                                     speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False)))
             keys.append(combo)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + 2 paper scenarios) x {len(args.configs)} "
           f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}", flush=True)
@@ -55,6 +62,10 @@ def main() -> None:
 
     def report(i, m):
         done[0] += 1
+        if args.verbose and "error" not in m:
+            print(f"  {keys[i]:28s} {m['scenario']:22s} {m['outcome']:10s} contacts {m['n_collisions']} "
+                  f"(moving {m['n_collisions_moving']})  min {m['min_distance_m']:.2f} m  "
+                  f"t {m['sim_time_s']:.1f} s", flush=True)
         if done[0] % 20 == 0 or "error" in m:
             print(f"  {done[0]}/{len(configs)} runs, {time.perf_counter() - t0:.0f} s"
                   + (f"  ERROR {m['scenario']}: {m['error']}" if "error" in m else ""), flush=True)

@@ -20,7 +20,11 @@ class ScenarioSpec:
     start: tuple[float, float] | None = None  # m, world frame; replay: required; else overrides the scenario's
     goal: tuple[float, float] | None = None  # m, world frame; as start
     speed: float | None = None  # m/s, reference speed; None = the scenario's (replay: 3.0)
+    start_speed: float | None = None  # m/s, the scooter rides in at this speed; None = the reference
+    # speed (a rolling start, as a rider entering the scene); 0 = from rest, a foot on the ground
     data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
+    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in this long
+    # beforehand at their first velocity (sim.crowd.ReplayCrowd), instead of appearing out of nothing
 
     def label(self) -> str:
         if self.scene is not None:
@@ -69,12 +73,18 @@ class RunConfig:
     predictor_split: str | None = None  # weights of this split; None: the split whose test scene a
     # replayed scene is (never seen in training), or zara1 for embedded scenarios
     planner: str = "temporal"  # "paper", "temporal", "straight"
+    speed_mode: str = "timed"  # how the speed along the plan reacts to the predicted pedestrians:
+    # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant"
     controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
     seed: int = 0  # seeds the planner's perturbations and the perception noise
     rates: RatesConfig = field(default_factory=RatesConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
+    goal_mode: str = "line"  # "line": the goal is reached when the rear axle crosses the finish line
+    # through the goal, across the start -> goal direction (the far end of a sidewalk); "point": within
+    # goal_radius of the goal
     goal_radius: float = 1.0  # m, the run succeeds when the rear axle is this close to the goal
+    ride_through_m: float = 3.0  # m, the reference runs on this far past the goal (no stop on it)
     time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
     moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (collision records)
     intrusion_distance: float = 0.5  # m, body-to-body distance that counts as an intrusion

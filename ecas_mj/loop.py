@@ -29,14 +29,15 @@ from ecas_mj.control.base import load_tracker
 from ecas_mj.control.low_level import LowLevelController
 from ecas_mj.control.progress import project
 from ecas_mj.planning.base import make_planner
-from ecas_mj.planning.reference import build_reference
+from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
 from ecas_mj.replay_scenarios import Setup, build_setup
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command, EgoState
 
-START_SPEED_FLOOR = 1.0  # m/s, lowest speed a new reference starts at (see run())
+START_SPEED_FLOOR = 1.0  # m/s, lowest speed a "proximity" reference starts at (see run())
+HEADING_BLEND_M = 2.5  # m, a timed plan's candidates leave along the scooter's heading over this length
 
 
 # --- what a run leaves behind ---------------------------------------------------------------
@@ -151,12 +152,15 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     low = LowLevelController()
     tracker = load_tracker(cfg.controller, control_dt=rates.control_dt)
     predictor = make_predictor(cfg, setup)
-    planner = make_planner(cfg.planner)
+    planner = make_planner(cfg.planner, _planner_config(cfg))
     distance = BodyDistance(world)
 
     start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
     heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
-    world.reset_scooter(start[0], start[1], heading, speed=0.0)
+    v_start = setup.speed if cfg.scenario.start_speed is None else float(cfg.scenario.start_speed)
+    world.reset_scooter(start[0], start[1], heading, speed=v_start)
+    ref_cfg = ReferenceConfig(speed_mode=cfg.speed_mode, extend_m=cfg.ride_through_m,
+                              stop_at_goal=cfg.ride_through_m <= 0, prediction_dt_s=rates.perception_dt)
     straight_time = float(np.hypot(*(goal - start))) / setup.speed
     time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
 
@@ -185,12 +189,13 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     contacts: list = []
     touching: set = set()
     log: list = []
-    timings = {"predict_ms": [], "plan_ms": [], "solve_ms": [], "control_ms": []}
+    timings = {"predict_ms": [], "plan_ms": [], "speed_ms": [], "solve_ms": [], "control_ms": []}
     reference = None
     command = Command(accel=0.0, steer=0.0)
     overlay_state = {"prediction": np.zeros((0, PRED_LEN, 2)), "path": None}
     outcome = "time limit"
     visible = np.zeros(setup.crowd.n_slots, bool)
+    previous_path = None  # the path the scooter follows (timed mode: a candidate of the next plan)
 
     wall0 = time.perf_counter()
     for k in range(n_phys):
@@ -218,12 +223,32 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             path = result.path
             if result.reached_goal and np.hypot(*(path[-1] - goal)) > 1e-6:
                 path = np.vstack([path, goal])
+            speed_plan = None
             if len(path) >= 2:
-                # the profile starts at the current speed, but never below walking pace: a reference that
-                # starts at rest would ask a tracker that reads speed off the path to stay at rest
-                reference = build_reference(path, setup.speed, prediction, start_speed=max(ego.speed, START_SPEED_FLOOR))
+                t_ref = time.perf_counter()
+                if cfg.speed_mode == "timed":
+                    # the speed plan starts from the measured speed (it may wait) and chooses among the
+                    # planner's candidate paths and the rest of the previous plan (hysteresis)
+                    finish = _to_line if cfg.goal_mode == "line" else _to_goal
+                    candidates = [finish(c, start, goal) for c in result.info.get("candidates", [path])]
+                    candidates = [path] + [c for c in candidates if c is not path]
+                    if previous_path is not None:
+                        candidates.append(_remaining(previous_path, plan_start))
+                    candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
+                    reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,
+                                                                     start_speed=max(ego.speed, 0.0))
+                    path = candidates[chosen]
+                    previous_path = path
+                else:
+                    # never below walking pace: a reference that starts at rest would ask a tracker that
+                    # reads speed off the path to stay at rest
+                    reference, _ = build_reference_plan(path, setup.speed, prediction, ref_cfg,
+                                                        start_speed=max(ego.speed, START_SPEED_FLOOR))
+                timings["speed_ms"].append((time.perf_counter() - t_ref) * 1e3)
             log.append({"t": t, "ids": ids.tolist(), "history": history, "prediction": prediction,
-                        "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes)})
+                        "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes),
+                        "speed_plan_clearance_m": None if speed_plan is None else speed_plan.min_clearance_m,
+                        "speed_plan_forbidden": None if speed_plan is None else speed_plan.forbidden})
             overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
         if k % every_ctrl == 0:
             ego = world.ego_state()
@@ -235,7 +260,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 timings["solve_ms"].append(float(status.solve_ms))
             body_d, centre_d = distance.nearest(_scooter_centre(ego), visible)
             _record(rec, ego, command, reference, body_d, centre_d, status)
-            if np.hypot(ego.x - goal[0], ego.y - goal[1]) <= cfg.goal_radius:
+            if _at_goal(ego, start, goal, cfg):
                 outcome = "goal"
                 break
             if world.fallen():
@@ -284,6 +309,47 @@ def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng:
     if p.noise_std > 0:
         xy = xy + rng.normal(0.0, p.noise_std, size=xy.shape)
     return ids, xy
+
+
+def _at_goal(ego: EgoState, start: np.ndarray, goal: np.ndarray, cfg: RunConfig) -> bool:
+    """Within goal_radius of the goal, or ("line") past the finish line through it across start -> goal."""
+    rel = np.array([ego.x - goal[0], ego.y - goal[1]])
+    if np.hypot(*rel) <= cfg.goal_radius:
+        return True
+    if cfg.goal_mode == "line":
+        axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
+        return float(rel @ axis) >= 0.0
+    return False
+
+
+def _planner_config(cfg: RunConfig):
+    """The planner's configuration for this run (None: its defaults)."""
+    if cfg.planner == "temporal" and cfg.goal_mode == "line":
+        from ecas_mj.planning.temporal import TemporalConfig
+
+        return TemporalConfig(offset_return=False)  # its sideways candidates may cross the line beside the goal
+    return None
+
+
+def _to_goal(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The path, ending on the goal (a straight last leg where it stopped short)."""
+    path = np.asarray(path, float)
+    return path if np.hypot(*(path[-1] - goal)) <= 1e-6 else np.vstack([path, goal])
+
+
+def _to_line(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The path, reaching the finish line through the goal (straight ahead to it where it ends short)."""
+    path = np.asarray(path, float)
+    axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
+    short = float((goal - path[-1]) @ axis)
+    return path if short <= 1e-6 else np.vstack([path, path[-1] + short * axis])
+
+
+def _remaining(path: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """What is left of ``path`` from its point nearest to ``start``, starting at ``start``."""
+    i = int(np.argmin(np.hypot(*(path - start).T)))
+    rest = path[i + 1:]
+    return np.vstack([start, rest]) if len(rest) else np.vstack([start, path[-1:]])
 
 
 def _plan_start(ego: EgoState, setup: Setup) -> np.ndarray:

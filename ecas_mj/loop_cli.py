@@ -26,6 +26,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=_point, default=None, help="X,Y [m] in the scene's world frame")
     p.add_argument("--goal", type=_point, default=None, help="X,Y [m] in the scene's world frame")
     p.add_argument("--speed", type=float, default=None, help="reference speed [m/s] (at most 20 km/h = 5.56 m/s)")
+    p.add_argument("--start-speed", type=float, default=None,
+                   help="speed [m/s] the scooter rides in at (default: the reference speed; 0 = from rest)")
+    p.add_argument("--speed-mode", default="timed", choices=["timed", "proximity", "constant"],
+                   help="how the speed reacts to predicted pedestrians: a timed speed plan (yield, wait, go first; "
+                        "default), slowing where near, or not at all")
     p.add_argument("--predictor", default="sr-lstm", choices=["sr-lstm", "lstm", "cv", "cv-avg2", "oracle"])
     p.add_argument("--planner", default="temporal", choices=["temporal", "paper", "straight"])
     p.add_argument("--controller", default="mpc", choices=["mpc", "pure-pursuit", "stanley"])
@@ -48,12 +53,15 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.scene is not None:
         spec = ScenarioSpec(name=None, scene=args.scene, t0=args.t0, start=args.start, goal=args.goal,
-                            speed=args.speed, data_dir=args.data_dir)
+                            speed=args.speed, start_speed=args.start_speed, data_dir=args.data_dir)
     elif args.scenario_file is not None:
-        spec = ScenarioSpec(name=None, file=str(args.scenario_file), start=args.start, goal=args.goal, speed=args.speed)
+        spec = ScenarioSpec(name=None, file=str(args.scenario_file), start=args.start, goal=args.goal, speed=args.speed,
+                            start_speed=args.start_speed)
     else:
-        spec = ScenarioSpec(name=args.scenario or "crossing", start=args.start, goal=args.goal, speed=args.speed)
+        spec = ScenarioSpec(name=args.scenario or "crossing", start=args.start, goal=args.goal, speed=args.speed,
+                            start_speed=args.start_speed)
     cfg = RunConfig(scenario=spec, predictor=args.predictor, planner=args.planner, controller=args.controller,
+                    speed_mode=args.speed_mode,
                     seed=args.seed, perception=PerceptionConfig(noise_std=args.noise, miss_prob=args.miss),
                     video=VideoConfig(enabled=not args.no_video))
     out = args.out or Path("runs") / f"{spec.label().replace('@', '-')}-{args.predictor}-{args.planner}-{args.controller}"

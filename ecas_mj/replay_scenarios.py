@@ -116,7 +116,7 @@ def _replay_setup(spec: ScenarioSpec) -> Setup:
     lead = min(LEAD, spec.t0)
     horizon = 2.5 * float(np.hypot(*(goal - start))) / speed + 10.0 + 6.0
     replay = load_replay(name, t0=spec.t0 - lead, duration=lead + horizon, data_dir=spec.data_dir)
-    crowd = ReplayCrowd(replay, lead=lead)
+    crowd = ReplayCrowd(replay, lead=lead, walk_in=spec.walk_in_s)
     _check_start_clear(crowd, start, spec.label())
     return Setup(spec.label(), bounds, start, goal, speed, crowd, split_of_scene(name))
 
@@ -146,25 +146,33 @@ def _check_start_clear(crowd: Crowd, start: np.ndarray, label: str) -> None:
 BENCH_SCENES = ("biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students003")
 
 
-def straight_conflict(crowd: Crowd, start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.2) -> float:
-    """Closest centre distance [m] between the straight ride start -> goal at ``speed`` and any pedestrian."""
+def straight_conflict(crowd: Crowd, start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.2,
+                      within_m: float = 1.0) -> tuple[float, float]:
+    """(closest centre distance [m] between the straight ride start -> goal at ``speed`` and any
+    pedestrian, first time [s] it comes within ``within_m`` of one: inf if never)."""
     length = float(np.hypot(*(goal - start)))
-    best = math.inf
+    best, first = math.inf, math.inf
     for t in np.arange(0.0, length / speed + dt, dt):
         p = start + (goal - start) * min(t * speed / length, 1.0)
         _, xy = crowd.observe(float(t))
         if len(xy):
-            best = min(best, float(np.hypot(*(xy - p).T).min()))
-    return best
+            d = float(np.hypot(*(xy - p).T).min())
+            best = min(best, d)
+            if d < within_m and first == math.inf:
+                first = float(t)
+    return best, first
 
 
 def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflict_m: float = 1.0,
-                      speed: float = REPLAY_SPEED) -> list[ScenarioSpec]:
+                      speed: float = REPLAY_SPEED, react_s: float = 1.5) -> list[ScenarioSpec]:
     """Replay windows spread over the five test scenes in which the straight ride from start to goal
     would pass within ``conflict_m`` of a pedestrian (so avoidance is needed), with a clear start.
 
     Start and goal lie on the long axis of the scene's area, 1 m inside its ends, at a random
-    lateral offset; t0 is drawn over the file. Deterministic for a seed."""
+    lateral offset; t0 is drawn over the file. The start is clear: nobody within START_CLEARANCE +
+    0.5 m at t0, and the straight ride's first conflict no sooner than ``react_s`` s after it (a
+    scooter riding in at 3 m/s cannot avoid someone walking at it from 3 m: no window is
+    decided before it begins). Deterministic for a seed."""
     from ecas_mj.prediction.data import read_scene_file, scene_dt, scene_file
     from ecas_mj.sim.replay import PedestrianReplay
 
@@ -190,11 +198,12 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
                 a, b = np.array([x, y0 + 1.0]), np.array([x, y1 - 1.0])
             start, goal = (b, a) if flip else (a, b)
             replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
-            crowd = ReplayCrowd(replay, lead=LEAD)
+            crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
             ids, xy = crowd.observe(0.0)
             if len(ids) and np.hypot(*(xy - start).T).min() < START_CLEARANCE + 0.5:
                 continue
-            if straight_conflict(crowd, start, goal, speed) >= conflict_m:
+            closest, first = straight_conflict(crowd, start, goal, speed, within_m=conflict_m)
+            if closest >= conflict_m or first < react_s:
                 continue
             specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
                                       goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))

@@ -22,20 +22,23 @@ def write_scenario(tmp_path, pedestrians, start=(1.0, 3.0), goal=(11.0, 3.0), sp
 
 
 def small_config(tmp_path, pedestrians, **kw) -> RunConfig:
-    spec = ScenarioSpec(name=None, file=write_scenario(tmp_path, pedestrians))
+    spec = ScenarioSpec(name=None, file=write_scenario(tmp_path, pedestrians), start_speed=kw.pop("start_speed", None))
     return RunConfig(scenario=spec, predictor=kw.pop("predictor", "cv"), planner=kw.pop("planner", "temporal"),
                      video=VideoConfig(enabled=False), time_limit=kw.pop("time_limit", 12.0), **kw)
 
 
-def test_empty_sidewalk_reaches_the_goal(tmp_path):
-    result = run(small_config(tmp_path, [[[0.0, 30.0, 30.0], [1.0, 30.0, 30.5]]], planner="straight"))
+@pytest.mark.parametrize("start_speed, fastest, slowest", [(None, 3.0, 4.5), (0.0, 4.0, 10.0)])
+def test_empty_sidewalk_reaches_the_goal(tmp_path, start_speed, fastest, slowest):
+    result = run(small_config(tmp_path, [[[0.0, 30.0, 30.0], [1.0, 30.0, 30.5]]], planner="straight",
+                              start_speed=start_speed))
     m = result.metrics
     assert m["outcome"] == "goal" and m["success"]
     assert m["n_collisions"] == 0
-    # 10 m at up to 2.5 m/s from standstill
-    assert 4.0 < m["time_to_goal_s"] < 10.0
-    assert m["path_length_ratio"] >= 0.85  # it stops within goal_radius (1 m) of the goal
+    # 9 m (the goal radius is 1 m) at 2.5 m/s riding in (3.6 s), or from standstill with a foot down
+    assert fastest < m["time_to_goal_s"] < slowest
+    assert m["path_length_ratio"] >= 0.85
     assert m["cross_track_rms_m"] < 0.1
+    assert result.records["speed"].max() < 2.5 * 1.25  # the reference speed, give or take the tracker's overshoot
 
 
 def test_metrics_agree_with_the_trajectory(tmp_path):
@@ -104,3 +107,42 @@ def test_config_overrides_and_round_trip():
     assert from_dict(to_dict(cfg)) == cfg
     with pytest.raises(ValueError, match="no field"):
         with_overrides(cfg, {"rates.nope": 1})
+
+
+def test_walk_in_ends_on_the_first_annotation():
+    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.sim.crowd import ReplayCrowd
+    from ecas_mj.sim.replay import PedestrianReplay
+
+    # pedestrian 7 is there from the start; pedestrian 9 steps into view at step 10 walking +x at 1 m/s
+    pos = np.full((30, 2, 2), np.nan)
+    pos[:, 0] = np.column_stack([np.full(30, 2.0), np.linspace(0.0, 2.9, 30)])
+    k = np.arange(10, 30)
+    pos[10:, 1] = np.column_stack([5.0 + 0.4 * (k - 10), np.full(20, 1.0)])
+    tracks = SceneTracks(name="synthetic", path=None, frame0=0, ped_ids=np.array([7, 9]), positions=pos)
+    replay = PedestrianReplay(tracks, 0.4, 0.0, 11.0)
+    crowd = ReplayCrowd(replay, lead=0.0, walk_in=2.0)
+    assert crowd.n_slots == replay.n_slots + 1
+    seen = lambda t: dict(zip(*(v.tolist() for v in crowd.observe(t))))  # noqa: E731
+    assert 9 not in seen(1.9)  # absent before the walk-in (it starts at 4.0 - 2.0 s)
+    np.testing.assert_allclose(seen(2.0)[9], [3.0, 1.0], atol=1e-9)  # 2 m back along 1 m/s
+    np.testing.assert_allclose(seen(3.5)[9], [4.5, 1.0], atol=1e-9)
+    np.testing.assert_allclose(seen(4.0)[9], [5.0, 1.0], atol=1e-9)  # the annotation itself, once
+    assert list(crowd.observe(3.0)[0]).count(9) == 1 and 7 in seen(3.0)
+    xy, yaw, visible = crowd.poses(3.0)
+    assert visible.sum() == 2 and np.isclose(yaw[visible][-1], 0.0)
+    plain = ReplayCrowd(replay, lead=0.0)
+    assert plain.n_slots == replay.n_slots and 9 not in dict(zip(*(v.tolist() for v in plain.observe(3.0))))
+
+
+def test_goal_line_or_point():
+    from ecas_mj.loop import _at_goal
+    from ecas_mj.types import EgoState
+
+    start, goal = np.array([0.0, 0.0]), np.array([10.0, 0.0])
+    beside = EgoState(t=0.0, x=10.1, y=2.5, yaw=0.0, speed=3.0)
+    assert _at_goal(beside, start, goal, RunConfig(goal_mode="line"))
+    assert not _at_goal(beside, start, goal, RunConfig(goal_mode="point"))
+    short = EgoState(t=0.0, x=8.5, y=2.5, yaw=0.0, speed=3.0)
+    assert not _at_goal(short, start, goal, RunConfig(goal_mode="line"))
+    assert _at_goal(EgoState(t=0.0, x=9.3, y=0.2, yaw=0.0, speed=3.0), start, goal, RunConfig(goal_mode="point"))

@@ -8,6 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecas_mj.planning.base import SPEED_LIMIT, check_prediction
+from ecas_mj.planning.speed import SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path
+
+SPEED_MODES = ("proximity", "timed", "constant")
 
 
 @dataclass(frozen=True)
@@ -25,8 +28,18 @@ class ReferenceConfig:
     min_speed_mps: float = 0.8  # m/s, the slowest the profile goes between its ends
     stop_at_goal: bool = True  # end at rest on the last point
     prediction_dt_s: float = 0.4  # s between predicted steps, step k at (k + 1) dt
+    # how pedestrians set the speed: "proximity" slows where the path passes near where they are
+    # predicted (slow/stop distances above, never below min_speed_mps), "timed" plans the speed over
+    # time among them (``ecas_mj.planning.speed``: yield, wait or go first), "constant" ignores them
+    speed_mode: str = "proximity"
+    speed_plan: SpeedPlanConfig = SpeedPlanConfig()  # the "timed" mode's planner
+    extend_m: float = 0.0  # m, straight continuation added past the path's end (ride through the goal)
 
     def __post_init__(self) -> None:
+        if self.speed_mode not in SPEED_MODES:
+            raise ValueError(f"ReferenceConfig.speed_mode must be one of {SPEED_MODES}, got {self.speed_mode!r}")
+        if self.extend_m < 0:
+            raise ValueError("ReferenceConfig.extend_m must be >= 0")
         if not (0 < self.max_speed_mps <= SPEED_LIMIT + 1e-9):
             raise ValueError(f"ReferenceConfig.max_speed_mps must be in (0, {SPEED_LIMIT:.3f}] m/s (20 km/h)")
         for name in ("spacing_m", "lateral_accel_mps2", "accel_mps2", "decel_mps2", "min_speed_mps", "prediction_dt_s"):
@@ -73,6 +86,68 @@ class Reference:
         x = float(np.interp(t, self.t, self.xy[:, 0]))
         y = float(np.interp(t, self.t, self.xy[:, 1]))
         return np.array([x, y]), float(np.interp(t, self.t, self.yaw)), float(np.interp(t, self.t, self.speed))
+
+
+def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarray | None, config: ReferenceConfig,
+                     start_speed: float) -> tuple[Reference, SpeedPlan | None, int]:
+    """The best of several candidate paths by the timed speed plan's cost (the lowest), with its
+    reference, its plan and its index. Every path must start where the scooter is; the cost counts
+    the path still ahead at every stage, so a detour pays for its length, a close pass for its
+    clearance. Not "timed": the first path's reference (no choice)."""
+    if not paths:
+        raise ValueError("choose_reference: no candidate path")
+    if config.speed_mode != "timed":
+        ref, plan = build_reference_plan(paths[0], speed, prediction, config, start_speed)
+        return ref, plan, 0
+    best = None
+    kept: list[np.ndarray] = []
+    for i, path in enumerate(paths):
+        path = np.asarray(path, dtype=np.float64)
+        if path.shape[0] < 2 or any(_same_path(path, other) for other in kept):
+            continue
+        kept.append(path)
+        ref, plan = build_reference_plan(path, speed, prediction, config, start_speed)
+        if best is None or plan.cost < best[1].cost:
+            best = (ref, plan, i)
+    if best is None:
+        raise ValueError("choose_reference: every candidate path has fewer than 2 points")
+    return best
+
+
+def blend_heading(path: np.ndarray, heading: float, length: float) -> np.ndarray:
+    """``path`` (P, 2) with its first ``length`` m replaced by a cubic Hermite curve that leaves the
+    first point along ``heading`` [rad] and joins the path there with its direction: a scooter
+    cannot turn on the spot, so a plan that starts across its heading is not one it can ride."""
+    path = np.asarray(path, dtype=np.float64)
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] < 1e-6:
+        return path
+    d = min(length, 0.8 * s[-1])
+    j = int(np.searchsorted(s, d))
+    p0 = path[0]
+    p1 = np.array([np.interp(d, s, path[:, 0]), np.interp(d, s, path[:, 1])])
+    k = min(max(j, 1), len(path) - 1)
+    t1 = path[k] - path[k - 1]
+    t1 = t1 / max(float(np.hypot(*t1)), 1e-12)
+    t0 = np.array([math.cos(heading), math.sin(heading)])
+    chord = float(np.hypot(*(p1 - p0)))
+    u = np.linspace(0.0, 1.0, max(3, int(math.ceil(d / 0.1)) + 1))[:, None]
+    h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+    curve = h00 * p0 + h10 * chord * t0 + h01 * p1 + h11 * chord * t1
+    return np.vstack([curve, path[s > d + 1e-9]])
+
+
+def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = 24) -> bool:
+    """Do two paths stay within ``tolerance`` m of each other at every fraction of their length?"""
+    u = np.linspace(0.0, 1.0, samples)
+
+    def at(p):
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        q = u * s[-1]
+        return np.column_stack([np.interp(q, s, p[:, 0]), np.interp(q, s, p[:, 1])])
+
+    return bool(np.hypot(*(at(a) - at(b)).T).max() < tolerance)
 
 
 def resample_even(path: np.ndarray, spacing: float) -> np.ndarray:
@@ -157,6 +232,13 @@ def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | None = None,
                     config: ReferenceConfig | None = None, start_speed: float | None = None) -> Reference:
+    """The reference for the tracker (see :func:`build_reference_plan`, which also returns the speed plan)."""
+    return build_reference_plan(path, speed, prediction, config, start_speed)[0]
+
+
+def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray | None = None,
+                         config: ReferenceConfig | None = None,
+                         start_speed: float | None = None) -> tuple[Reference, SpeedPlan | None]:
     """The reference for the tracker from a planned ``path`` (P, 2) m at reference ``speed`` m/s.
 
     The path is resampled every ``spacing_m``, smoothed (``smoothing_m``) and resampled again; the
@@ -164,7 +246,8 @@ def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | Non
     and by the distance to the pedestrians of ``prediction`` (N, T, 2) where they are predicted
     when the scooter gets there (re-timed once with the slowed profile), then limited in
     acceleration and braking from ``start_speed`` (default: the capped speed at the start) to rest
-    at the goal; time stamps follow from the profile.
+    at the goal; time stamps follow from the profile. With ``speed_mode="timed"`` the pedestrian
+    part is the time-indexed speed plan of ``ecas_mj.planning.speed`` instead (returned too; else None).
     """
     cfg = config or ReferenceConfig()
     path = np.asarray(path, dtype=np.float64)
@@ -175,6 +258,11 @@ def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | Non
     if not (speed > 0 and math.isfinite(speed)):
         raise ValueError(f"reference speed must be a positive number of m/s, got {speed}")
     pred = check_prediction(prediction) if prediction is not None else np.zeros((0, 1, 2))
+    if cfg.extend_m > 0 and path.shape[0] >= 2:
+        tail = path[-1] - path[-2]
+        norm = float(np.hypot(*tail))
+        if norm > 1e-9:
+            path = np.vstack([path, path[-1] + tail / norm * cfg.extend_m])
     xy = resample_even(path, cfg.spacing_m)
     sigma = cfg.smoothing_m / cfg.spacing_m
     xy = resample_even(smooth(xy, sigma), cfg.spacing_m) if sigma > 0 else xy
@@ -188,11 +276,19 @@ def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | Non
     v_end = 0.0 if cfg.stop_at_goal else math.inf
     cap = np.minimum(v_top, turn_cap)
     v = speed_profile(s, cap, v0, v_end, cfg.accel_mps2, cfg.decel_mps2)
-    if pred.shape[0]:
+    if cfg.speed_mode == "timed":
+        # the caps the plan must respect: curves and the stop at the end (the profile's own backward pass)
+        plan_cap = speed_profile(s, cap, math.inf, v_end, math.inf, cfg.decel_mps2)
+        v_start = v0 if math.isfinite(v0) else float(plan_cap[0])
+        plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan)
+        v, t = profile_on_path(plan, s, plan_cap, cfg.accel_mps2, cfg.decel_mps2)
+        v = np.minimum(v, cfg.max_speed_mps)
+        return Reference(xy=xy, yaw=yaw, speed=v, t=t, s=s, curvature=curvature), plan
+    if pred.shape[0] and cfg.speed_mode == "proximity":
         for _ in range(2):  # time with the current profile, slow near pedestrians then, re-time
             d = pedestrian_clearance(xy, time_stamps(s, v), pred, cfg.prediction_dt_s)
             near = np.clip((d - cfg.stop_distance_m) / (cfg.slow_distance_m - cfg.stop_distance_m), 0.0, 1.0)
             ped_cap = v_floor + (v_top - v_floor) * near
             v = speed_profile(s, np.minimum(cap, ped_cap), v0, v_end, cfg.accel_mps2, cfg.decel_mps2)
     v = np.minimum(v, cfg.max_speed_mps)
-    return Reference(xy=xy, yaw=yaw, speed=v, t=time_stamps(s, v), s=s, curvature=curvature)
+    return Reference(xy=xy, yaw=yaw, speed=v, t=time_stamps(s, v), s=s, curvature=curvature), None

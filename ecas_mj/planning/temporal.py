@@ -53,6 +53,11 @@ class TemporalConfig(APFConfig):
     refine_iterations: int = 20  # descent iterations on the path (0: return the walk as it is)
     restarts: int = 8  # paths descended at once: the walk's and restarts-1 random perturbations of it
     restart_amplitude_m: float = 1.5  # m, standard deviation of a perturbation's lateral bump
+    lateral_offsets_m: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)  # m, extra deterministic starting paths:
+    # the straight segment moved sideways by each offset (left positive), ramped in and out
+    offset_ramp_m: float = 3.0  # m, length over which such a path moves out at the start and back at the end
+    offset_return: bool = True  # the offset paths come back to the goal (False: they end beside it, for
+    # a finish line rather than a goal point)
     refine_spacing_m: float = 0.25  # m, even spacing of the refined path's points
     tension: float = 0.5  # energy per metre of stretch: weight of the path's squared slope |q'|^2 ds
     bending_stiffness: float = 0.5  # energy m^2: weight of the path's squared curvature |q''|^2 ds
@@ -420,7 +425,19 @@ def restart_paths(inp: PlanInputs, path: np.ndarray, cfg: TemporalConfig, rng: n
     across = np.array([-line[1], line[0]]) / max(float(np.hypot(*line)), 1e-12)
     u = np.linspace(0.0, 1.0, m)
     out = bases[: cfg.restarts]
-    for k in range(cfg.restarts - len(out)):
+    s_line = u * float(np.hypot(*line))
+    ramp = max(cfg.offset_ramp_m, 1e-6)
+    rise = np.clip(s_line / ramp, 0.0, 1.0)
+    fall = np.clip((s_line[-1] - s_line) / ramp, 0.0, 1.0) if cfg.offset_return else np.ones_like(s_line)
+    shape = (3 * rise**2 - 2 * rise**3) * (3 * fall**2 - 2 * fall**3)  # smoothstep out and back, 0 at both ends
+    for offset in cfg.lateral_offsets_m:
+        cand = potential.project_inside(bases[1] + offset * shape[:, None] * across, inp.normals, inp.offsets,
+                                        cfg.boundary_margin_m)
+        cand[0] = bases[1][0]
+        if cfg.offset_return:
+            cand[-1] = bases[1][-1]
+        out.append(cand)
+    for k in range(cfg.restarts - min(len(bases), cfg.restarts)):
         base = bases[k % 2]
         centre = rng.uniform(0.1, 0.9)
         width = rng.uniform(0.05, 0.3)
@@ -523,6 +540,12 @@ def plan_temporal(start, goal, prediction, bounds, static_obstacles=None, config
             energy[(d.reshape(candidates.shape[:2]) < cfg.static_obstacle_radius_m).any(axis=1)] = np.inf
         if np.isfinite(energy).any():
             path = candidates[int(np.argmin(energy))]
+        order = np.argsort(energy)
+        info_candidates = [candidates[i] for i in order if np.isfinite(energy[i])]
+    else:
+        info_candidates = [path]
+    # the refined paths, lowest energy first: a speed planner may pick among them (ecas_mj.loop)
     return PlanResult(path=path, reached_goal=walk.reached_goal, iterations=walk.iterations,
                       escapes=walk.escapes, indirect_points=walk.indirect_points,
-                      plan_time_ms=(time.perf_counter() - t0) * 1e3, info={"speed_mps": v, "walk_path": walk.path})
+                      plan_time_ms=(time.perf_counter() - t0) * 1e3,
+                      info={"speed_mps": v, "walk_path": walk.path, "candidates": info_candidates})

@@ -8,6 +8,7 @@ Two sources: the timed tracks of a ``Scenario`` (the paper's scenarios, scenario
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
@@ -97,21 +98,87 @@ class ScenarioCrowd:
 
 class ReplayCrowd:
     """An ETH/UCY replay; run time 0 is ``lead`` s after the replay's own start (so that the
-    perception can have seen the pedestrians before the run starts)."""
+    perception can have seen the pedestrians before the run starts).
 
-    def __init__(self, replay: PedestrianReplay, lead: float = 0.0):
+    ``walk_in`` > 0: a pedestrian whose track starts inside the window (they stepped into the
+    camera's view, or the annotator started late) first walks in for ``walk_in`` s along the
+    straight line of their first annotated velocity, ending exactly on their first annotation, in
+    extra mocap slots after the replay's; before that they are absent. A real sensor on the
+    scooter is not limited to the dataset camera's field of view, and a person does not appear
+    out of nothing a metre from the scooter. Pedestrians still vanish where their track ends.
+    """
+
+    def __init__(self, replay: PedestrianReplay, lead: float = 0.0, walk_in: float = 0.0,
+                 min_walk_in_speed: float = 0.2):
         self.replay = replay
         self.lead = float(lead)
-        self.n_slots = replay.n_slots
+        self.walk_in = float(walk_in)
+        entries = []  # (begin, end) replay time [s], end position (2,) m, velocity (2,) m/s, pedestrian id
+        if walk_in > 0:
+            walk, dt = replay.walk, replay.dt
+            for s in range(replay.n_slots):
+                for k in range(1, walk.shape[0]):
+                    w = walk[k, s]
+                    if w < 0 or walk[k - 1, s] == w:
+                        continue
+                    v = replay.tan[k, s] / dt
+                    if np.hypot(*v) < min_walk_in_speed:  # someone standing: they were there, not walking in
+                        continue
+                    t_first = (replay.k0 + k) * dt - replay.t0
+                    pid = int(replay.walk_ped_id[w])
+                    begin = t_first - walk_in
+                    # the same pedestrian seen shortly before (a gap in the track): walk in only after that
+                    back = int(math.ceil(walk_in / dt))
+                    for r in range(k - 1, max(k - back, 0) - 1, -1):
+                        row = walk[r]
+                        if any(x >= 0 and replay.walk_ped_id[x] == pid for x in row):
+                            begin = max(begin, (replay.k0 + r) * dt - replay.t0 + 1e-6)
+                            break
+                    if begin < t_first:
+                        entries.append((begin, t_first, replay.pos[k, s].copy(), v, pid))
+        entries.sort(key=lambda e: e[0])
+        slot_end: list[float] = []
+        self._walk_in_slot = []
+        for begin, end, *_ in entries:  # greedy interval packing, as the replay's
+            for j, e in enumerate(slot_end):
+                if e < begin:
+                    slot_end[j] = end
+                    self._walk_in_slot.append(j)
+                    break
+            else:
+                slot_end.append(end)
+                self._walk_in_slot.append(len(slot_end) - 1)
+        self._walk_in = entries
+        self.n_walk_in_slots = len(slot_end)
+        self.n_slots = replay.n_slots + self.n_walk_in_slots
+
+    def _walk_in_poses(self, tr: float):
+        n = self.n_walk_in_slots
+        xy, yaw, visible, ids = np.zeros((n, 2)), np.zeros(n), np.zeros(n, bool), np.full(n, -1)
+        for (begin, end, p_end, v, pid), j in zip(self._walk_in, self._walk_in_slot):
+            if begin <= tr < end:
+                xy[j] = p_end - v * (end - tr)
+                yaw[j] = math.atan2(v[1], v[0])
+                visible[j] = True
+                ids[j] = pid
+        return xy, yaw, visible, ids
 
     def poses(self, t: float):
-        return self.replay.poses(t + self.lead)
+        xy, yaw, visible = self.replay.poses(t + self.lead)
+        if not self.n_walk_in_slots:
+            return xy, yaw, visible
+        wxy, wyaw, wvis, _ = self._walk_in_poses(t + self.lead)
+        return np.vstack([xy, wxy]), np.concatenate([yaw, wyaw]), np.concatenate([visible, wvis])
 
     def observe(self, t: float):
         xy, _, visible = self.replay.poses(t + self.lead)
         ids = self.replay.ped_ids(t + self.lead)
         keep = visible & (ids >= 0)
-        return ids[keep].astype(np.int64), xy[keep]
+        ids, xy = ids[keep].astype(np.int64), xy[keep]
+        if self.n_walk_in_slots:
+            wxy, _, wvis, wids = self._walk_in_poses(t + self.lead)
+            ids, xy = np.concatenate([ids, wids[wvis].astype(np.int64)]), np.vstack([xy, wxy[wvis]])
+        return ids, xy
 
 
 def future_positions(crowd: Crowd, ids: np.ndarray, t: float, steps: int, dt: float) -> np.ndarray:

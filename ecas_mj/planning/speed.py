@@ -1,0 +1,275 @@
+"""Speed planning along a fixed path among predicted pedestrians: dynamic programming on (s, v) over time.
+
+The potential field decides *where* the scooter rides; this module decides *when* it is where,
+which is what a pedestrian who will not yield leaves to the scooter: slow down and let them pass,
+wait, or go through before they arrive (the path-velocity decomposition of Kant & Zucker, 1986).
+
+Along the path (arc length s from the scooter, 0 .. L), time runs in steps of ``dt`` up to the
+horizon T = K dt. The state is (s, v); the input a constant acceleration a over a step, from a
+small set of multiples of dv/dt, so that speeds stay on their grid::
+
+    v' = max(v + a dt, 0),   s' = s + (v + v') dt / 2                      (exact for a constant a)
+
+The cost of a trajectory is the sum over its stages k = 0..K of::
+
+    c_k = dt [ w_progress (L - s_k)                                   remaining distance (rides on)
+             + w_accel a_k^2                                          comfort
+             + w_clear max(0, d_soft - d(s_k, t_k))^2 ]               keep clear
+        + collision_cost   if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
+        + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
+
+with d(s, t) the smallest centre distance between the scooter's footprint points (the path points
+``footprint_m`` ahead of the rear axle at s) and any pedestrian where the prediction puts them at t
+(linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
+clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
+speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop). The value function on the grid,
+
+    V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
+
+is computed backwards over the whole grid at once (V_{k+1} linear in s between grid nodes); the
+plan is the forward roll-out from the scooter's measured (s = 0, v0) choosing the best a at every
+step (V interpolated in s and v). Re-planned every perception step, only its start is ridden.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecas_mj.planning.base import SPEED_LIMIT
+
+
+@dataclass(frozen=True)
+class SpeedPlanConfig:
+    """The speed planner's grid, limits and weights (SI units)."""
+
+    dt_s: float = 0.25  # s, time step of the plan
+    horizon_s: float = 6.0  # s, how far ahead it plans (past the 4.8 s prediction: constant velocity)
+    ds_m: float = 0.2  # m, arc-length grid
+    dv_mps: float = 0.25  # m/s, speed grid; the accelerations below must be multiples of dv / dt
+    accelerations_mps2: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0)  # m/s^2, the inputs
+    hard_clearance_m: float = 0.8  # m, centre distance footprint point - pedestrian that is forbidden
+    clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead
+    soft_clearance_m: float = 1.6  # m, below this centre distance the clearance term costs
+    footprint_m: tuple[float, ...] = (0.2, 0.67)  # m, points along the path ahead of the rear axle: with
+    # hard_clearance_m round each, they cover the scooter from 0.6 m behind the rear axle to 0.5 m
+    # past the front wheel, and 0.76 m to each side between them
+    w_progress: float = 1.0  # 1/s per m of path still ahead
+    w_accel: float = 0.3  # per (m/s^2)^2 per s
+    w_clear: float = 20.0  # per m^2 per s of clearance short of soft_clearance_m
+    collision_cost: float = 1e4  # per forbidden stage
+    prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "horizon_s", "ds_m", "dv_mps", "prediction_dt_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SpeedPlanConfig.{name} must be positive, got {getattr(self, name)}")
+        unit = self.dv_mps / self.dt_s
+        for a in self.accelerations_mps2:
+            if abs(a / unit - round(a / unit)) > 1e-9:
+                raise ValueError(f"SpeedPlanConfig: acceleration {a} m/s^2 is not a multiple of dv/dt = {unit} m/s^2")
+        if not (0 <= self.hard_clearance_m < self.soft_clearance_m):
+            raise ValueError("SpeedPlanConfig: 0 <= hard_clearance_m < soft_clearance_m required")
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedPlan:
+    """The roll-out: stage times, arc lengths and speeds (K+1,), the inputs (K,), and its cost."""
+
+    t: np.ndarray  # s
+    s: np.ndarray  # m, along the path from the scooter
+    v: np.ndarray  # m/s
+    a: np.ndarray  # m/s^2, over each step
+    min_clearance_m: float  # smallest d(s_k, t_k) along the roll-out (inf without pedestrians)
+    forbidden: bool  # the roll-out crosses a forbidden state (no plan avoids them all)
+    cost: float
+
+
+def path_points(xy: np.ndarray, s: np.ndarray, s_query: np.ndarray) -> np.ndarray:
+    """(…, 2) m: the path (M, 2) with arc lengths s (M,) at ``s_query``, straight on past its ends."""
+    sq = np.asarray(s_query, dtype=np.float64)
+    x = np.interp(sq, s, xy[:, 0])
+    y = np.interp(sq, s, xy[:, 1])
+    for end, a, b in ((sq < s[0], 0, 1), (sq > s[-1], -1, -2)):
+        if end.any() and len(s) >= 2:
+            d = xy[a] - xy[b]
+            d = d / max(float(np.hypot(*d)), 1e-12)
+            x = np.where(end, xy[a, 0] + np.abs(sq - s[a]) * d[0], x)
+            y = np.where(end, xy[a, 1] + np.abs(sq - s[a]) * d[1], y)
+    return np.stack([x, y], axis=-1)
+
+
+def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np.ndarray,
+                    prediction: np.ndarray, cfg: SpeedPlanConfig) -> np.ndarray:
+    """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)."""
+    from ecas_mj.planning.temporal import predicted_positions
+
+    if prediction.shape[0] == 0:
+        return np.full((times.size, grid_s.size), np.inf)
+    foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
+    peds = predicted_positions(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
+    # only pedestrians that come within the soft clearance of the path's reach matter
+    lo, hi = foot.min(axis=0) - cfg.soft_clearance_m, foot.max(axis=0) + cfg.soft_clearance_m
+    near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
+    if not near.any():
+        return np.full((times.size, grid_s.size), np.inf)
+    p = peds[near].transpose(1, 0, 2).reshape(-1, 2)  # (K+1 n, 2)
+    d2 = (p[:, None, 0] - foot[None, :, 0]) ** 2 + (p[:, None, 1] - foot[None, :, 1]) ** 2  # (K+1 n, S F)
+    d2 = d2.reshape(times.size, int(near.sum()), grid_s.size, -1).min(axis=(1, 3))
+    return np.sqrt(d2)
+
+
+def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.ndarray,
+               v0: float, v_ref: float, config: SpeedPlanConfig | None = None) -> SpeedPlan:
+    """The speed plan along the path ``xy`` (M, 2) m with arc lengths ``s`` (M,) from the scooter
+    (s[0] = 0) under the speed cap ``cap`` (M,) m/s (curves, a stop at the end: the caller's), among
+    ``prediction`` (N, T, 2) m, from speed ``v0`` m/s, riding at most ``v_ref`` m/s (module docstring)."""
+    cfg = config or SpeedPlanConfig()
+    xy = np.asarray(xy, dtype=np.float64)
+    s = np.asarray(s, dtype=np.float64)
+    prediction = np.asarray(prediction, dtype=np.float64).reshape(-1, *np.shape(prediction)[-2:]) \
+        if np.size(prediction) else np.zeros((0, 1, 2))
+    if xy.ndim != 2 or xy.shape[1] != 2 or s.shape != (xy.shape[0],) or np.shape(cap) != s.shape:
+        raise ValueError(f"plan_speed: xy (M, 2), s (M,) and cap (M,) needed, got {xy.shape}, {s.shape}, "
+                         f"{np.shape(cap)}")
+    if not (math.isfinite(v0) and v0 >= 0) or not (v_ref > 0):
+        raise ValueError(f"plan_speed: v0 >= 0 and v_ref > 0 m/s needed, got v0={v0}, v_ref={v_ref}")
+    length = float(s[-1])
+    K = max(1, int(round(cfg.horizon_s / cfg.dt_s)))
+    dt = cfg.dt_s
+    times = np.arange(K + 1) * dt
+    v_top = min(v_ref, SPEED_LIMIT)
+    nv = int(math.floor(max(v_top, v0) / cfg.dv_mps + 1e-9)) + 1
+    grid_v = np.arange(nv) * cfg.dv_mps  # (V,)
+    s_max = length + max(v_top, v0) * dt  # a little past the end, so reaching it is not a wall
+    grid_s = np.arange(0.0, s_max + cfg.ds_m, cfg.ds_m)  # (S,)
+    S, V = grid_s.size, grid_v.size
+
+    clear = clearance_table(xy, s, grid_s, times, prediction, cfg)  # (K+1, S)
+    d_hard = cfg.hard_clearance_m + cfg.clearance_growth_mps * times  # (K+1,)
+    v_cap = np.minimum(v_top, np.interp(grid_s, s, np.asarray(cap, dtype=np.float64)))
+    v_cap = np.maximum(v_cap, cfg.dv_mps)  # never forbid crawling
+
+    remaining = np.maximum(length - grid_s, 0.0)  # (S,)
+
+    def state_cost(k: int) -> np.ndarray:
+        """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
+        c = dt * cfg.w_progress * remaining
+        short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
+        c = c + dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
+        return c[:, None] + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9)
+
+    unit = cfg.dv_mps / dt
+    steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
+    accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
+    vi = np.arange(V)
+    # next speed index and travelled distance for every (v, a)
+    nxt_v = np.stack([np.clip(vi + st, 0, V - 1) for st in steps], axis=1)  # (V, A)
+    over = np.stack([vi + st > V - 1 for st in steps], axis=1)  # speeding past the grid's top: not allowed
+    travel = 0.5 * (grid_v[:, None] + grid_v[nxt_v]) * dt  # (V, A) m
+
+    value = np.empty((K + 1, S, V))
+    value[K] = state_cost(K)
+    for k in range(K - 1, -1, -1):
+        nxt = value[k + 1]  # (S, V)
+        f = (grid_s[:, None, None] + travel[None]) / cfg.ds_m  # (S, V, A) fractional index
+        f = np.minimum(f, S - 1 - 1e-9)
+        i0 = f.astype(np.intp)
+        w = f - i0
+        cols = np.broadcast_to(nxt_v[None], i0.shape)
+        q = (1 - w) * nxt[i0, cols] + w * nxt[i0 + 1, cols]  # (S, V, A)
+        q = q + dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None]
+        value[k] = state_cost(k) + q.min(axis=2)
+
+    def interp_value(k: int, s_q: float, v_q: float) -> float:
+        fs = min(max(s_q / cfg.ds_m, 0.0), S - 1 - 1e-9)
+        fv = min(max(v_q / cfg.dv_mps, 0.0), V - 1 - 1e-9)
+        i, j = int(fs), int(fv)
+        ws, wv = fs - i, fv - j
+        g = value[k]
+        return float((1 - ws) * ((1 - wv) * g[i, j] + wv * g[i, j + 1]) + ws * ((1 - wv) * g[i + 1, j] + wv * g[i + 1, j + 1]))
+
+    ts, ss, vs, aa = [0.0], [0.0], [float(v0)], []
+    total = 0.0
+    for k in range(K):
+        best = None
+        for a in accel:
+            v1 = max(vs[-1] + a * dt, 0.0)
+            if v1 > grid_v[-1] + 1e-9:
+                continue
+            s1 = ss[-1] + 0.5 * (vs[-1] + v1) * dt
+            q = dt * cfg.w_accel * a * a + interp_value(k + 1, s1, v1)
+            if best is None or q < best[0]:
+                best = (q, a, s1, v1)
+        _, a, s1, v1 = best
+        aa.append(float(a))
+        ss.append(s1)
+        vs.append(v1)
+        ts.append((k + 1) * dt)
+    ss_arr, vs_arr = np.array(ss), np.array(vs)
+    d_roll = _clearance_at(clear, grid_s, ss_arr, cfg.ds_m)
+    forbidden = bool(np.any(d_roll < d_hard))
+    total = float(interp_value(0, 0.0, float(v0)))
+    return SpeedPlan(t=np.array(ts), s=ss_arr, v=vs_arr, a=np.array(aa),
+                     min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,
+                     forbidden=forbidden, cost=total)
+
+
+def _clearance_at(clear: np.ndarray, grid_s: np.ndarray, s_roll: np.ndarray, ds: float) -> np.ndarray:
+    idx = np.clip(np.rint(s_roll / ds).astype(np.intp), 0, grid_s.size - 1)
+    return clear[np.arange(s_roll.size), idx]
+
+
+def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: float, decel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Speeds and time stamps (M,) at the path's arc lengths ``s`` from a SpeedPlan.
+
+    Within the roll-out a point gets the time the plan first reaches it and the speed it has
+    there (a wait shows as a jump in time between two points, with speed 0 before it); past the
+    roll-out's end the speed follows the usual forward/backward profile under ``cap`` (M,) from
+    the plan's last speed, the times continuing from its last stage.
+    """
+    from ecas_mj.planning.reference import speed_profile, time_stamps
+
+    # the roll-out sampled finely (constant acceleration within a step)
+    sub = 10
+    tau = np.linspace(0.0, 1.0, sub, endpoint=False)
+    t_f, s_f, v_f = [], [], []
+    dt = float(plan.t[1] - plan.t[0]) if plan.t.size > 1 else 1.0
+    for k in range(plan.a.size):
+        h = tau * dt
+        v_k = np.maximum(plan.v[k] + plan.a[k] * h, 0.0)
+        t_stop = plan.v[k] / -plan.a[k] if plan.a[k] < 0 else np.inf
+        hs = np.minimum(h, t_stop)
+        s_k = plan.s[k] + plan.v[k] * hs + 0.5 * plan.a[k] * hs ** 2
+        t_f.append(plan.t[k] + h)
+        s_f.append(s_k)
+        v_f.append(v_k)
+    t_f.append(plan.t[-1:])
+    s_f.append(plan.s[-1:])
+    v_f.append(plan.v[-1:])
+    t_f, s_f, v_f = np.concatenate(t_f), np.maximum.accumulate(np.concatenate(s_f)), np.concatenate(v_f)
+    t_out = np.empty(s.size)
+    v_out = np.empty(s.size)
+    inside = s <= s_f[-1] + 1e-9
+    if inside.any():
+        # the first sample at or past each point, and the one before it: the last sample short of
+        # the point, i.e. the end of any wait there, so the interpolated time is when it moves on
+        i = np.clip(np.searchsorted(s_f, s[inside], side="left"), 1, s_f.size - 1)
+        span = np.maximum(s_f[i] - s_f[i - 1], 1e-12)
+        w = np.clip((s[inside] - s_f[i - 1]) / span, 0.0, 1.0)
+        t_out[inside] = t_f[i - 1] + w * (t_f[i] - t_f[i - 1])
+        v_out[inside] = v_f[i - 1] + w * (v_f[i] - v_f[i - 1])
+        t_out[inside & (s <= 0.0)] = 0.0
+    if (~inside).any():
+        rest = np.nonzero(~inside)[0]
+        i0 = rest[0]
+        seg_s = np.concatenate([[s_f[-1]], s[rest]])
+        v_tail = speed_profile(seg_s, np.concatenate([[cap[i0]], cap[rest]]), float(plan.v[-1]), math.inf, accel, decel)
+        t_tail = time_stamps(seg_s, np.maximum(v_tail, 1e-3))
+        t_out[rest] = plan.t[-1] + t_tail[1:]
+        v_out[rest] = v_tail[1:]
+    t_out = np.maximum.accumulate(t_out)
+    t_out = t_out + 1e-6 * np.arange(t_out.size)  # strictly increasing for the trackers
+    return np.minimum(v_out, cap), t_out

@@ -1,0 +1,118 @@
+"""The timed speed plan along a path: yields to a crossing pedestrian, waits, goes first, picks a clear path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
+from ecas_mj.planning.speed import SpeedPlanConfig, plan_speed, profile_on_path
+
+DT = 0.4  # s between predicted steps
+STEPS = (np.arange(12) + 1) * DT
+
+
+def straight(length=15.0, n=61):
+    xy = np.column_stack([np.linspace(0.0, length, n), np.zeros(n)])
+    return xy, xy[:, 0].copy()
+
+
+def crossing(x, t_cross, speed=1.3):
+    """One pedestrian walking +y across the line y = 0 at x, crossing it at t_cross."""
+    return np.stack([np.column_stack([np.full(12, x), speed * (STEPS - t_cross)])])
+
+
+def test_empty_path_rides_at_the_reference_speed():
+    xy, s = straight()
+    plan = plan_speed(xy, s, np.full(s.size, 3.0), np.zeros((0, 12, 2)), 3.0, 3.0)
+    np.testing.assert_allclose(plan.v, 3.0)
+    assert not plan.forbidden and math.isinf(plan.min_clearance_m)
+    from_rest = plan_speed(xy, s, np.full(s.size, 3.0), np.zeros((0, 12, 2)), 0.0, 3.0)
+    assert from_rest.v[0] == 0.0 and from_rest.v[-1] == pytest.approx(3.0)
+    assert np.all(np.diff(from_rest.v) <= 1.0 * 0.25 + 1e-9)  # at most 1 m/s^2
+
+
+def test_yields_to_a_pedestrian_crossing_ahead():
+    xy, s = straight()
+    # at 3 m/s the scooter would be at x = 6 at t = 2 s, exactly when the pedestrian crosses there
+    pred = crossing(6.0, 2.0)
+    plan = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0)
+    cfg = SpeedPlanConfig()
+    assert not plan.forbidden
+    assert plan.min_clearance_m >= cfg.hard_clearance_m
+    assert plan.v.min() < 2.0  # it slowed down ...
+    assert plan.v[-1] == pytest.approx(3.0)  # ... and rides on once the pedestrian has passed
+    # the constant-speed ride would have hit them
+    t = plan.t
+    p = np.column_stack([np.full(t.size, 6.0), 1.3 * (t - 2.0)])
+    scooter = np.column_stack([3.0 * t + 0.435, np.zeros(t.size)])
+    assert np.hypot(*(p - scooter).T).min() < 0.5
+
+
+def test_waits_for_a_slow_crossing_and_then_goes():
+    xy, s = straight()
+    pred = crossing(3.0, 2.5, speed=0.5)  # a slow pedestrian takes about 5 s to cross 2.4 m
+    plan = plan_speed(xy, s, np.full(s.size, 3.0), pred, 0.0, 3.0)
+    assert not plan.forbidden
+    assert plan.s[np.searchsorted(plan.t, 4.0)] < 3.0 - 0.8  # still short of the crossing at 4 s
+    assert plan.s[-1] > 3.0  # past it at the end of the horizon
+
+
+def test_goes_first_when_there_is_time():
+    xy, s = straight()
+    pred = crossing(9.0, 5.0)  # the scooter is past x = 9 well before t = 5 s at 3 m/s
+    plan = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0)
+    np.testing.assert_allclose(plan.v, 3.0)
+
+
+def test_profile_on_path_times_match_the_plan():
+    xy, s = straight()
+    plan = plan_speed(xy, s, np.full(s.size, 3.0), crossing(3.0, 2.5, speed=0.5), 0.0, 3.0)
+    v, t = profile_on_path(plan, s, np.full(s.size, 3.0), 1.0, 2.0)
+    assert np.all(np.diff(t) > 0) and t[0] == 0.0
+    # where the plan moves, a point's time is when the plan passes it (a wait: when it moves on)
+    for k in range(1, plan.t.size - 1):
+        if plan.v[k - 1] > 0.3 and plan.v[k] > 0.3 and 0.5 < plan.s[k] < s[-1]:
+            assert np.interp(plan.s[k], s, t) == pytest.approx(plan.t[k], abs=0.1)
+    assert (v >= 0).all() and (v <= 3.0 + 1e-9).all()
+
+
+def test_curve_cap_is_respected():
+    xy, s = straight()
+    cap = np.where((s > 4) & (s < 8), 1.5, 3.0)
+    plan = plan_speed(xy, s, cap, np.zeros((0, 12, 2)), 3.0, 3.0)
+    inside = (plan.s > 4.2) & (plan.s < 7.8)
+    assert inside.any() and (plan.v[inside] <= 1.5 + 1e-9).all()
+
+
+def test_choose_reference_takes_the_clear_detour():
+    # a pedestrian stands on the straight line at x = 6; a detour 2 m to the side is clear
+    straight_path = np.array([[0.0, 0.0], [12.0, 0.0]])
+    u = np.linspace(0.0, 1.0, 49)
+    detour = np.column_stack([12.0 * u, 2.0 * np.sin(np.pi * u)])
+    standing = np.tile(np.array([6.0, 0.0]), (1, 12, 1))
+    cfg = ReferenceConfig(speed_mode="timed", stop_at_goal=False)
+    ref, plan, chosen = choose_reference([straight_path, detour], 3.0, standing, cfg, start_speed=3.0)
+    assert chosen == 1 and not plan.forbidden
+    alone, _ = build_reference_plan(straight_path, 3.0, standing, cfg, start_speed=3.0)
+    assert alone.xy.shape == (49, 2)
+    with pytest.raises(ValueError, match="no candidate"):
+        choose_reference([], 3.0, standing, cfg, 3.0)
+
+
+def test_blend_heading_leaves_along_the_heading_and_rejoins():
+    path = np.column_stack([np.linspace(0, 10, 41), np.zeros(41)])
+    out = blend_heading(path, math.radians(60), 2.5)
+    first = out[1] - out[0]
+    assert math.degrees(math.atan2(first[1], first[0])) == pytest.approx(60, abs=5)
+    np.testing.assert_allclose(out[-1], path[-1])
+    assert np.abs(out[out[:, 0] > 3.0, 1]).max() < 1e-9  # the path itself after the blend
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(ValueError, match="multiple of dv/dt"):
+        SpeedPlanConfig(accelerations_mps2=(-1.5, 0.0, 1.0))
+    with pytest.raises(ValueError, match="speed_mode"):
+        ReferenceConfig(speed_mode="fast")
