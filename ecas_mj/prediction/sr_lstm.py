@@ -19,7 +19,11 @@ Choices of ours, each documented where it is computed:
 - All pedestrians of a batch are processed together; neighbour pairs are an edge list (i, j) of
   pedestrians of the same window, masked per step to those present and within ``radius``; the
   attention softmax runs over each i's edges with scatter operations. No Python loop over
-  pedestrians.
+  pedestrians. One scene instant (``predict``, the simulator's call) runs the same equations on
+  dense (N, N) pair tensors with a neighbour mask instead (``window=None``): no gathers or
+  scatters.
+- Optional speed-normalised inputs (``speed_norm_floor`` > 0): offsets divided by each pedestrian's
+  mean observed step length instead of ``offset_scale`` (measured; not used by the shipped weights).
 """
 
 from __future__ import annotations
@@ -147,13 +151,13 @@ class SRLSTM(nn.Module):
             self.out.weight.zero_()
             self.out.bias.zero_()
 
-    def _step(self, offset, pos, h, c, src, dst, active, frame, dense=None, scale=None):
+    def _step(self, offset, pos, h, c, src, dst, active, frame, dense_mask=None, scale=None):
         """One step for everyone: world offset (B, 2) and position (B, 2) in, next world offset out.
 
         ``frame`` (B, 2, 2): columns are each pedestrian's local x and y axes in the world frame.
         ``scale`` (B, 1) m per step divides the offsets (default ``offset_scale``).
-        Neighbours: the edge list ``src``/``dst`` masked by ``active``, or, for one scene,
-        ``dense`` = (per pass rel_features (N, N, 96) or None to compute them from ``pos``, mask (N, N)).
+        Neighbours: the edge list ``src``/``dst`` masked by ``active``, or, for one scene, the
+        dense (N, N) ``dense_mask`` (row i, column j: j is a neighbour of i).
         """
         local = torch.bmm(offset[:, None, :], frame)[:, 0]  # R_i^T v_i
         scale = self.cfg.offset_scale if scale is None else scale
@@ -161,13 +165,10 @@ class SRLSTM(nn.Module):
         if self.training:
             x = self.drop(x)
         h, c, o = self.cell(x, h, c)
-        if self.refine and dense is not None:
-            rel_pre, mask = dense
-            if rel_pre is None:
-                rel = dense_rel(pos[None], frame)[0]  # (N, N, 2) p_i - p_j in i's frame
-                rel_pre = [sr.rel_features(rel) for sr in self.refine]
-            for sr, rp in zip(self.refine, rel_pre):
-                h, c = sr.dense(h, c, o, rp, mask)
+        if self.refine and dense_mask is not None:
+            rel = dense_rel(pos[None], frame)[0]  # (N, N, 2) p_i - p_j in i's frame
+            for sr in self.refine:
+                h, c = sr.dense(h, c, o, sr.rel_features(rel), dense_mask)
         elif self.refine:
             s, d = src[active], dst[active]  # only the pairs that are neighbours at this step
             rel = torch.einsum("eij,ei->ej", frame[d], pos[d] - pos[s])  # p_i - p_j in i's frame
@@ -228,8 +229,9 @@ class SRLSTM(nn.Module):
         return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
 
     def _forward_scene(self, history: torch.Tensor, n_future: int):
-        """``forward`` for one scene on dense pair tensors: the relative-position features of the
-        8 observed steps and the neighbour masks are computed for all steps at once."""
+        """``forward`` for one scene on dense pair tensors (the neighbour masks of the 8 observed
+        steps computed at once; the relative-position features per step, which keeps the working
+        set in cache)."""
         b = history.shape[0]
         present = ~torch.isnan(history[..., 0])  # (B, 8)
         pos_all = torch.nan_to_num(history, nan=0.0)
@@ -242,15 +244,13 @@ class SRLSTM(nn.Module):
         pos_t = pos_all.transpose(0, 1)  # (8, B, 2)
         if self.refine:
             masks = dense_masks(pos_t, present.transpose(0, 1), self.cfg.radius)  # (8, B, B)
-            rel = dense_rel(pos_t, frame)  # (8, B, B, 2)
-            rel_pre = [sr.rel_features(rel) for sr in self.refine]  # per pass (8, B, B, 96)
         h = history.new_zeros(b, self.cfg.hidden)
         c = history.new_zeros(b, self.cfg.hidden)
         obs_pred = []
         next_offset = offsets[:, 0]
         for t in range(OBS_LEN):
-            dense = ([rp[t] for rp in rel_pre], masks[t]) if self.refine else None
-            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, None, None, None, frame, dense, scale)
+            mask = masks[t] if self.refine else None
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, None, None, None, frame, mask, scale)
             keep = present[:, t : t + 1]
             h = torch.where(keep, h_new, h)
             c = torch.where(keep, c_new, c)
@@ -264,8 +264,8 @@ class SRLSTM(nn.Module):
             future.append(pos)
             if k == n_future - 1:
                 break
-            dense = (None, masks[-1]) if self.refine else None  # neighbour set frozen at the last observed step
-            next_offset, h, c = self._step(next_offset, pos, h, c, None, None, None, frame, dense, scale)
+            mask = masks[-1] if self.refine else None  # neighbour set frozen at the last observed step
+            next_offset, h, c = self._step(next_offset, pos, h, c, None, None, None, frame, mask, scale)
         return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
 
 
@@ -370,7 +370,8 @@ class SRLSTMPredictor:
         self.model = model.eval()
         self.name = name
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
-        self.dense_max = 400  # predict(): dense (N, N) pair tensors up to this many pedestrians
+        self.dense_max = 40  # predict(): dense (N, N) pair tensors up to this many pedestrians, the
+        # edge list above (measured: dense faster for 10-20, slower for 50; benchmarks/prediction_latency.py)
         # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
         # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
         torch.set_num_threads(1)

@@ -35,20 +35,26 @@ class TrainConfig:
     lr_final: float = 1.5e-4  # cosine decay of the learning rate to this over the epochs
     grad_clip: float = 1.0  # gradient-norm clipping (official)
     obs_loss_weight: float = 0.5  # weight of the one-step offset error over the observed steps
-    window_stride: int = 2  # keep every n-th window of a file each epoch (random phase): windows
-    # sliding by one step overlap in 19 of 20 steps, so this costs little information
+    window_stride: int = 4  # keep every n-th window of the training pool each epoch (random phase):
+    # windows sliding by one step overlap in 19 of 20 steps, so this costs little information (4 over
+    # the three time scales below: about the windows per epoch that stride 2 gave one time scale)
     train_min_agents: int = 1  # training windows need this many agents
     scale_augment: tuple[float, float] = (1.0, 1.0)  # each batch's positions scaled by a factor drawn
     # log-uniformly from this range (a speed / time-scale augmentation); (1, 1) = off
-    time_stretch: tuple[float, ...] = (1.0,)  # training windows come from every file resampled in
-    # time by each of these factors (data.resample_scene; 10/6 = biwi_eth's 0.667 s steps); (1,) = off
+    time_stretch: tuple[float, ...] = (1.0, 4 / 3, 5 / 3)  # training windows come from every file
+    # resampled in time by each of these factors (data.resample_scene; 5/3 = 0.4 s -> biwi_eth's
+    # 0.667 s steps): a time-scale augmentation, so a model trained at 0.4 s also knows ETH's timing;
+    # (1,) = off
     val_stretch: tuple[float, ...] = (1.0,)  # the checkpoint is picked on the mean val ADE over the
     # val files resampled by each of these factors
     ema_decay: float = 0.0  # > 0: validate and ship the exponential moving average of the weights,
     # w_ema <- d w_ema + (1 - d) w after every step (Polyak averaging); 0 = the weights themselves
-    match_test_dt: bool = False  # first resample every train and val file to the real time step of
+    train_at_test_dt: bool = False  # first resample every training file to the real time step of
     # the split's test scene (data.split_test_dt: ETH 0.667 s, the others 0.4 s; a fact of the data
-    # set's documentation, not of its test tracks), so the model learns the time step it is tested at
+    # set's documentation, not of its test tracks), then apply time_stretch
+    val_at_test_dt: bool = True  # resample every val file to the real time step of the split's test
+    # scene before validating (ETH split: the val files at 0.667 s steps, a proxy of the ETH timing
+    # that no val file has; other splits: biwi_eth_val back at 0.4 s)
     seed: int = 0
     model_config: SRLSTMConfig = field(default_factory=SRLSTMConfig)
 
@@ -202,9 +208,11 @@ def train(
     out = Path(out) if out else weights_path(cfg.model, cfg.split)
     checkpoint = Path(checkpoint) if checkpoint else out.with_suffix(".ckpt")
 
-    dt = split_test_dt(cfg.split) if cfg.match_test_dt else None
-    train_data = WindowTensors.from_batch(load_split(cfg.split, "train", data_dir, cfg.train_min_agents, tuple(cfg.time_stretch), dt))
-    val_sets = {k: WindowTensors.from_batch(load_split(cfg.split, "val", data_dir, 2, (k,), dt)) for k in cfg.val_stretch}
+    test_dt = split_test_dt(cfg.split)
+    train_data = WindowTensors.from_batch(load_split(cfg.split, "train", data_dir, cfg.train_min_agents, tuple(cfg.time_stretch),
+                                                     test_dt if cfg.train_at_test_dt else None))
+    val_dt = test_dt if cfg.val_at_test_dt else None
+    val_sets = {k: WindowTensors.from_batch(load_split(cfg.split, "val", data_dir, 2, (k,), val_dt)) for k in cfg.val_stretch}
 
     state = {"epoch": 0, "best_val": None, "best_state": None, "log": [], "train_seconds": 0.0}
     if checkpoint.exists():
