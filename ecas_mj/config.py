@@ -76,6 +76,9 @@ class RunConfig:
     speed_mode: str = "timed"  # how the speed along the plan reacts to the predicted pedestrians:
     # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant"
     controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
+    solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
+    # simulation waits for the solver, so a run does not depend on the machine's load (metrics report
+    # solve_ms to show the deadline would hold); "cpu" = the solving thread's CPU time; "wall" = live
     seed: int = 0  # seeds the planner's perturbations and the perception noise
     rates: RatesConfig = field(default_factory=RatesConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)

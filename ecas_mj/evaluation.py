@@ -72,6 +72,8 @@ def compute_metrics(result) -> dict:
         "n_collisions_moving": int(sum(c["moving"] for c in collisions)),
         "n_collisions_standing": int(sum(not c["moving"] for c in collisions)),
         "n_centre_overlaps": int(len(onsets)),
+        "n_kerb_contacts": len(getattr(result, "kerb_contacts", [])),  # the scooter touched the area's edge
+        "kerb_contacts": list(getattr(result, "kerb_contacts", [])),
         "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),
                              "moving": bool(abs(speed[i]) > cfg.moving_speed)} for i in onsets],
         "min_distance_m": float(finite_body.min()) if finite_body.size else None,
@@ -87,6 +89,10 @@ def compute_metrics(result) -> dict:
         "speed_mode": cfg.speed_mode,
         "fallen": result.outcome == "fallen",
         "solve_ms": _stats(result.timings["solve_ms"]),
+        "solve_cpu_ms": _stats(result.timings.get("solve_cpu_ms", [])),
+        # solves past the MPC's 40 ms deadline (the simulation waited: solver_clock "none")
+        "solves_over_deadline_cpu": int(np.sum(np.asarray(result.timings.get("solve_cpu_ms", []), float) > 40.0)),
+        "solves": len(result.timings["solve_ms"]),
         "control_ms": _stats(result.timings["control_ms"]),
         "fallbacks": int(sum(m != "ok" for m in r["tracker_mode"])),
         "sim_time_s": result.sim_time,
@@ -266,4 +272,11 @@ def summarise(metrics: list[dict]) -> dict:
         "min_distance_p5_m": float(np.nanpercentile(dmin, 5)),
         "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else math.nan,
         "realtime_factor_median": float(np.median(rtf)) if rtf else math.nan,
+        "realtime_factor_min": float(np.min(rtf)) if rtf else math.nan,
+        "kerb_rate": float(np.mean([m.get("n_kerb_contacts", 0) > 0 for m in ok])),
+        "solves": int(sum(m.get("solves", 0) for m in ok)),
+        "solves_over_deadline_cpu": int(sum(m.get("solves_over_deadline_cpu", 0) for m in ok)),
+        "solve_cpu_p95_ms_max": float(max((m.get("solve_cpu_ms") or {}).get("p95") or 0.0 for m in ok)),
+        "predict_p95_ms_max": float(max((m.get("predict_ms") or {}).get("p95") or 0.0 for m in ok)),
+        "plan_speed_p95_ms_max": float(max((m.get("speed_plan_ms") or {}).get("p95") or 0.0 for m in ok)),
     }

@@ -93,6 +93,7 @@ class RunResult:
     sim_time: float  # s
     wall_time: float  # s, the loop without video
     video_time: float  # s spent rendering and encoding
+    kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
     metrics: dict = field(default_factory=dict)
 
 
@@ -103,8 +104,8 @@ class BodyDistance:
     def __init__(self, world, candidate_radius: float = 3.0):
         m = world.model
         self.model, self.data = m, world.data
-        self.scooter_geoms = np.nonzero(world._scooter_geom & (m.geom_contype | m.geom_conaffinity > 0))[0]
-        self.ped_geoms = [np.nonzero(world._ped_of_geom == i)[0] for i in range(world.n_pedestrians)]
+        self.scooter_geoms = world.scooter_collision_geom_ids
+        self.ped_geoms = [np.nonzero(world.geom_pedestrian == i)[0] for i in range(world.n_pedestrians)]
         self.ped_body = [int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)]
         self.candidate_radius = candidate_radius
         self._fromto = np.zeros(6)
@@ -126,6 +127,24 @@ class BodyDistance:
         if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
             best = nearest_centre - 1.0
         return best, nearest_centre
+
+
+class KerbContacts:
+    """Is the scooter (a wheel, the deck, a foot, the rider) touching a kerb of the drivable area?"""
+
+    def __init__(self, world):
+        m = world.model
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
+        self.kerb = np.array([n.startswith("kerb_") for n in names])
+        self.scooter = world.scooter_geom_mask
+        self.data = world.data
+
+    def touching(self) -> bool:
+        d = self.data
+        if d.ncon == 0:
+            return False
+        g = d.contact.geom
+        return bool(np.any((self.kerb[g[:, 0]] & self.scooter[g[:, 1]]) | (self.kerb[g[:, 1]] & self.scooter[g[:, 0]])))
 
 
 # --- the stages -------------------------------------------------------------------------------
@@ -150,10 +169,13 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     rng = np.random.default_rng(cfg.seed)
     world = build_world(setup.bounds, setup.crowd.n_slots)
     low = LowLevelController()
-    tracker = load_tracker(cfg.controller, control_dt=rates.control_dt)
+    tracker = load_tracker(cfg.controller, config=_tracker_config(cfg), control_dt=rates.control_dt)
     predictor = make_predictor(cfg, setup)
     planner = make_planner(cfg.planner, _planner_config(cfg))
     distance = BodyDistance(world)
+    kerbs = KerbContacts(world)
+    kerb_events: list = []
+    on_kerb = False
 
     start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
     heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
@@ -189,7 +211,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     contacts: list = []
     touching: set = set()
     log: list = []
-    timings = {"predict_ms": [], "plan_ms": [], "speed_ms": [], "solve_ms": [], "control_ms": []}
+    timings = {"predict_ms": [], "plan_ms": [], "speed_ms": [], "solve_ms": [], "solve_cpu_ms": [], "control_ms": []}
     reference = None
     command = Command(accel=0.0, steer=0.0)
     overlay_state = {"prediction": np.zeros((0, PRED_LEN, 2)), "path": None}
@@ -236,7 +258,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         candidates.append(_remaining(previous_path, plan_start))
                     candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
                     reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,
-                                                                     start_speed=max(ego.speed, 0.0))
+                                                                     start_speed=max(ego.speed, 0.0), bounds=setup.bounds)
                     path = candidates[chosen]
                     previous_path = path
                 else:
@@ -258,6 +280,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             status = getattr(tracker, "status", None)
             if status is not None and np.isfinite(status.solve_ms):
                 timings["solve_ms"].append(float(status.solve_ms))
+                timings["solve_cpu_ms"].append(float(status.solve_cpu_ms))
             body_d, centre_d = distance.nearest(_scooter_centre(ego), visible)
             _record(rec, ego, command, reference, body_d, centre_d, status)
             if _at_goal(ego, start, goal, cfg):
@@ -274,6 +297,10 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 v = world.ego_state().speed
                 contacts.append({"t": t, "slot": int(i), "speed_mps": float(v), "moving": bool(abs(v) > cfg.moving_speed)})
             touching = now
+            hit = kerbs.touching()
+            if hit and not on_kerb:
+                kerb_events.append({"t": t, "speed_mps": float(world.ego_state().speed)})
+            on_kerb = hit
         if frames_every is not None and k % frames_every == 0:
             t_vid = time.perf_counter()
             from ecas_mj.evaluation import render_frame
@@ -289,7 +316,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
 
     records = {name: np.asarray(values) for name, values in vars(rec).items()}
     result = RunResult(cfg, setup, records, contacts, log, timings, outcome,
-                       sim_time=float(world.data.time), wall_time=wall, video_time=video_time)
+                       sim_time=float(world.data.time), wall_time=wall, video_time=video_time, kerb_contacts=kerb_events)
     result.metrics = compute_metrics(result)
     if out_dir is not None:
         write_outputs(result, Path(out_dir))
@@ -320,6 +347,15 @@ def _at_goal(ego: EgoState, start: np.ndarray, goal: np.ndarray, cfg: RunConfig)
         axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
         return float(rel @ axis) >= 0.0
     return False
+
+
+def _tracker_config(cfg: RunConfig):
+    """The tracker's configuration for this run (None: its defaults)."""
+    if cfg.controller == "mpc":
+        from ecas_mj.control.mpc import MPCConfig
+
+        return MPCConfig(timeout_clock=cfg.solver_clock)
+    return None
 
 
 def _planner_config(cfg: RunConfig):

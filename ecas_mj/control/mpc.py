@@ -55,6 +55,9 @@ class MPCConfig:
     max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
     tol: float = 1e-4  # optimiser tolerance
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
+    timeout_clock: str = "wall"  # what the timeout measures: "wall" time, the solving thread's "cpu" time
+    # (a core of its own), or "none" (no deadline: max_iter alone bounds a solve; the simulation waits,
+    # and its decisions do not depend on how loaded the machine is)
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
     # the weights below are the best of `python scripts/tune_mpc.py --controller mpc --suite medium --trials 60
     # --minutes 20` on the MuJoCo scooter (rounded; the full record is ecas_mj/control/mpc_tuned.json)
@@ -79,6 +82,8 @@ class MPCConfig:
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"MPCConfig.solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.timeout_clock not in ("wall", "cpu", "none"):
+            raise ValueError(f"MPCConfig.timeout_clock must be 'wall', 'cpu' or 'none', got {self.timeout_clock!r}")
         if self.horizon < 2:
             raise ValueError(f"MPCConfig.horizon must be >= 2 stages, got {self.horizon}")
         if not self.dt > 0:
@@ -384,7 +389,8 @@ class MPCController:
             return self._fallback(ego, error, solver_status, iters, solve_ms)
         w = np.asarray(sol["x"]).ravel()
         self._guess, self._guess_t0 = w, ego.t
-        reason = self._check_solution(w, p, bool(stats.get("success", False)), solver_status, solve_ms)
+        timed = {"cpu": self._solve_cpu_ms, "wall": solve_ms, "none": 0.0}[cfg.timeout_clock]
+        reason = self._check_solution(w, p, bool(stats.get("success", False)), solver_status, timed)
         if reason:
             return self._fallback(ego, reason, solver_status, iters, solve_ms)
         self._lam_x = np.asarray(sol["lam_x"]).ravel()

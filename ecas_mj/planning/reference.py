@@ -89,7 +89,7 @@ class Reference:
 
 
 def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarray | None, config: ReferenceConfig,
-                     start_speed: float) -> tuple[Reference, SpeedPlan | None, int]:
+                     start_speed: float, bounds: np.ndarray | None = None) -> tuple[Reference, SpeedPlan | None, int]:
     """The best of several candidate paths by the timed speed plan's cost (the lowest), with its
     reference, its plan and its index. Every path must start where the scooter is; the cost counts
     the path still ahead at every stage, so a detour pays for its length, a close pass for its
@@ -106,7 +106,7 @@ def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarr
         if path.shape[0] < 2 or any(_same_path(path, other) for other in kept):
             continue
         kept.append(path)
-        ref, plan = build_reference_plan(path, speed, prediction, config, start_speed)
+        ref, plan = build_reference_plan(path, speed, prediction, config, start_speed, bounds)
         if best is None or plan.cost < best[1].cost:
             best = (ref, plan, i)
     if best is None:
@@ -114,10 +114,11 @@ def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarr
     return best
 
 
-def blend_heading(path: np.ndarray, heading: float, length: float) -> np.ndarray:
-    """``path`` (P, 2) with its first ``length`` m replaced by a cubic Hermite curve that leaves the
-    first point along ``heading`` [rad] and joins the path there with its direction: a scooter
-    cannot turn on the spot, so a plan that starts across its heading is not one it can ride."""
+def blend_heading(path: np.ndarray, heading: float, length: float, lead: float = 0.6) -> np.ndarray:
+    """``path`` (P, 2) with its first ``length`` m replaced by ``lead`` m straight along ``heading``
+    [rad] and a cubic Hermite curve from there that joins the path with its direction: a scooter
+    cannot turn on the spot, so a plan that starts across its heading is not one it can ride (the
+    straight lead keeps the start's direction through the reference's smoothing)."""
     path = np.asarray(path, dtype=np.float64)
     seg = np.hypot(*np.diff(path, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -131,11 +132,14 @@ def blend_heading(path: np.ndarray, heading: float, length: float) -> np.ndarray
     t1 = path[k] - path[k - 1]
     t1 = t1 / max(float(np.hypot(*t1)), 1e-12)
     t0 = np.array([math.cos(heading), math.sin(heading)])
-    chord = float(np.hypot(*(p1 - p0)))
-    u = np.linspace(0.0, 1.0, max(3, int(math.ceil(d / 0.1)) + 1))[:, None]
+    lead = min(lead, 0.5 * d)
+    straight = p0 + np.linspace(0.0, lead, max(2, int(math.ceil(lead / 0.1)) + 1))[:, None] * t0
+    q0 = straight[-1]
+    chord = float(np.hypot(*(p1 - q0)))
+    u = np.linspace(0.0, 1.0, max(3, int(math.ceil(chord / 0.1)) + 1))[1:, None]
     h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
-    curve = h00 * p0 + h10 * chord * t0 + h01 * p1 + h11 * chord * t1
-    return np.vstack([curve, path[s > d + 1e-9]])
+    curve = h00 * q0 + h10 * chord * t0 + h01 * p1 + h11 * chord * t1
+    return np.vstack([straight, curve, path[s > d + 1e-9]])
 
 
 def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = 24) -> bool:
@@ -237,8 +241,8 @@ def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | Non
 
 
 def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray | None = None,
-                         config: ReferenceConfig | None = None,
-                         start_speed: float | None = None) -> tuple[Reference, SpeedPlan | None]:
+                         config: ReferenceConfig | None = None, start_speed: float | None = None,
+                         bounds: np.ndarray | None = None) -> tuple[Reference, SpeedPlan | None]:
     """The reference for the tracker from a planned ``path`` (P, 2) m at reference ``speed`` m/s.
 
     The path is resampled every ``spacing_m``, smoothed (``smoothing_m``) and resampled again; the
@@ -247,7 +251,8 @@ def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray 
     when the scooter gets there (re-timed once with the slowed profile), then limited in
     acceleration and braking from ``start_speed`` (default: the capped speed at the start) to rest
     at the goal; time stamps follow from the profile. With ``speed_mode="timed"`` the pedestrian
-    part is the time-indexed speed plan of ``ecas_mj.planning.speed`` instead (returned too; else None).
+    part is the time-indexed speed plan of ``ecas_mj.planning.speed`` instead (returned too; else
+    None), which also keeps the wheels off the edges of ``bounds`` (K, 2) m when given.
     """
     cfg = config or ReferenceConfig()
     path = np.asarray(path, dtype=np.float64)
@@ -280,7 +285,7 @@ def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray 
         # the caps the plan must respect: curves and the stop at the end (the profile's own backward pass)
         plan_cap = speed_profile(s, cap, math.inf, v_end, math.inf, cfg.decel_mps2)
         v_start = v0 if math.isfinite(v0) else float(plan_cap[0])
-        plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan)
+        plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan, bounds)
         v, t = profile_on_path(plan, s, plan_cap, cfg.accel_mps2, cfg.decel_mps2)
         v = np.minimum(v, cfg.max_speed_mps)
         return Reference(xy=xy, yaw=yaw, speed=v, t=t, s=s, curvature=curvature), plan

@@ -14,15 +14,19 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
 
     c_k = dt [ w_progress (L - s_k)                                   remaining distance (rides on)
              + w_accel a_k^2                                          comfort
-             + w_clear max(0, d_soft - d(s_k, t_k))^2 ]               keep clear
+             + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
+             + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
         + collision_cost   if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
+        + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard]   (the kerbs)
 
 with d(s, t) the smallest centre distance between the scooter's footprint points (the path points
 ``footprint_m`` ahead of the rear axle at s) and any pedestrian where the prediction puts them at t
 (linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
 clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
-speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop). The value function on the grid,
+speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
+and e(s) the distance from the wheels (``edge_points_m``) to the drivable area's edges, a property
+of the path alone: a candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value function on the grid,
 
     V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
 
@@ -59,8 +63,16 @@ class SpeedPlanConfig:
     w_progress: float = 1.0  # 1/s per m of path still ahead
     w_accel: float = 0.3  # per (m/s^2)^2 per s
     w_clear: float = 20.0  # per m^2 per s of clearance short of soft_clearance_m
+    w_crawl: float = 2.0  # per s spent rolling slower than crawl_speed_mps (but not at rest): below
+    # walking pace the rider has a foot down and the scooter barely steers; ride or stop, do not creep
+    crawl_speed_mps: float = 1.0  # m/s
     collision_cost: float = 1e4  # per forbidden stage
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
+    # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
+    edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
+    edge_hard_m: float = 0.25  # m, closer than this to an edge is forbidden (the tracker's error in a swerve)
+    edge_soft_m: float = 0.6  # m, closer than this costs w_edge per m^2 per s
+    w_edge: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "horizon_s", "ds_m", "dv_mps", "prediction_dt_s"):
@@ -121,11 +133,26 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
     return np.sqrt(d2)
 
 
+def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np.ndarray | None,
+                   cfg: SpeedPlanConfig) -> np.ndarray:
+    """(S,) m: the smallest distance from the wheels' points at each grid s to an edge of the convex
+    drivable polygon ``bounds`` (negative outside); inf without bounds."""
+    if bounds is None:
+        return np.full(grid_s.size, np.inf)
+    from ecas_mj.planning import potential
+
+    normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
+    pts = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :])  # (S, E, 2)
+    return potential.edge_distances(pts, normals, offsets).min(axis=(1, 2))
+
+
 def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.ndarray,
-               v0: float, v_ref: float, config: SpeedPlanConfig | None = None) -> SpeedPlan:
+               v0: float, v_ref: float, config: SpeedPlanConfig | None = None,
+               bounds: np.ndarray | None = None) -> SpeedPlan:
     """The speed plan along the path ``xy`` (M, 2) m with arc lengths ``s`` (M,) from the scooter
     (s[0] = 0) under the speed cap ``cap`` (M,) m/s (curves, a stop at the end: the caller's), among
-    ``prediction`` (N, T, 2) m, from speed ``v0`` m/s, riding at most ``v_ref`` m/s (module docstring)."""
+    ``prediction`` (N, T, 2) m, from speed ``v0`` m/s, riding at most ``v_ref`` m/s, inside the convex
+    polygon ``bounds`` (K, 2) m if given (module docstring)."""
     cfg = config or SpeedPlanConfig()
     xy = np.asarray(xy, dtype=np.float64)
     s = np.asarray(s, dtype=np.float64)
@@ -153,13 +180,16 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     v_cap = np.maximum(v_cap, cfg.dv_mps)  # never forbid crawling
 
     remaining = np.maximum(length - grid_s, 0.0)  # (S,)
+    edge = edge_clearance(xy, s, grid_s, bounds, cfg)  # (S,)
+    edge_cost = dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2 + cfg.collision_cost * (edge < cfg.edge_hard_m)
 
     def state_cost(k: int) -> np.ndarray:
         """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
-        c = dt * cfg.w_progress * remaining
+        c = dt * cfg.w_progress * remaining + edge_cost
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
         c = c + dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
-        return c[:, None] + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9)
+        crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
+        return c[:, None] + crawl[None, :] + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9)
 
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
@@ -210,7 +240,8 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         ts.append((k + 1) * dt)
     ss_arr, vs_arr = np.array(ss), np.array(vs)
     d_roll = _clearance_at(clear, grid_s, ss_arr, cfg.ds_m)
-    forbidden = bool(np.any(d_roll < d_hard))
+    e_roll = edge[np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)]
+    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m))
     total = float(interp_value(0, 0.0, float(v0)))
     return SpeedPlan(t=np.array(ts), s=ss_arr, v=vs_arr, a=np.array(aa),
                      min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,
