@@ -358,7 +358,7 @@ def physics_rounds(rev: str | None, rounds: int, data_dir, seconds: float) -> di
                 out = Path(tmp) / f"{which}_{r}.json"
                 cmd = [sys.executable, script, "--physics-json", str(out), "--physics-seconds", str(seconds)]
                 if data_dir:
-                    cmd += ["--data-dir", str(data_dir)]
+                    cmd += ["--data-dir", os.path.abspath(data_dir)]
                 env = dict(os.environ, PYTHONPATH=tmp) if which == "baseline" else dict(os.environ)
                 subprocess.run(cmd, cwd=tmp if which == "baseline" else str(root), env=env, check=True)
                 res = json.loads(out.read_text())
@@ -490,9 +490,9 @@ def main(argv=None) -> int:
     slalom_y = lambda x: 1.0 * math.sin(2 * math.pi * x / 20.0)  # noqa: E731  cones 10 m apart, +-1 m
     corridor = build_world((-10.0, -2.5, 260.0, 2.5))
     # 1.0 s: a tracker-gain demonstration (too fast for the rider's roll loop), also with a
-    # rider-like 1 rad/s limit on the lean demand's rate; 1.25 s: near the stability edge
+    # rider-like 1 or 0.5 rad/s limit on the lean demand's rate; 1.25 s: near the stability edge
     res["slalom"] = [path_ride(corridor, 4.0, 40.0, slalom_y, lt, 2.0, False, rng, limit)
-                     for lt, limit in ((1.0, None), (1.0, 1.0), (1.25, None), (1.5, None), (2.0, None))]
+                     for lt, limit in ((1.0, None), (1.0, 1.0), (1.0, 0.5), (1.25, None), (1.5, None), (2.0, None))]
     replay = load_replay("zara1", 0.0, 60.0, args.data_dir)
     peds = build_world((-1.0, 1.0, 16.5, 12.0), replay.n_slots)
     res["physics"] = physics_rounds(rev, args.physics_rounds, args.data_dir, seconds)

@@ -2,7 +2,7 @@
 
 ``LowLevelController.apply(world, command)`` runs every physics step (2 ms) with the ``Command``
 held between the tracker's 20 Hz updates. It is plain-float Python (no arrays, no allocation): the
-state is read as Python floats in two slices, and MjData's arrays, the element ids and the timestep
+state is read as Python floats in two calls, and MjData's arrays, the element ids and the timestep
 are looked up once per world (``_bind``; a controller follows a new world, or ``reset()``).
 
 Speed (the hub-motor controller): a speed reference ``v_ref`` integrates the acceleration demand
@@ -220,8 +220,9 @@ class LowLevelController:
         dt = self._dt
         # --- state (plain floats) ---------------------------------------------------------------
         q, v0 = self._q, self._v0
+        qv = qvel.tolist()  # every joint velocity as Python floats (one call)
         w, qx, qy, qz = qpos[q + 3 : q + 7].tolist()
-        vx, vy, _, wx, wy, wz = qvel[v0 : v0 + 6].tolist()  # world linear, body angular velocity
+        vx, vy, _, wx, wy, wz = qv[v0 : v0 + 6]  # world linear, body angular velocity
         yaw = math.atan2(2 * (qx * qy + w * qz), 1 - 2 * (qy * qy + qz * qz))
         roll = -math.atan2(2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy))
         roll_rate = -wx  # body-x angular velocity, positive = leaning further left
@@ -261,8 +262,8 @@ class LowLevelController:
         force = cfg.mass * (a_d + cfg.speed_kp * (self.v_ref - v))
         if v > 0.05:
             force += cfg.rolling_resistance + 0.6125 * cfg.drag_area * v * v
-        omega_rear = qvel[self._v_rear].item()
-        omega_front = qvel[self._v_front].item()
+        omega_rear = qv[self._v_rear]
+        omega_front = qv[self._v_front]
         if force > 0.0 and not (self.v_ref <= 0.0 and a_d <= 0.0):
             torque = force * cfg.wheel_radius
             torque = min(torque, cfg.motor_torque_max)
