@@ -29,6 +29,7 @@ from ecas_mj.control.base import load_tracker
 from ecas_mj.control.low_level import LowLevelController
 from ecas_mj.control.progress import project
 from ecas_mj.planning.base import make_planner
+from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
 from ecas_mj.replay_scenarios import Setup, build_setup
@@ -38,6 +39,9 @@ from ecas_mj.types import Command, EgoState
 
 START_SPEED_FLOOR = 1.0  # m/s, lowest speed a "proximity" reference starts at (see run())
 HEADING_BLEND_M = 2.5  # m, a timed plan's candidates leave along the scooter's heading over this length
+LANE_OFFSETS_M = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the temporal planner's extra lane-shift candidates
+LANE_RAMP_MIN_M, LANE_RAMP_S = 4.0, 2.0  # m and s: their ramp is max(4 m, 2 s x speed) long
+LANE_MARGIN_M = 0.9  # m, they keep this far from the area's edges (a foot put down must not land on a kerb)
 
 
 # --- what a run leaves behind ---------------------------------------------------------------
@@ -256,6 +260,10 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                     candidates = [path] + [c for c in candidates if c is not path]
                     if previous_path is not None:
                         candidates.append(_remaining(previous_path, plan_start))
+                    if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through
+                        ramp = max(LANE_RAMP_MIN_M, LANE_RAMP_S * ego.speed)
+                        candidates += lane_shift_paths(plan_start, start, goal, LANE_OFFSETS_M, ramp, setup.bounds,
+                                                       margin_m=LANE_MARGIN_M)
                     candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
                     reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,
                                                                      start_speed=max(ego.speed, 0.0), bounds=setup.bounds)

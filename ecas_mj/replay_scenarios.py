@@ -33,6 +33,8 @@ SCENE_AREAS = {
 REPLAY_SPEED = 3.0  # m/s, default reference speed through a replayed scene
 START_CLEARANCE = 1.0  # m, a start closer than this to a pedestrian's centre at t0 is refused
 LEAD = 2.8  # s of replay before the run starts, so that perception has a full history at t = 0
+END_MARGIN = 2.0  # m, benchmark windows start and finish this far inside the area's ends (the scooter
+# is 1 m long past its rear axle, and rides in and out at speed)
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +170,7 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
     """Replay windows spread over the five test scenes in which the straight ride from start to goal
     would pass within ``conflict_m`` of a pedestrian (so avoidance is needed), with a clear start.
 
-    Start and goal lie on the long axis of the scene's area, 1 m inside its ends, at a random
+    Start and goal lie on the long axis of the scene's area, END_MARGIN inside its ends, at a random
     lateral offset; t0 is drawn over the file. The start is clear: nobody within START_CLEARANCE +
     0.5 m at t0, and the straight ride's first conflict no sooner than ``react_s`` s after it (a
     scooter riding in at 3 m/s cannot avoid someone walking at it from 3 m: no window is
@@ -192,10 +194,10 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
             flip = rng.random() < 0.5
             if along_x:
                 y = y0 + u * (y1 - y0)
-                a, b = np.array([x0 + 1.0, y]), np.array([x1 - 1.0, y])
+                a, b = np.array([x0 + END_MARGIN, y]), np.array([x1 - END_MARGIN, y])
             else:
                 x = x0 + u * (x1 - x0)
-                a, b = np.array([x, y0 + 1.0]), np.array([x, y1 - 1.0])
+                a, b = np.array([x, y0 + END_MARGIN]), np.array([x, y1 - END_MARGIN])
             start, goal = (b, a) if flip else (a, b)
             replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
             crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)

@@ -53,7 +53,7 @@ def test_yields_to_a_pedestrian_crossing_ahead():
 
 def test_waits_for_a_slow_crossing_and_then_goes():
     xy, s = straight()
-    pred = crossing(3.0, 2.5, speed=0.5)  # a slow pedestrian takes about 5 s to cross 2.4 m
+    pred = crossing(3.0, 2.0, speed=0.6)  # a slow pedestrian takes about 4 s to cross 2.4 m
     plan = plan_speed(xy, s, np.full(s.size, 3.0), pred, 0.0, 3.0)
     assert not plan.forbidden
     assert plan.s[np.searchsorted(plan.t, 4.0)] < 3.0 - 0.8  # still short of the crossing at 4 s

@@ -263,6 +263,7 @@ def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray 
     if not (speed > 0 and math.isfinite(speed)):
         raise ValueError(f"reference speed must be a positive number of m/s, got {speed}")
     pred = check_prediction(prediction) if prediction is not None else np.zeros((0, 1, 2))
+    path_length = float(np.hypot(*np.diff(path, axis=0).T).sum()) if path.shape[0] >= 2 else 0.0
     if cfg.extend_m > 0 and path.shape[0] >= 2:
         tail = path[-1] - path[-2]
         norm = float(np.hypot(*tail))
@@ -285,7 +286,8 @@ def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray 
         # the caps the plan must respect: curves and the stop at the end (the profile's own backward pass)
         plan_cap = speed_profile(s, cap, math.inf, v_end, math.inf, cfg.decel_mps2)
         v_start = v0 if math.isfinite(v0) else float(plan_cap[0])
-        plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan, bounds)
+        plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan, bounds,
+                          edge_until_s=path_length + 1.0)  # the run-out past the finish may leave the area
         v, t = profile_on_path(plan, s, plan_cap, cfg.accel_mps2, cfg.decel_mps2)
         v = np.minimum(v, cfg.max_speed_mps)
         return Reference(xy=xy, yaw=yaw, speed=v, t=t, s=s, curvature=curvature), plan

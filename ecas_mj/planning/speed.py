@@ -54,9 +54,9 @@ class SpeedPlanConfig:
     ds_m: float = 0.2  # m, arc-length grid
     dv_mps: float = 0.25  # m/s, speed grid; the accelerations below must be multiples of dv / dt
     accelerations_mps2: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0)  # m/s^2, the inputs
-    hard_clearance_m: float = 0.8  # m, centre distance footprint point - pedestrian that is forbidden
+    hard_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian that is forbidden
     clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead
-    soft_clearance_m: float = 1.6  # m, below this centre distance the clearance term costs
+    soft_clearance_m: float = 1.8  # m, below this centre distance the clearance term costs
     footprint_m: tuple[float, ...] = (0.2, 0.67)  # m, points along the path ahead of the rear axle: with
     # hard_clearance_m round each, they cover the scooter from 0.6 m behind the rear axle to 0.5 m
     # past the front wheel, and 0.76 m to each side between them
@@ -70,8 +70,8 @@ class SpeedPlanConfig:
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
-    edge_hard_m: float = 0.25  # m, closer than this to an edge is forbidden (the tracker's error in a swerve)
-    edge_soft_m: float = 0.6  # m, closer than this costs w_edge per m^2 per s
+    edge_hard_m: float = 0.45  # m, closer than this to an edge is forbidden (a foot put down, the tracking error)
+    edge_soft_m: float = 0.9  # m, closer than this costs w_edge per m^2 per s
     w_edge: float = 20.0
 
     def __post_init__(self) -> None:
@@ -134,25 +134,28 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
 
 
 def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np.ndarray | None,
-                   cfg: SpeedPlanConfig) -> np.ndarray:
+                   cfg: SpeedPlanConfig, until_s: float = math.inf) -> np.ndarray:
     """(S,) m: the smallest distance from the wheels' points at each grid s to an edge of the convex
-    drivable polygon ``bounds`` (negative outside); inf without bounds."""
+    drivable polygon ``bounds`` (negative outside), counting only points up to arc length ``until_s``
+    (the ride ends there: a run-out past the finish line may leave the area); inf without bounds."""
     if bounds is None:
         return np.full(grid_s.size, np.inf)
     from ecas_mj.planning import potential
 
     normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
-    pts = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :])  # (S, E, 2)
-    return potential.edge_distances(pts, normals, offsets).min(axis=(1, 2))
+    q = grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :]  # (S, E) m
+    pts = path_points(xy, s, q)  # (S, E, 2)
+    d = potential.edge_distances(pts, normals, offsets).min(axis=-1)  # (S, E)
+    return np.where(q <= until_s, d, np.inf).min(axis=1)
 
 
 def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.ndarray,
                v0: float, v_ref: float, config: SpeedPlanConfig | None = None,
-               bounds: np.ndarray | None = None) -> SpeedPlan:
+               bounds: np.ndarray | None = None, edge_until_s: float = math.inf) -> SpeedPlan:
     """The speed plan along the path ``xy`` (M, 2) m with arc lengths ``s`` (M,) from the scooter
     (s[0] = 0) under the speed cap ``cap`` (M,) m/s (curves, a stop at the end: the caller's), among
     ``prediction`` (N, T, 2) m, from speed ``v0`` m/s, riding at most ``v_ref`` m/s, inside the convex
-    polygon ``bounds`` (K, 2) m if given (module docstring)."""
+    polygon ``bounds`` (K, 2) m if given, up to arc length ``edge_until_s`` (module docstring)."""
     cfg = config or SpeedPlanConfig()
     xy = np.asarray(xy, dtype=np.float64)
     s = np.asarray(s, dtype=np.float64)
@@ -180,7 +183,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     v_cap = np.maximum(v_cap, cfg.dv_mps)  # never forbid crawling
 
     remaining = np.maximum(length - grid_s, 0.0)  # (S,)
-    edge = edge_clearance(xy, s, grid_s, bounds, cfg)  # (S,)
+    edge = edge_clearance(xy, s, grid_s, bounds, cfg, edge_until_s)  # (S,)
     edge_cost = dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2 + cfg.collision_cost * (edge < cfg.edge_hard_m)
 
     def state_cost(k: int) -> np.ndarray:
@@ -241,7 +244,8 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     ss_arr, vs_arr = np.array(ss), np.array(vs)
     d_roll = _clearance_at(clear, grid_s, ss_arr, cfg.ds_m)
     e_roll = edge[np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)]
-    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m))
+    too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
+    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m) or np.any(too_fast))
     total = float(interp_value(0, 0.0, float(v0)))
     return SpeedPlan(t=np.array(ts), s=ss_arr, v=vs_arr, a=np.array(aa),
                      min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,
