@@ -127,9 +127,10 @@ class StatesRefinement(nn.Module):
         hi, hj = torch.nn.functional.linear(h, torch.cat([self.pair_i.weight, self.pair_j.weight])).chunk(2, dim=-1)
         pre = rel_pre + hi[:, None] + hj[None]  # (N, N, 64 + 32)
         g = torch.sigmoid(pre[..., : self.hid])  # motion gate g_ij
-        e = self.att_out(torch.relu(pre[..., self.hid :])).squeeze(-1)  # attention score e_ij
+        e = torch.matmul(torch.relu(pre[..., self.hid :]), self.att_out.weight[0])  # e_ij = w_a · ReLU(...)
         # a_ij = softmax over the neighbours j of i; a row without neighbours gets a = 0 (no message)
-        a = torch.softmax(e.masked_fill(~mask, float("-inf")), dim=1).masked_fill(~mask, 0.0)
+        off = ~mask
+        a = torch.softmax(e.masked_fill(off, float("-inf")), dim=1).masked_fill_(off, 0.0)
         pooled = ((a[..., None] * g) * h[None]).sum(dim=1)  # Σ_j a_ij g_ij ⊙ h_j
         c = c + self.message(pooled)  # refined cell state c_i'
         h = o * torch.tanh(c)  # refined hidden state h_i'
@@ -166,7 +167,7 @@ class SRLSTM(nn.Module):
             x = self.drop(x)
         h, c, o = self.cell(x, h, c)
         if self.refine and dense_mask is not None:
-            rel = dense_rel(pos[None], frame)[0]  # (N, N, 2) p_i - p_j in i's frame
+            rel = torch.bmm(pos[:, None, :] - pos[None, :, :], frame)  # (N, N, 2) p_i - p_j in i's frame
             for sr in self.refine:
                 h, c = sr.dense(h, c, o, sr.rel_features(rel), dense_mask)
         elif self.refine:
@@ -278,12 +279,6 @@ def offset_scales(offsets: torch.Tensor, present: torch.Tensor, cfg: SRLSTMConfi
     length = torch.linalg.vector_norm(offsets[:, 1:], dim=-1)
     mean = (length * both).sum(1) / both.sum(1).clamp_min(1.0)
     return mean.clamp_min(cfg.speed_norm_floor)[:, None]
-
-
-def dense_rel(pos: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
-    """(T, N, 2) positions, (N, 2, 2) frames -> (T, N, N, 2): p_i - p_j in i's frame (row i, column j)."""
-    d = pos[:, :, None, :] - pos[:, None, :, :]
-    return torch.einsum("iab,tija->tijb", frame, d)
 
 
 def dense_masks(pos: torch.Tensor, present: torch.Tensor, radius: float) -> torch.Tensor:
