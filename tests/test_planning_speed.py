@@ -113,6 +113,6 @@ def test_blend_heading_leaves_along_the_heading_and_rejoins():
 
 def test_bad_config_is_refused():
     with pytest.raises(ValueError, match="multiple of dv/dt"):
-        SpeedPlanConfig(accelerations_mps2=(-1.5, 0.0, 1.0))
+        SpeedPlanConfig(accelerations_mps2=(-1.3, 0.0, 1.0))
     with pytest.raises(ValueError, match="speed_mode"):
         ReferenceConfig(speed_mode="fast")

@@ -322,7 +322,7 @@ class MPCController:
         else:
             proj = project(reference, ego.position(), s_hint=self._s)
         self._s = proj.s
-        s_k = horizon_arc_lengths(reference, proj.s, self.stage_dt)
+        s_k = horizon_arc_lengths(reference, proj.s, self.stage_dt, t_now=ego.t)
         x, y, th, v = sample(reference, s_k)
         th = th + 2 * math.pi * round((yaw0 - th[0]) / (2 * math.pi))
         curvature = np.interp(s_k, reference.s, reference.curvature)  # 0 past the ends' straight continuation

@@ -134,14 +134,17 @@ def sample(ref, s_query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return x, y, th, v
 
 
-def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0) -> np.ndarray:
+def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: float | None = None) -> np.ndarray:
     """Arc lengths (K+1,) [m] of the reference at the stage boundaries of steps ``dts`` (K,) [s].
 
     Where the vehicle should be at each stage if it rode the reference's timing from s0 [m]: by
     the time stamps ``t`` when they are finite and increasing (so a profile that starts from rest
     still moves off: v = 0 at s0 would otherwise hold the window in place), else by integrating
     the speed profile (at least ``min_speed`` m/s). Past the end the window continues at the end
-    speed (held, if that is 0).
+    speed (held, if that is 0). A reference with a finite ``start_time`` is a timed plan: given the
+    run time ``t_now`` [s], the window starts where the plan is at ``t_now - start_time`` if that is
+    ahead of where the vehicle is (a vehicle that lags catches up; one that arrives early at a
+    wait waits), else from where the vehicle is.
     """
     dts = np.asarray(dts, dtype=float)
     tau = np.concatenate([[0.0], np.cumsum(dts)])
@@ -150,6 +153,9 @@ def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0)
     t_ref = np.asarray(getattr(ref, "t", np.full(len(s), np.nan)), dtype=float)
     if np.isfinite(t_ref).all() and np.all(np.diff(t_ref) > 0):
         t0 = float(np.interp(s0, s, t_ref))
+        start_time = float(getattr(ref, "start_time", math.nan))
+        if t_now is not None and math.isfinite(start_time):
+            t0 = max(t0, t_now - start_time)
         tk = t0 + tau
         out = np.interp(tk, t_ref, s)
         past = tk > t_ref[-1]

@@ -63,9 +63,12 @@ class Reference:
     t: np.ndarray  # (M,) s, when to be at each point, t[0] = 0
     s: np.ndarray  # (M,) m, arc length from the first point
     curvature: np.ndarray  # (M,) 1/m, signed (positive = turning left)
+    start_time: float = math.nan  # s of run time at which t = 0: a timed plan (a wait is a wait) that
+    # a tracker follows by the clock where it lags behind; NaN: follow the timing from where it is
 
     def __post_init__(self) -> None:
         # own read-only float copies: a reference handed to a tracker cannot change under it
+        object.__setattr__(self, "start_time", float(self.start_time))
         for name in ("xy", "yaw", "speed", "t", "s", "curvature"):
             value = np.array(getattr(self, name), dtype=np.float64)
             value.setflags(write=False)

@@ -52,8 +52,11 @@ class SpeedPlanConfig:
     dt_s: float = 0.25  # s, time step of the plan
     horizon_s: float = 6.0  # s, how far ahead it plans (past the 4.8 s prediction: constant velocity)
     ds_m: float = 0.2  # m, arc-length grid
-    dv_mps: float = 0.25  # m/s, speed grid; the accelerations below must be multiples of dv / dt
-    accelerations_mps2: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0)  # m/s^2, the inputs
+    dv_mps: float = 0.125  # m/s, speed grid; the accelerations below must be multiples of dv / dt
+    accelerations_mps2: tuple[float, ...] = (-3.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0)  # m/s^2, the inputs
+    pushoff_speed_mps: float = 0.75  # m/s, below this (a foot on the ground, pushing off) the scooter
+    pushoff_accel_mps2: float = 0.5  # m/s^2 ... speeds up at most this much (measured: 0.16 m/s after 0.5 s
+    # from rest, 0.5 m/s after 1 s, then about 0.9 m/s^2)
     hard_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian that is forbidden
     clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead
     soft_clearance_m: float = 1.8  # m, below this centre distance the clearance term costs
@@ -63,9 +66,9 @@ class SpeedPlanConfig:
     w_progress: float = 1.0  # 1/s per m of path still ahead
     w_accel: float = 0.3  # per (m/s^2)^2 per s
     w_clear: float = 20.0  # per m^2 per s of clearance short of soft_clearance_m
-    w_crawl: float = 2.0  # per s spent rolling slower than crawl_speed_mps (but not at rest): below
-    # walking pace the rider has a foot down and the scooter barely steers; ride or stop, do not creep
-    crawl_speed_mps: float = 1.0  # m/s
+    w_crawl: float = 3.0  # per s spent rolling slower than crawl_speed_mps (but not at rest): below
+    # walking pace the rider has a foot down or ready and the scooter barely steers; ride or stop
+    crawl_speed_mps: float = 1.5  # m/s
     collision_cost: float = 1e4  # per forbidden stage
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
@@ -201,6 +204,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     # next speed index and travelled distance for every (v, a)
     nxt_v = np.stack([np.clip(vi + st, 0, V - 1) for st in steps], axis=1)  # (V, A)
     over = np.stack([vi + st > V - 1 for st in steps], axis=1)  # speeding past the grid's top: not allowed
+    over |= (grid_v[:, None] < cfg.pushoff_speed_mps - 1e-9) & (accel[None, :] > cfg.pushoff_accel_mps2 + 1e-9)
     travel = 0.5 * (grid_v[:, None] + grid_v[nxt_v]) * dt  # (V, A) m
 
     value = np.empty((K + 1, S, V))
@@ -230,7 +234,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         best = None
         for a in accel:
             v1 = max(vs[-1] + a * dt, 0.0)
-            if v1 > grid_v[-1] + 1e-9:
+            if v1 > grid_v[-1] + 1e-9 or (vs[-1] < cfg.pushoff_speed_mps - 1e-9 and a > cfg.pushoff_accel_mps2 + 1e-9):
                 continue
             s1 = ss[-1] + 0.5 * (vs[-1] + v1) * dt
             q = dt * cfg.w_accel * a * a + interp_value(k + 1, s1, v1)
