@@ -321,7 +321,60 @@ def step_costs(world_empty, world_peds, replay, n: int = 5000) -> list[dict]:
     return rows
 
 
-def physics_only(data_dir, seconds: float) -> dict:
+def fingerprints() -> dict:
+    """Hashes of two scripted rides, to show that the speed work left the dynamics bit-identical:
+    the controls of LowLevelController at every step of 72 s through every phase (speed changes,
+    turns, braking to a stop in a turn, standing on either foot, starting again, lateral pushes), and
+    the trajectory of a ride in which a pedestrian walks into the scooter (real contacts)."""
+    import hashlib
+
+    flat = build_world((-10.0, -40.0, 400.0, 40.0))
+    rng = np.random.default_rng(3)
+    h = hashlib.sha256()
+    for case in range(3):
+        flat.reset_scooter(0.0, 0.0, 0.0, speed=(0.0, 4.0, 2.0)[case])
+        ctrl = LowLevelController()
+        cmd = Command(0.0, 0.0, 0.0)
+        for i in range(int(24.0 / DT)):
+            t = i * DT
+            if i % CONTROL_EVERY == 0:
+                phase = t % 12.0
+                steer = 0.25 * math.sin(0.7 * t) + rng.uniform(-0.05, 0.05)
+                if phase < 5.0:
+                    cmd = Command(accel=1.5, steer=steer, speed=4.0 + case)
+                elif phase < 8.0:
+                    cmd = Command(accel=-3.5, steer=0.3 * (1 if case % 2 else -1), speed=0.0)
+                else:
+                    cmd = Command(accel=0.0, steer=steer, speed=0.0)
+                if case == 2 and i % 500 == 0:
+                    flat.data.xfrc_applied[flat.body_rider, 1] = rng.uniform(-60.0, 60.0)  # N
+                elif case == 2 and i % 500 == 100:
+                    flat.data.xfrc_applied[flat.body_rider, 1] = 0.0
+            ctrl.apply(flat, cmd)
+            h.update(flat.data.ctrl.tobytes())
+            mujoco.mj_step(flat.model, flat.data)
+        h.update(flat.data.qpos.tobytes())
+        flat.data.xfrc_applied[:] = 0.0
+    controls = h.hexdigest()[:16]
+
+    world = build_world((-5.0, -4.0, 40.0, 4.0), n_pedestrians=4)
+    world.reset_scooter(0.0, 0.0, 0.0, speed=3.0)
+    ctrl = LowLevelController()
+    h = hashlib.sha256()
+    contact_steps = 0
+    visible = np.array([False, False, True, False])
+    for i in range(3000):
+        t = i * DT
+        xy = np.array([[30.0, 30.0], [30.0, 30.0], [6.0 - 0.6 * t, 0.25], [30.0, 30.0]])  # walks at the scooter
+        world.set_pedestrians(xy, np.full(4, math.pi), visible)
+        ctrl.apply(world, Command(0.0, 0.0, 3.0))
+        mujoco.mj_step(world.model, world.data)
+        h.update(world.data.qpos.tobytes())
+        contact_steps += int(world.pedestrian_contacts().size > 0)
+    return {"controls_72s": controls, "pedestrian_collision": h.hexdigest()[:16], "pedestrian_contact_steps": contact_steps}
+
+
+def physics_only(data_dir, seconds: float, with_fingerprints: bool = False) -> dict:
     """The physics-speed and step-cost tables alone (what ``--physics-json`` runs in a subprocess)."""
     from ecas_mj.control import low_level
     from ecas_mj.sim.replay import load_replay
@@ -340,6 +393,8 @@ def physics_only(data_dir, seconds: float) -> dict:
     load0 = os.getloadavg()[0]
     res = {"physics": physics_speed(flat, peds, replay, seconds), "costs": step_costs(flat, peds, replay),
            "load_1min": [load0, os.getloadavg()[0]], "_module": low_level.__file__}
+    if with_fingerprints:
+        res["fingerprints"] = fingerprints()
     return res
 
 
@@ -357,6 +412,8 @@ def physics_rounds(rev: str | None, rounds: int, data_dir, seconds: float) -> di
             for which in (("new", "baseline") if rev else ("new",)):
                 out = Path(tmp) / f"{which}_{r}.json"
                 cmd = [sys.executable, script, "--physics-json", str(out), "--physics-seconds", str(seconds)]
+                if r == rounds - 1:
+                    cmd.append("--fingerprints")  # after the timed part, in the last round only
                 if data_dir:
                     cmd += ["--data-dir", os.path.abspath(data_dir)]
                 env = dict(os.environ, PYTHONPATH=tmp) if which == "baseline" else dict(os.environ)
@@ -376,7 +433,8 @@ def physics_rounds(rev: str | None, rounds: int, data_dir, seconds: float) -> di
         costs = [{"part": row["part"], "us_per_call_cpu": float(np.median([r["costs"][i]["us_per_call_cpu"] for r in rs]))}
                  for i, row in enumerate(rs[0]["costs"])]
         loads = [x for r in rs for x in r["load_1min"]]
-        return {"physics": phys, "costs": costs, "load_1min_range": [min(loads), max(loads)], "rounds": len(rs)}
+        return {"physics": phys, "costs": costs, "load_1min_range": [min(loads), max(loads)], "rounds": len(rs),
+                "fingerprints": rs[-1].get("fingerprints")}
 
     return {"new": median(runs["new"]), "baseline": median(runs["baseline"]), "baseline_rev": rev, "runs": runs}
 
@@ -408,6 +466,13 @@ def print_physics(ph: dict) -> None:
         print(line)
     loads = new["load_1min_range"] + (base["load_1min_range"] if base else [])
     print(f"\n(median of {new['rounds']} alternating rounds; 1-min load average during them {min(loads):.2f}-{max(loads):.2f})")
+    if base and new.get("fingerprints") and base.get("fingerprints"):
+        fn, fb = new["fingerprints"], base["fingerprints"]
+        print(f"\n| same dynamics as baseline {rev}? | this tree | baseline {rev} | identical |\n| --- | --- | --- | --- |")
+        for key, label in (("controls_72s", "LowLevelController's controls, every step of 72 s through every phase (sha256)"),
+                           ("pedestrian_collision", "trajectory of a pedestrian walking into the scooter, 6 s (sha256)"),
+                           ("pedestrian_contact_steps", "steps with a real pedestrian contact in that ride")):
+            print(f"| {label} | {fn[key]} | {fb[key]} | {_fmt(fn[key] == fb[key])} |")
 
 
 def render_speed(world_peds, replay, frames: int) -> list[dict]:
@@ -457,12 +522,13 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline", default=PHYSICS_BASELINE, help="git revision whose physics speed is shown beside")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--physics-json", default=None, help=argparse.SUPPRESS)  # one physics run (a subprocess)
+    ap.add_argument("--fingerprints", action="store_true", help=argparse.SUPPRESS)  # with --physics-json
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     seconds = args.physics_seconds or (6.0 if args.quick else 20.0)
     if args.physics_json:
         with open(args.physics_json, "w") as f:
-            json.dump(physics_only(args.data_dir, seconds), f, default=float)
+            json.dump(physics_only(args.data_dir, seconds, args.fingerprints), f, default=float)
         return 0
     rev = None if args.no_baseline else args.baseline
     if args.physics_only:
