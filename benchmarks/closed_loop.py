@@ -21,12 +21,15 @@ from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.replay_scenarios import benchmark_windows
 
 DEFAULT_CONFIGS = (
-    "straight+cv+mpc+constant",
-    "straight+oracle+mpc",
-    "paper+cv+mpc",
+    "straight+cv+mpc+constant",  # no avoidance at all: what is avoided
+    "straight+oracle+mpc",  # speed only: the timed speed plan on the straight line, true future
+    "paper+cv+mpc+proximity",  # the paper's planner and predictor, slowing near pedestrians
+    "paper+cv+mpc",  # the paper's method with the timed speed plan
     "paper+sr-lstm+mpc",
-    "temporal+sr-lstm+mpc",
-    "temporal+oracle+mpc",
+    "temporal+cv+mpc",
+    "temporal+sr-lstm+mpc",  # the default of `ecas-mj run`
+    "temporal+sr-lstm+pure-pursuit",  # the controller beside the MPC
+    "temporal+oracle+mpc",  # the true future: the bound on what prediction can give
 )
 
 
@@ -72,23 +75,24 @@ def main() -> None:
 
     metrics = run_many(configs, workers=args.workers, on_result=report)
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
-    print("| configuration (planner+predictor+controller+speed) | runs | success | collision | collisions moving/standing "
+    print("| configuration (planner+predictor+controller+speed) | runs | success | success, contacts while standing forgiven | collision | collisions moving/standing "
           "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
-          "| real-time factor median / min | MPC solves > 40 ms CPU |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     table = {}
     for combo in args.configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | | | |")
+            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | | | | | |")
             continue
         print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
-              f"{100 * s['success_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
+              f"{100 * s['success_rate']:.0f}% | {100 * s['success_moving_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
               f"{s['collisions_moving']}/{s['collisions_standing']} | {100 * s['fall_rate']:.0f}% | "
               f"{100 * s['kerb_rate']:.0f}% | "
               f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "
+              f"{s['realtime_factor_cpu_median']:.1f} / {s['realtime_factor_cpu_min']:.1f} | "
               f"{s['solves_over_deadline_cpu']} of {s['solves']} |")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

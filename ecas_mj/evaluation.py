@@ -98,6 +98,9 @@ def compute_metrics(result) -> dict:
         "sim_time_s": result.sim_time,
         "wall_time_s": result.wall_time,
         "realtime_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
+        # simulated time per CPU second of the process: the real-time factor on a core of its own
+        "realtime_factor_cpu": (result.sim_time / result.cpu_time
+                                if math.isfinite(getattr(result, "cpu_time", math.nan)) and result.cpu_time > 0 else None),
         "video_time_s": result.video_time,
     }
 
@@ -259,6 +262,7 @@ def summarise(metrics: list[dict]) -> dict:
     dmin = np.array([m["min_distance_m"] if m["min_distance_m"] is not None else np.nan for m in ok])
     ttg = [m["time_to_goal_s"] for m in ok if m["time_to_goal_s"] is not None]
     rtf = [m["realtime_factor"] for m in ok if m["realtime_factor"]]
+    rtf_cpu = [m["realtime_factor_cpu"] for m in ok if m.get("realtime_factor_cpu")]
     return {
         "runs": len(metrics),
         "errors": len(metrics) - len(ok),
@@ -273,6 +277,9 @@ def summarise(metrics: list[dict]) -> dict:
         "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else math.nan,
         "realtime_factor_median": float(np.median(rtf)) if rtf else math.nan,
         "realtime_factor_min": float(np.min(rtf)) if rtf else math.nan,
+        "realtime_factor_cpu_median": float(np.median(rtf_cpu)) if rtf_cpu else math.nan,
+        "realtime_factor_cpu_min": float(np.min(rtf_cpu)) if rtf_cpu else math.nan,
+        "success_moving_rate": float(np.mean([m["outcome"] == "goal" and m["n_collisions_moving"] == 0 for m in ok])),
         "kerb_rate": float(np.mean([m.get("n_kerb_contacts", 0) > 0 for m in ok])),
         "solves": int(sum(m.get("solves", 0) for m in ok)),
         "solves_over_deadline_cpu": int(sum(m.get("solves_over_deadline_cpu", 0) for m in ok)),

@@ -40,6 +40,7 @@ from ecas_mj.types import Command, EgoState
 
 START_SPEED_FLOOR = 1.0  # m/s, lowest speed a "proximity" reference starts at (see run())
 HEADING_BLEND_M = 2.5  # m, a timed plan's candidates leave along the scooter's heading over this length
+PLANNER_CANDIDATES = 4  # the planner's lowest-energy paths the speed plan chooses among (and its own plan)
 LANE_OFFSETS_M = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the temporal planner's extra lane-shift candidates
 LANE_RAMP_MIN_M, LANE_RAMP_S = 4.0, 2.0  # m and s: their ramp is max(4 m, 2 s x speed) long
 LANE_MARGIN_M = 0.9  # m, they keep this far from the area's edges (a foot put down must not land on a kerb)
@@ -99,6 +100,7 @@ class RunResult:
     wall_time: float  # s, the loop without video
     video_time: float  # s spent rendering and encoding
     kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
+    cpu_time: float = math.nan  # s, the process's CPU time in the loop without video (what load does not inflate)
     metrics: dict = field(default_factory=dict)
 
 
@@ -224,7 +226,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     visible = np.zeros(setup.crowd.n_slots, bool)
     previous_path = None  # the path the scooter follows (timed mode: a candidate of the next plan)
 
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    video_cpu = 0.0
     for k in range(n_phys):
         t = k * rates.physics_dt
         if k % every_ped == 0:
@@ -257,7 +260,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                     # the speed plan starts from the measured speed (it may wait) and chooses among the
                     # planner's candidate paths and the rest of the previous plan (hysteresis)
                     finish = _to_line if cfg.goal_mode == "line" else _to_goal
-                    candidates = [finish(c, start, goal) for c in result.info.get("candidates", [path])]
+                    candidates = [finish(c, start, goal)
+                                  for c in result.info.get("candidates", [path])[:PLANNER_CANDIDATES]]
                     candidates = [path] + [c for c in candidates if c is not path]
                     if previous_path is not None:
                         candidates.append(_remaining(previous_path, plan_start))
@@ -312,12 +316,14 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 kerb_events.append({"t": t, "speed_mps": float(world.ego_state().speed)})
             on_kerb = hit
         if frames_every is not None and k % frames_every == 0:
-            t_vid = time.perf_counter()
+            t_vid, c_vid = time.perf_counter(), time.process_time()
             from ecas_mj.evaluation import render_frame
 
             video.add(render_frame(renderer, world, cfg, overlay_state, goal))
             video_time += time.perf_counter() - t_vid
+            video_cpu += time.process_time() - c_vid
     wall = time.perf_counter() - wall0 - video_time
+    cpu = time.process_time() - cpu0 - video_cpu
     if video is not None:
         t_vid = time.perf_counter()
         video.__exit__(None, None, None)
@@ -326,7 +332,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
 
     records = {name: np.asarray(values) for name, values in vars(rec).items()}
     result = RunResult(cfg, setup, records, contacts, log, timings, outcome,
-                       sim_time=float(world.data.time), wall_time=wall, video_time=video_time, kerb_contacts=kerb_events)
+                       sim_time=float(world.data.time), wall_time=wall, video_time=video_time, kerb_contacts=kerb_events,
+                       cpu_time=cpu)
     result.metrics = compute_metrics(result)
     if out_dir is not None:
         write_outputs(result, Path(out_dir))

@@ -166,7 +166,8 @@ def straight_conflict(crowd: Crowd, start: np.ndarray, goal: np.ndarray, speed: 
 
 
 def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflict_m: float = 1.0,
-                      speed: float = REPLAY_SPEED, react_s: float = 1.5) -> list[ScenarioSpec]:
+                      speed: float = REPLAY_SPEED, react_s: float = 1.5,
+                      min_separation_s: float = 8.0) -> list[ScenarioSpec]:
     """Replay windows spread over the five test scenes in which the straight ride from start to goal
     would pass within ``conflict_m`` of a pedestrian (so avoidance is needed), with a clear start.
 
@@ -174,7 +175,8 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
     lateral offset; t0 is drawn over the file. The start is clear: nobody within START_CLEARANCE +
     0.5 m at t0, and the straight ride's first conflict no sooner than ``react_s`` s after it (a
     scooter riding in at 3 m/s cannot avoid someone walking at it from 3 m: no window is
-    decided before it begins). Deterministic for a seed."""
+    decided before it begins). Windows of one scene start at least ``min_separation_s`` apart (no
+    near-copies of one moment). Deterministic for a seed."""
     from ecas_mj.prediction.data import read_scene_file, scene_dt, scene_file
     from ecas_mj.sim.replay import PedestrianReplay
 
@@ -187,9 +189,12 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
         x0, y0, x1, y1 = SCENE_AREAS[name]
         along_x = (x1 - x0) >= (y1 - y0)
         found, tries = 0, 0
+        taken: list[float] = []
         while found < per_scene and tries < 400:
             tries += 1
             t0 = float(np.round(rng.uniform(LEAD, total - 40.0), 1))
+            if any(abs(t0 - other) < min_separation_s for other in taken):  # spread over the file
+                continue
             u = rng.uniform(0.25, 0.75)
             flip = rng.random() < 0.5
             if along_x:
@@ -210,6 +215,7 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
             specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
                                       goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))
             found += 1
+            taken.append(t0)
     return specs
 
 

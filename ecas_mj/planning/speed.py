@@ -16,6 +16,7 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
              + w_accel a_k^2                                          comfort
              + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
              + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
+        + collision_cost   if d(s_k, t_k) < d_hard(t_k) + foot_clearance and v_k < foot_speed  (a foot down)
         + collision_cost   if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
         + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard]   (the kerbs)
@@ -69,6 +70,8 @@ class SpeedPlanConfig:
     w_crawl: float = 3.0  # per s spent rolling slower than crawl_speed_mps (but not at rest): below
     # walking pace the rider has a foot down or ready and the scooter barely steers; ride or stop
     crawl_speed_mps: float = 1.5  # m/s
+    foot_speed_mps: float = 1.0  # m/s, below this the rider has a foot on the ground ...
+    foot_clearance_m: float = 0.3  # m ... which widens the scooter: the forbidden distance is this much larger
     collision_cost: float = 1e4  # per forbidden stage
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
@@ -195,7 +198,10 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
         c = c + dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
         crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
-        return c[:, None] + crawl[None, :] + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9)
+        # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
+        foot = (clear[k][:, None] < d_hard[k] + cfg.foot_clearance_m) & (grid_v[None, :] < cfg.foot_speed_mps)
+        return (c[:, None] + crawl[None, :] + cfg.collision_cost * foot
+                + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9))
 
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
@@ -207,18 +213,24 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     over |= (grid_v[:, None] < cfg.pushoff_speed_mps - 1e-9) & (accel[None, :] > cfg.pushoff_accel_mps2 + 1e-9)
     travel = 0.5 * (grid_v[:, None] + grid_v[nxt_v]) * dt  # (V, A) m
 
+    # where every (s, v, a) lands: the same at every stage, so the gather indices are built once
+    f = np.minimum((grid_s[:, None, None] + travel[None]) / cfg.ds_m, S - 1 - 1e-9)  # (S, V, A) fractional s index
+    i0 = f.astype(np.intp)
+    w = f - i0
+    # laid out (A, S V): the minimum over the inputs is then a reduction over the first axis
+    flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).transpose(2, 0, 1).reshape(accel.size, -1))
+    flat1 = flat0 + V  # into V_{k+1} flattened (S V)
+    w = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(accel.size, -1))
+    input_cost = np.ascontiguousarray(np.broadcast_to(
+        dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None], (S, V, accel.size)
+    ).transpose(2, 0, 1).reshape(accel.size, -1))
     value = np.empty((K + 1, S, V))
     value[K] = state_cost(K)
     for k in range(K - 1, -1, -1):
-        nxt = value[k + 1]  # (S, V)
-        f = (grid_s[:, None, None] + travel[None]) / cfg.ds_m  # (S, V, A) fractional index
-        f = np.minimum(f, S - 1 - 1e-9)
-        i0 = f.astype(np.intp)
-        w = f - i0
-        cols = np.broadcast_to(nxt_v[None], i0.shape)
-        q = (1 - w) * nxt[i0, cols] + w * nxt[i0 + 1, cols]  # (S, V, A)
-        q = q + dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None]
-        value[k] = state_cost(k) + q.min(axis=2)
+        nxt = value[k + 1].ravel()
+        lo = nxt[flat0]
+        q = lo + w * (nxt[flat1] - lo) + input_cost  # (A, S V)
+        value[k] = state_cost(k) + np.minimum.reduce(q, axis=0).reshape(S, V)
 
     def interp_value(k: int, s_q: float, v_q: float) -> float:
         fs = min(max(s_q / cfg.ds_m, 0.0), S - 1 - 1e-9)
