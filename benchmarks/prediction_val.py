@@ -48,7 +48,7 @@ def scores(pred: np.ndarray, batch) -> str:
     e, f = ade(pred[a], batch.future[a]), fde(pred[a], batch.future[a])
     speed = np.nanmean(np.linalg.norm(np.diff(batch.history[a], axis=1), axis=-1), axis=1)
     fast = speed >= FAST
-    return f"{e.mean():.4f}/{f.mean():.4f} | {e[fast].mean():.4f}/{f[fast].mean():.4f} ({fast.sum()})"
+    return f"{e.mean():.3f}/{f.mean():.3f} | {e[fast].mean():.3f}/{f[fast].mean():.3f} ({fast.sum()})"
 
 
 def main() -> None:
@@ -73,8 +73,8 @@ def main() -> None:
     sets = {k: load_split(args.split, "val", args.data_dir, 2, (k,)) for k in (1.0, 10 / 6)}
     print(f"\nsplit {args.split}, val files, >= 2 agents a window; ADE/FDE [m] all agents | fast agents "
           f"(mean observed step >= {FAST} m) (count); date {time.strftime('%Y-%m-%d')}\n")
-    print("| model | val, own time steps | val resampled x10/6 (0.667 s steps) |")
-    print("| --- | --- | --- |")
+    print("| model | val, own time steps | fast agents | val resampled x10/6 (0.667 s steps) | fast agents |")
+    print("| --- | --- | --- | --- | --- |")
     print("| cv | " + " | ".join(scores(ConstantVelocity().predict(b.history), b) for b in sets.values()) + " |")
     for name, path in models.items():
         predictor = SRLSTMPredictor(load_model(path))
