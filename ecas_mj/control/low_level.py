@@ -36,7 +36,20 @@ measured yaw rate): that is the part a foot has to carry.
   the rider steps along). On touching it the leg catches the deck at its lean and sets it on
   ``stand_lean`` toward the foot (the scooter stands tilted onto the foot, as a rider's does when
   standing with one foot down). A foot only pushes: should the deck tip the other way by
-  ``switch_roll``, the other foot goes down;
+  ``switch_roll`` (beyond the turn's lean while the support foot is on the ground; the whole lean
+  once it is off the ground, since the turn holds the lean only while the speed lasts), the other
+  foot goes down. While the deck leans toward the other side, that foot is held ready
+  ``foot_clearance`` above the ground, so that the change of feet is a short step: on a foot going
+  down or standing, below ``v_foot_down`` (no steering balance left), and in the push-off once the
+  support foot feels no load (its leg pushes less than ``foot_load_felt``) and the deck leans more
+  than ``stand_lean`` the other way (not at every small lean of a push-off: a leg swung out then
+  disturbs the hand-over to the roll loop). Issue #7: at crawl speed in a tight turn the support
+  foot hung unloaded on the outside of the turn, the deck leaning into it; as the speed fell the
+  turn stopped holding the lean, and the inner foot, reached for from the deck only then (a leg's
+  travel and the servo's lag, 0.4 s), touched down at 7-12 deg and 15-25 deg/s. The rear (right)
+  foot, 0.17 m behind the centre of mass, then carries more than the 630 N that unloads the rear
+  tyre (858 N x 0.48 m / 0.65 m): the scooter pivoted over the line from the foot to the front tyre
+  and fell;
 - on the foot the handlebar follows the kinematic demand; from ``v_balance`` up the roll feedback
   fades in, with the lean the leg holds as its reference, but only while the foot carries no
   weight (on the ground the foot holds the lean, and steering would only turn the scooter);
@@ -110,7 +123,8 @@ class LowLevelConfig:
     v_balance: float = 0.8  # m/s, on the foot, the roll feedback fades in from this speed to v_foot_up
     v_lift_latest: float = 2.0  # m/s, the foot lifts at this speed even if the deck is not yet upright
     slowing_accel: float = -0.2  # m/s^2, an acceleration demand below this counts as slowing down
-    foot_clearance: float = 0.04  # m, height of the held-ready foot above the ground
+    foot_clearance: float = 0.04  # m, height of a held-ready foot above the ground (slowing down; on a foot,
+    #   the other one while the deck leans to its side)
     foot_side_lean: float = 0.02  # rad, least lean toward the held-ready foot
     side_lean_rate: float = 0.2  # rad/s, how fast that least lean is brought in
     side_preview: float = 0.2  # s, the lean side is that of roll + side_preview * roll rate
@@ -121,6 +135,8 @@ class LowLevelConfig:
     catch_roll_max: float = 0.25  # rad, the largest lean the leg catches the deck at
     turn_lean_tau: float = 0.1  # s, filter of the turn's lean atan(v r / g) the legs add to theirs
     switch_roll: float = 0.015  # rad, on a foot, a lean this far to the other side and growing puts the other foot down
+    #   (beyond the turn's lean while the support foot is on the ground, the whole lean once it is off it)
+    foot_load_felt: float = 20.0  # N, a support leg pushing less than this feels its foot unloaded (standing: ~90 N)
     stand_tau: float = 0.35  # s, time constant of the leg's moves of the deck's lean; a foot only pushes, so
     #   this is no faster than the inverted pendulum's own sqrt(h / g) = 0.32 s (the deck never runs ahead)
     stand_tau_start: float = 0.1  # s, a first lag before it, so that each move starts at zero rate
@@ -176,6 +192,7 @@ class LowLevelController:
         self._world = world
         # looked up once: MjData's arrays (views that stay valid), element ids, the timestep
         self._qpos, self._qvel, self._ctrl, self._geom_xpos = d.qpos, d.qvel, d.ctrl, d.geom_xpos
+        self._act_force = d.actuator_force
         self._dt = float(world.model.opt.timestep)
         self._q, self._v0 = world.qadr_root, world.vadr_root
         self._v_rear, self._v_front, self._q_lean = world.v_rear, world.v_front, world.q_lean
@@ -372,6 +389,15 @@ class LowLevelController:
         elif self.ready:
             foot_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, self.side)
             foot_ext = max(foot_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+        # while the deck leans toward the other side, the other foot is held ready just above the
+        # ground (a change of feet is then a short step, not the leg's travel): going down or standing,
+        # below v_foot_down, or pushing off with the support foot unloaded and the lean beyond stand_lean
+        other_ext = 0.0
+        if self.phase != RIDE and self.side * (roll + cfg.side_preview * roll_rate) < 0.0 and (
+                self.phase == DOWN or v < cfg.v_foot_down
+                or (self.side * roll < -cfg.stand_lean and not self._foot_loaded())):
+            other_ext = world.foot_ground_extension(self.lean_cmd, roll, -self.side)
+            other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
 
         # --- handlebar: kinematic demand + roll feedback ------------------------------------------
         if self.handover != 0.0 or self.handover_rate != 0.0:
@@ -414,7 +440,7 @@ class LowLevelController:
         if self.lean_cmd != 0.0:
             self.lean_cmd += min(max(-self.lean_cmd, -lmax), lmax)
         ctrl[act_lean] = self.lean_cmd
-        right, left = (0.0, foot_ext) if self.side > 0 else (foot_ext, 0.0)
+        right, left = (other_ext, foot_ext) if self.side > 0 else (foot_ext, other_ext)
         fmax = cfg.foot_rate_max * dt
         if right != self.foot_cmd:
             self.foot_cmd += min(max(right - self.foot_cmd, -fmax), fmax)
@@ -423,11 +449,19 @@ class LowLevelController:
         ctrl[act_foot] = self.foot_cmd
         ctrl[act_foot_left] = self.foot_cmd_left
 
+    def _foot_loaded(self) -> bool:
+        """True if the support foot bears weight: its leg pushes with more than foot_load_felt."""
+        act = self._acts[6] if self.side > 0 else self._acts[5]
+        return self._act_force[act] > self.config.foot_load_felt
+
     def _tipping_away(self, roll: float, roll_e: float, roll_rate: float) -> bool:
         """True if the deck leans to the other side of the support foot and, beyond the turn's lean,
-        away from it by switch_roll, and keeps going."""
+        away from it by switch_roll, and keeps going. With the support foot off the ground the whole
+        lean counts (the turn holds it only while the speed lasts, and nothing else does)."""
         s = self.side
-        return s * roll < 0.0 and s * roll_e < -self.config.switch_roll and s * roll_rate < 0.0
+        foot = self._feet[1] if s > 0 else self._feet[0]
+        lean = roll_e if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + self.config.foot_touch else roll
+        return s * roll < 0.0 and s * lean < -self.config.switch_roll and s * roll_rate < 0.0
 
     def _start_stand(self, roll_from: float, roll_to: float) -> None:
         """Move the deck roll the support leg holds from ``roll_from`` toward ``roll_to`` [rad]."""
