@@ -315,6 +315,13 @@ def step_costs(world_empty, world_peds, replay, n: int = 5000) -> list[dict]:
 
     timed("mj_step, scooter only", world_empty, step)
     timed(f"mj_step, scooter + {world_peds.n_pedestrians} pedestrians (t = 5 s, standing)", world_peds, step)
+    # the same world with the mocap bodies given the mass their default-density geoms had before
+    # (296 kg each; body_mass is what MuJoCo's air-drag model skips on when zero)
+    ped_bodies = [world_peds.model.body(f"ped_{i}").id for i in range(world_peds.n_pedestrians)]
+    mass = world_peds.model.body_mass[ped_bodies].copy()
+    world_peds.model.body_mass[ped_bodies] = 295.7  # kg
+    timed("  the same, pedestrians of 296 kg (before: default-density geoms)", world_peds, step)
+    world_peds.model.body_mass[ped_bodies] = mass
     timed("LowLevelController.apply", world_empty, control)
     timed("PedestrianReplay.poses", world_peds, poses)
     timed("World.set_pedestrians", world_peds, set_peds)
