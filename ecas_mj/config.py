@@ -87,6 +87,7 @@ class RunConfig:
     # through the goal, across the start -> goal direction (the far end of a sidewalk); "point": within
     # goal_radius of the goal
     goal_radius: float = 1.0  # m, the run succeeds when the rear axle is this close to the goal
+    follow_clock: bool = True  # the tracker follows a timed plan by the clock where it lags (Reference.start_time)
     ride_through_m: float = 3.0  # m, the reference runs on this far past the goal (no stop on it)
     time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
     moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (collision records)

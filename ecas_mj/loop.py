@@ -274,7 +274,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                                                                      start_speed=max(ego.speed, 0.0), bounds=setup.bounds)
                     path = candidates[chosen]
                     previous_path = path
-                    reference = dataclasses.replace(reference, start_time=t)  # followed by the clock
+                    if cfg.follow_clock:
+                        reference = dataclasses.replace(reference, start_time=t)  # followed by the clock
                 else:
                     # never below walking pace: a reference that starts at rest would ask a tracker that
                     # reads speed off the path to stay at rest

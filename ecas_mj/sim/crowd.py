@@ -150,17 +150,26 @@ class ReplayCrowd:
                 self._walk_in_slot.append(len(slot_end) - 1)
         self._walk_in = entries
         self.n_walk_in_slots = len(slot_end)
+        # the entries as arrays, for one vectorised pose query
+        self._wi_begin = np.array([e[0] for e in entries], dtype=float)
+        self._wi_end = np.array([e[1] for e in entries], dtype=float)
+        self._wi_p = np.array([e[2] for e in entries], dtype=float).reshape(-1, 2)
+        self._wi_v = np.array([e[3] for e in entries], dtype=float).reshape(-1, 2)
+        self._wi_id = np.array([e[4] for e in entries], dtype=int)
+        self._wi_slot = np.array(self._walk_in_slot, dtype=int)
+        self._wi_yaw = np.arctan2(self._wi_v[:, 1], self._wi_v[:, 0]) if entries else np.zeros(0)
         self.n_slots = replay.n_slots + self.n_walk_in_slots
 
     def _walk_in_poses(self, tr: float):
         n = self.n_walk_in_slots
         xy, yaw, visible, ids = np.zeros((n, 2)), np.zeros(n), np.zeros(n, bool), np.full(n, -1)
-        for (begin, end, p_end, v, pid), j in zip(self._walk_in, self._walk_in_slot):
-            if begin <= tr < end:
-                xy[j] = p_end - v * (end - tr)
-                yaw[j] = math.atan2(v[1], v[0])
-                visible[j] = True
-                ids[j] = pid
+        on = np.nonzero((self._wi_begin <= tr) & (tr < self._wi_end))[0]
+        if on.size:
+            j = self._wi_slot[on]
+            xy[j] = self._wi_p[on] - self._wi_v[on] * (self._wi_end[on] - tr)[:, None]
+            yaw[j] = self._wi_yaw[on]
+            visible[j] = True
+            ids[j] = self._wi_id[on]
         return xy, yaw, visible, ids
 
     def poses(self, t: float):
