@@ -33,7 +33,10 @@ def test_mpc_follows_the_lane_change_on_the_mujoco_scooter():
 def test_forced_solver_failure_replays_the_plan_then_stops_the_scooter(monkeypatch):
     from ecas_mj.control.mujoco_plant import MujocoPlant
 
-    tracker = load_tracker("mpc")
+    from ecas_mj.control.mpc import MPCConfig
+
+    # no wall-clock deadline: on a loaded machine a slow solve would count as a failure before fail_from
+    tracker = load_tracker("mpc", config=MPCConfig(timeout_clock="none"))
     plant = MujocoPlant()
     fail_from = 2.0  # s: from this control step on, every solver call crashes
     real_solver = tracker._solver
