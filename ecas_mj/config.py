@@ -76,6 +76,8 @@ class RunConfig:
     speed_mode: str = "timed"  # how the speed along the plan reacts to the predicted pedestrians:
     # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant"
     controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
+    speed_plan_overrides: tuple = ()  # (field, value) pairs set on planning.speed.SpeedPlanConfig
+    tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
     # simulation waits for the solver, so a run does not depend on the machine's load (metrics report
     # solve_ms to show the deadline would hold); "cpu" = the solving thread's CPU time; "wall" = live

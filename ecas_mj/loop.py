@@ -188,7 +188,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
     v_start = setup.speed if cfg.scenario.start_speed is None else float(cfg.scenario.start_speed)
     world.reset_scooter(start[0], start[1], heading, speed=v_start)
-    ref_cfg = ReferenceConfig(speed_mode=cfg.speed_mode, extend_m=cfg.ride_through_m,
+    from ecas_mj.planning.speed import SpeedPlanConfig
+
+    speed_plan_cfg = SpeedPlanConfig(**{"prediction_dt_s": rates.perception_dt,
+                                        **{str(k): (tuple(v) if isinstance(v, list) else v) for k, v in cfg.speed_plan_overrides}})
+    ref_cfg = ReferenceConfig(speed_mode=cfg.speed_mode, extend_m=cfg.ride_through_m, speed_plan=speed_plan_cfg,
                               stop_at_goal=cfg.ride_through_m <= 0, prediction_dt_s=rates.perception_dt)
     straight_time = float(np.hypot(*(goal - start))) / setup.speed
     time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
@@ -369,10 +373,16 @@ def _at_goal(ego: EgoState, start: np.ndarray, goal: np.ndarray, cfg: RunConfig)
 
 def _tracker_config(cfg: RunConfig):
     """The tracker's configuration for this run (None: its defaults)."""
+    overrides = {str(k): v for k, v in cfg.tracker_overrides}
     if cfg.controller == "mpc":
         from ecas_mj.control.mpc import MPCConfig
 
-        return MPCConfig(timeout_clock=cfg.solver_clock)
+        return MPCConfig(**{"timeout_clock": cfg.solver_clock, **overrides})
+    if overrides:
+        from ecas_mj.control.pure_pursuit import PurePursuitConfig
+        from ecas_mj.control.stanley import StanleyConfig
+
+        return {"pure-pursuit": PurePursuitConfig, "stanley": StanleyConfig}[cfg.controller](**overrides)
     return None
 
 

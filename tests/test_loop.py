@@ -146,3 +146,16 @@ def test_goal_line_or_point():
     short = EgoState(t=0.0, x=8.5, y=2.5, yaw=0.0, speed=3.0)
     assert not _at_goal(short, start, goal, RunConfig(goal_mode="line"))
     assert _at_goal(EgoState(t=0.0, x=9.3, y=0.2, yaw=0.0, speed=3.0), start, goal, RunConfig(goal_mode="point"))
+
+
+def test_tracker_and_speed_plan_overrides_reach_their_configs():
+    from ecas_mj.loop import _tracker_config
+
+    cfg = RunConfig(tracker_overrides=(("w_speed", 20.0),), speed_plan_overrides=(("w_crawl", 5.0),))
+    back = from_dict(to_dict(cfg))
+    mpc = _tracker_config(back)
+    assert mpc.w_speed == 20.0 and mpc.timeout_clock == "none"
+    pp = _tracker_config(RunConfig(controller="pure-pursuit", tracker_overrides=(("lookahead_time", 1.0),)))
+    assert pp.lookahead_time == 1.0
+    with pytest.raises(TypeError):
+        _tracker_config(RunConfig(tracker_overrides=(("no_such_weight", 1.0),)))
