@@ -39,12 +39,18 @@ def main() -> None:
     parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS),
                         help="planner+predictor+controller[+speed mode: timed (default), proximity, constant]")
     parser.add_argument("--verbose", action="store_true", help="print every run's outcome")
+    parser.add_argument("--tracker-override", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="set a field of the tracker's config in every run, e.g. w_speed=20")
+    parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
+    tracker_ov = _overrides(parser, args.tracker_override)
+    speed_ov = _overrides(parser, args.speed_plan_override)
     windows = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
     scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
     configs, keys = [], []
@@ -56,7 +62,8 @@ def main() -> None:
         speed_mode = parts[3] if len(parts) == 4 else "timed"
         for spec in scenarios:
             configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
-                                     speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False)))
+                                     speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False),
+                                     tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov))
             keys.append(combo)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + 2 paper scenarios) x {len(args.configs)} "
           f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}", flush=True)
@@ -98,6 +105,22 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"summary": table, "runs": metrics,
                                          "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+
+
+def _overrides(parser, items: list[str]) -> tuple:
+    import ast
+
+    out = []
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep:
+            parser.error(f"override {item!r}: expected FIELD=VALUE")
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            parser.error(f"override {item!r}: {text!r} is not a Python literal (a number, a tuple ...)")
+        out.append((name, value))
+    return tuple(out)
 
 
 if __name__ == "__main__":
