@@ -112,7 +112,7 @@ class BodyDistance:
         m = world.model
         self.model, self.data = m, world.data
         self.scooter_geoms = world.scooter_collision_geom_ids
-        self.ped_geoms = [np.nonzero(world.geom_pedestrian == i)[0] for i in range(world.n_pedestrians)]
+        self.ped_geoms = [world.pedestrian_geom_ids(i) for i in range(world.n_pedestrians)]
         self.ped_body = [int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)]
         self.candidate_radius = candidate_radius
         self._fromto = np.zeros(6)
@@ -136,24 +136,6 @@ class BodyDistance:
         return best, nearest_centre
 
 
-class KerbContacts:
-    """Is the scooter (a wheel, the deck, a foot, the rider) touching a kerb of the drivable area?"""
-
-    def __init__(self, world):
-        m = world.model
-        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
-        self.kerb = np.array([n.startswith("kerb_") for n in names])
-        self.scooter = world.scooter_geom_mask
-        self.data = world.data
-
-    def touching(self) -> bool:
-        d = self.data
-        if d.ncon == 0:
-            return False
-        g = d.contact.geom
-        return bool(np.any((self.kerb[g[:, 0]] & self.scooter[g[:, 1]]) | (self.kerb[g[:, 1]] & self.scooter[g[:, 0]])))
-
-
 # --- the stages -------------------------------------------------------------------------------
 def make_predictor(cfg: RunConfig, setup: Setup):
     """The predictor by name; ``oracle`` is handled by the loop (it reads the true future)."""
@@ -163,8 +145,6 @@ def make_predictor(cfg: RunConfig, setup: Setup):
 
     split = cfg.predictor_split or setup.test_split or "zara1"
     return load_predictor(cfg.predictor, split=split)
-
-
 
 
 def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = False) -> RunResult:
@@ -180,12 +160,12 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     predictor = make_predictor(cfg, setup)
     planner = make_planner(cfg.planner, _planner_config(cfg))
     distance = BodyDistance(world)
-    kerbs = KerbContacts(world)
     kerb_events: list = []
     on_kerb = False
 
     start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
     heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)  # start -> goal: the finish line's normal
     v_start = setup.speed if cfg.scenario.start_speed is None else float(cfg.scenario.start_speed)
     world.reset_scooter(start[0], start[1], heading, speed=v_start)
     from ecas_mj.planning.speed import SpeedPlanConfig
@@ -263,10 +243,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 if cfg.speed_mode == "timed":
                     # the speed plan starts from the measured speed (it may wait) and chooses among the
                     # planner's candidate paths and the rest of the previous plan (hysteresis)
-                    finish = _to_line if cfg.goal_mode == "line" else _to_goal
-                    candidates = [finish(c, start, goal)
-                                  for c in result.info.get("candidates", [path])[:PLANNER_CANDIDATES]]
-                    candidates = [path] + [c for c in candidates if c is not path]
+                    # (choose_reference drops the ones that repeat another)
+                    candidates = [path] + [_to_line(c, goal, axis) if cfg.goal_mode == "line" else _to_goal(c, goal)
+                                           for c in result.info.get("candidates", [path])[:PLANNER_CANDIDATES]]
                     if previous_path is not None:
                         candidates.append(_remaining(previous_path, plan_start))
                     if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through
@@ -302,7 +281,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 timings["solve_cpu_ms"].append(float(status.solve_cpu_ms))
             body_d, centre_d = distance.nearest(_scooter_centre(ego), visible)
             _record(rec, ego, command, reference, body_d, centre_d, status)
-            if _at_goal(ego, start, goal, cfg):
+            if _at_goal(ego, goal, axis, cfg):
                 outcome = "goal"
                 break
             if world.fallen():
@@ -316,7 +295,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 v = world.ego_state().speed
                 contacts.append({"t": t, "slot": int(i), "speed_mps": float(v), "moving": bool(abs(v) > cfg.moving_speed)})
             touching = now
-            hit = kerbs.touching()
+            hit = world.kerb_contact()
             if hit and not on_kerb:
                 kerb_events.append({"t": t, "speed_mps": float(world.ego_state().speed)})
             on_kerb = hit
@@ -360,15 +339,13 @@ def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng:
     return ids, xy
 
 
-def _at_goal(ego: EgoState, start: np.ndarray, goal: np.ndarray, cfg: RunConfig) -> bool:
-    """Within goal_radius of the goal, or ("line") past the finish line through it across start -> goal."""
+def _at_goal(ego: EgoState, goal: np.ndarray, axis: np.ndarray, cfg: RunConfig) -> bool:
+    """Within goal_radius of the goal, or ("line") past the finish line through it across ``axis``
+    (the unit start -> goal direction)."""
     rel = np.array([ego.x - goal[0], ego.y - goal[1]])
     if np.hypot(*rel) <= cfg.goal_radius:
         return True
-    if cfg.goal_mode == "line":
-        axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
-        return float(rel @ axis) >= 0.0
-    return False
+    return cfg.goal_mode == "line" and float(rel @ axis) >= 0.0
 
 
 def _tracker_config(cfg: RunConfig):
@@ -395,16 +372,16 @@ def _planner_config(cfg: RunConfig):
     return None
 
 
-def _to_goal(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def _to_goal(path: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """The path, ending on the goal (a straight last leg where it stopped short)."""
     path = np.asarray(path, float)
     return path if np.hypot(*(path[-1] - goal)) <= 1e-6 else np.vstack([path, goal])
 
 
-def _to_line(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """The path, reaching the finish line through the goal (straight ahead to it where it ends short)."""
+def _to_line(path: np.ndarray, goal: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The path, reaching the finish line through the goal across ``axis`` (straight ahead to it
+    where it ends short)."""
     path = np.asarray(path, float)
-    axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
     short = float((goal - path[-1]) @ axis)
     return path if short <= 1e-6 else np.vstack([path, path[-1] + short * axis])
 

@@ -139,13 +139,13 @@ def test_goal_line_or_point():
     from ecas_mj.loop import _at_goal
     from ecas_mj.types import EgoState
 
-    start, goal = np.array([0.0, 0.0]), np.array([10.0, 0.0])
+    goal, axis = np.array([10.0, 0.0]), np.array([1.0, 0.0])  # start at the origin
     beside = EgoState(t=0.0, x=10.1, y=2.5, yaw=0.0, speed=3.0)
-    assert _at_goal(beside, start, goal, RunConfig(goal_mode="line"))
-    assert not _at_goal(beside, start, goal, RunConfig(goal_mode="point"))
+    assert _at_goal(beside, goal, axis, RunConfig(goal_mode="line"))
+    assert not _at_goal(beside, goal, axis, RunConfig(goal_mode="point"))
     short = EgoState(t=0.0, x=8.5, y=2.5, yaw=0.0, speed=3.0)
-    assert not _at_goal(short, start, goal, RunConfig(goal_mode="line"))
-    assert _at_goal(EgoState(t=0.0, x=9.3, y=0.2, yaw=0.0, speed=3.0), start, goal, RunConfig(goal_mode="point"))
+    assert not _at_goal(short, goal, axis, RunConfig(goal_mode="line"))
+    assert _at_goal(EgoState(t=0.0, x=9.3, y=0.2, yaw=0.0, speed=3.0), goal, axis, RunConfig(goal_mode="point"))
 
 
 def test_tracker_and_speed_plan_overrides_reach_their_configs():

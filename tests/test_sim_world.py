@@ -175,3 +175,20 @@ def test_set_pedestrians_checks_shapes_and_ignores_hidden_values(world):
     np.testing.assert_allclose(pos[2], [3.0, -1.0, 0.0])
     with pytest.raises(ValueError, match=r"\(4,\)"):
         world.set_pedestrians(xy, yaw[:3], visible)
+
+
+def test_kerb_contact_when_riding_into_the_kerb():
+    world = build_world((0.0, 0.0, 6.0, 4.0), 0)
+    low = LowLevelController()
+    world.reset_scooter(3.0, 2.0, 0.0, speed=2.0)  # 2 m/s towards the kerb at x = 6 m
+    touched_at = None
+    for _ in range(int(2.0 / world.model.opt.timestep)):
+        if touched_at is None and world.kerb_contact():
+            touched_at = world.ego_state().x
+        low.apply(world, Command(accel=0.0, steer=0.0))
+        world.step()
+    # first touch with the rear axle near x = 5 m: the front tyre (0.98 m ahead) reaches the kerb
+    assert touched_at is not None and 4.5 < touched_at < 5.2
+    world.reset_scooter(3.0, 2.0, 0.0, speed=0.0)
+    mujoco.mj_forward(world.model, world.data)
+    assert not world.kerb_contact()  # standing in the middle (a foot down on the floor, not a kerb)

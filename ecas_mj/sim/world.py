@@ -251,6 +251,10 @@ class World:
         collides = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
         self._scooter_collision_geom_ids = np.nonzero(self._scooter_geom & collides)[0]
         self._scooter_collision_geom_ids.flags.writeable = False
+        # the kerbs of the drivable area (kerb_0, kerb_1, ...: one per edge)
+        self._kerb_geom = np.array([(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("kerb_")
+                                    for g in range(m.ngeom)])
+        self._kerb_geom.flags.writeable = False
         # pedestrians: mocap ids and geom ids
         self.ped_mocap = np.array([int(m.body_mocapid[m.body(f"ped_{i}").id]) for i in range(n_pedestrians)], dtype=int)
         self._ped_of_geom = np.full(m.ngeom, -1)  # (ngeom,) pedestrian slot of each geom, -1 otherwise
@@ -474,6 +478,16 @@ class World:
         s1, s2 = self._scooter_geom[geoms[:, 0]], self._scooter_geom[geoms[:, 1]]
         hits = np.concatenate([p1[(p1 >= 0) & s2], p2[(p2 >= 0) & s1]])
         return np.unique(hits).astype(int)
+
+    def kerb_contact(self) -> bool:
+        """Is the scooter or the rider (a wheel, the deck, a foot) touching a kerb of the area now?"""
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geoms = d.contact.geom
+        k1, k2 = self._kerb_geom[geoms[:, 0]], self._kerb_geom[geoms[:, 1]]
+        s1, s2 = self._scooter_geom[geoms[:, 0]], self._scooter_geom[geoms[:, 1]]
+        return bool(np.any((k1 & s2) | (k2 & s1)))
 
 
 def build_world(area, n_pedestrians: int = 0, config: WorldConfig = WorldConfig(), top_view=None) -> World:
