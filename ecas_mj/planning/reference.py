@@ -147,14 +147,9 @@ def blend_heading(path: np.ndarray, heading: float, length: float, lead: float =
 
 def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = 24) -> bool:
     """Do two paths stay within ``tolerance`` m of each other at every fraction of their length?"""
-    u = np.linspace(0.0, 1.0, samples)
+    from ecas_mj.planning.temporal import resample
 
-    def at(p):
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
-        q = u * s[-1]
-        return np.column_stack([np.interp(q, s, p[:, 0]), np.interp(q, s, p[:, 1])])
-
-    return bool(np.hypot(*(at(a) - at(b)).T).max() < tolerance)
+    return bool(np.hypot(*(resample(a, samples) - resample(b, samples)).T).max() < tolerance)
 
 
 def resample_even(path: np.ndarray, spacing: float) -> np.ndarray:

@@ -192,16 +192,19 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     edge = edge_clearance(xy, s, grid_s, bounds, cfg, edge_until_s)  # (S,)
     edge_cost = dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2 + cfg.collision_cost * (edge < cfg.edge_hard_m)
 
+    # the stage cost's parts that do not change with the stage: progress, kerbs, crawling, speed caps
+    crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
+    static_cost = ((dt * cfg.w_progress * remaining + edge_cost)[:, None] + crawl[None, :]
+                   + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9))  # (S, V)
+    foot_down = grid_v[None, :] < cfg.foot_speed_mps  # (1, V)
+
     def state_cost(k: int) -> np.ndarray:
         """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
-        c = dt * cfg.w_progress * remaining + edge_cost
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
-        c = c + dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
-        crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
+        c = dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
         # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
-        foot = (clear[k][:, None] < d_hard[k] + cfg.foot_clearance_m) & (grid_v[None, :] < cfg.foot_speed_mps)
-        return (c[:, None] + crawl[None, :] + cfg.collision_cost * foot
-                + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9))
+        foot = (clear[k][:, None] < d_hard[k] + cfg.foot_clearance_m) & foot_down
+        return static_cost + c[:, None] + cfg.collision_cost * foot
 
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
@@ -209,8 +212,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     vi = np.arange(V)
     # next speed index and travelled distance for every (v, a)
     nxt_v = np.stack([np.clip(vi + st, 0, V - 1) for st in steps], axis=1)  # (V, A)
-    over = np.stack([vi + st > V - 1 for st in steps], axis=1)  # speeding past the grid's top: not allowed
-    over |= (grid_v[:, None] < cfg.pushoff_speed_mps - 1e-9) & (accel[None, :] > cfg.pushoff_accel_mps2 + 1e-9)
+    over = ~_allowed(grid_v[:, None], accel[None, :], dt, grid_v[-1], cfg)  # (V, A)
     travel = 0.5 * (grid_v[:, None] + grid_v[nxt_v]) * dt  # (V, A) m
 
     # where every (s, v, a) lands: the same at every stage, so the gather indices are built once
@@ -241,13 +243,12 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         return float((1 - ws) * ((1 - wv) * g[i, j] + wv * g[i, j + 1]) + ws * ((1 - wv) * g[i + 1, j] + wv * g[i + 1, j + 1]))
 
     ts, ss, vs, aa = [0.0], [0.0], [float(v0)], []
-    total = 0.0
     for k in range(K):
         best = None
         for a in accel:
-            v1 = max(vs[-1] + a * dt, 0.0)
-            if v1 > grid_v[-1] + 1e-9 or (vs[-1] < cfg.pushoff_speed_mps - 1e-9 and a > cfg.pushoff_accel_mps2 + 1e-9):
+            if not _allowed(vs[-1], a, dt, grid_v[-1], cfg):
                 continue
+            v1 = max(vs[-1] + a * dt, 0.0)
             s1 = ss[-1] + 0.5 * (vs[-1] + v1) * dt
             q = dt * cfg.w_accel * a * a + interp_value(k + 1, s1, v1)
             if best is None or q < best[0]:
@@ -258,8 +259,9 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         vs.append(v1)
         ts.append((k + 1) * dt)
     ss_arr, vs_arr = np.array(ss), np.array(vs)
-    d_roll = _clearance_at(clear, grid_s, ss_arr, cfg.ds_m)
-    e_roll = edge[np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)]
+    at = np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)  # the roll-out's grid nodes
+    d_roll = clear[np.arange(at.size), at]
+    e_roll = edge[at]
     too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
     forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m) or np.any(too_fast))
     total = float(interp_value(0, 0.0, float(v0)))
@@ -268,9 +270,10 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
                      forbidden=forbidden, cost=total)
 
 
-def _clearance_at(clear: np.ndarray, grid_s: np.ndarray, s_roll: np.ndarray, ds: float) -> np.ndarray:
-    idx = np.clip(np.rint(s_roll / ds).astype(np.intp), 0, grid_s.size - 1)
-    return clear[np.arange(s_roll.size), idx]
+def _allowed(v, a, dt: float, v_top: float, cfg: SpeedPlanConfig):
+    """May input ``a`` [m/s^2] be applied at speed ``v`` [m/s] (numbers or broadcasting arrays)?
+    Not past the speed grid's top, nor harder than the push-off from walking pace."""
+    return (v + a * dt <= v_top + 1e-9) & ~((v < cfg.pushoff_speed_mps - 1e-9) & (a > cfg.pushoff_accel_mps2 + 1e-9))
 
 
 def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: float, decel: float) -> tuple[np.ndarray, np.ndarray]:
