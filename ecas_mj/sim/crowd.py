@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from ecas_mj.scenarios import Scenario
-from ecas_mj.sim.replay import PedestrianReplay
+from ecas_mj.sim.replay import PedestrianReplay, pack_intervals
 
 
 class Crowd(Protocol):
@@ -137,26 +137,14 @@ class ReplayCrowd:
                     if begin < t_first:
                         entries.append((begin, t_first, replay.pos[k, s].copy(), v, pid))
         entries.sort(key=lambda e: e[0])
-        slot_end: list[float] = []
-        self._walk_in_slot = []
-        for begin, end, *_ in entries:  # greedy interval packing, as the replay's
-            for j, e in enumerate(slot_end):
-                if e < begin:
-                    slot_end[j] = end
-                    self._walk_in_slot.append(j)
-                    break
-            else:
-                slot_end.append(end)
-                self._walk_in_slot.append(len(slot_end) - 1)
-        self._walk_in = entries
-        self.n_walk_in_slots = len(slot_end)
+        slots, self.n_walk_in_slots = pack_intervals([(begin, end) for begin, end, *_ in entries])
         # the entries as arrays, for one vectorised pose query
         self._wi_begin = np.array([e[0] for e in entries], dtype=float)
         self._wi_end = np.array([e[1] for e in entries], dtype=float)
         self._wi_p = np.array([e[2] for e in entries], dtype=float).reshape(-1, 2)
         self._wi_v = np.array([e[3] for e in entries], dtype=float).reshape(-1, 2)
         self._wi_id = np.array([e[4] for e in entries], dtype=int)
-        self._wi_slot = np.array(self._walk_in_slot, dtype=int)
+        self._wi_slot = np.array(slots, dtype=int)
         self._wi_yaw = np.arctan2(self._wi_v[:, 1], self._wi_v[:, 0]) if entries else np.zeros(0)
         self.n_slots = replay.n_slots + self.n_walk_in_slots
 

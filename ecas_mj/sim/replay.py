@@ -35,6 +35,24 @@ class ReplayConfig:
     margin_steps: int = 1  # annotation steps of the window kept beyond [t0, t0 + duration] for the spline
 
 
+def pack_intervals(intervals) -> tuple[list[int], int]:
+    """Greedy packing of (begin, end) intervals, sorted by begin, into as few slots as are ever
+    in use at once (optimal for intervals): each interval's slot and the number of slots. A slot
+    is free again for an interval that begins after its last one ended."""
+    slot_end: list = []
+    slots = []
+    for begin, end in intervals:
+        for s, last in enumerate(slot_end):
+            if last < begin:
+                slot_end[s] = end
+                slots.append(s)
+                break
+        else:
+            slot_end.append(end)
+            slots.append(len(slot_end) - 1)
+    return slots, len(slot_end)
+
+
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
@@ -81,19 +99,8 @@ class PedestrianReplay:
                 if b > a:
                     walks.append((p, int(a), int(b)))
         walks.sort(key=lambda w: (w[1], w[2], w[0]))
-        # --- greedy interval packing into slots (optimal for intervals) ------------------------
-        slot_end: list[int] = []
-        walk_slot = []
-        for _, a, b in walks:
-            for s, end in enumerate(slot_end):
-                if end < a:
-                    slot_end[s] = b
-                    walk_slot.append(s)
-                    break
-            else:
-                slot_end.append(b)
-                walk_slot.append(len(slot_end) - 1)
-        S = len(slot_end)
+        # --- greedy interval packing into slots -------------------------------------------------
+        walk_slot, S = pack_intervals([(a, b) for _, a, b in walks])
         self.n_slots = S
         self.walk_ped_id = np.array([int(tracks.ped_ids[p]) for p, _, _ in walks], dtype=int)  # (W,)
         self.pos = np.zeros((K, S, 2))
