@@ -187,52 +187,31 @@ class SRLSTM(nn.Module):
         ``window=None``: all rows are one scene, computed on dense (B, B) pair tensors (the fast
         path for one scene instant; same result as one window id for every row).
         """
+        present, pos_all, offsets, frame, scale = self._inputs(history)
         if window is None:
-            return self._forward_scene(history, n_future)
-        b = history.shape[0]
-        present = ~torch.isnan(history[..., 0])  # (B, 8)
-        pos_all = torch.nan_to_num(history, nan=0.0)
-        offsets = torch.zeros_like(pos_all)
-        both = present[:, 1:] & present[:, :-1]
-        offsets[:, 1:] = torch.where(both[..., None], pos_all[:, 1:] - pos_all[:, :-1], 0.0)
-        if self.refine:
-            src, dst = candidate_pairs(window)
-        else:  # the vanilla LSTM has no neighbours
-            src = dst = torch.zeros(0, dtype=torch.long)
-        frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
-            torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
-        scale = offset_scales(offsets, present, self.cfg)
-        hid = self.cfg.hidden
-        h = history.new_zeros(b, hid)
-        c = history.new_zeros(b, hid)
-        obs_pred = []
-        next_offset = offsets[:, 0]
-        for t in range(OBS_LEN):
-            active = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
-            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame, scale=scale)
-            keep = present[:, t : t + 1]
-            h = torch.where(keep, h_new, h)
-            c = torch.where(keep, c_new, c)
-            next_offset = nxt
-            if t < OBS_LEN - 1:
-                obs_pred.append(nxt)
-        # prediction: the neighbour set is frozen at the last observed step, relative positions
-        # come from the predictions (as in the official code)
-        frozen = neighbour_mask(pos_all[:, -1], present[:, -1], src, dst, self.cfg.radius)
-        pos = pos_all[:, -1]
-        future = []
-        for k in range(n_future):
-            pos = pos + next_offset
-            future.append(pos)
-            if k == n_future - 1:
-                break
-            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame, scale=scale)
-        return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
+            # one scene on dense pair tensors: the neighbour masks of the 8 observed steps at once,
+            # the relative-position features per step (which keeps the working set in cache)
+            masks = dense_masks(pos_all.transpose(0, 1), present.transpose(0, 1), self.cfg.radius) \
+                if self.refine else None  # (8, B, B)
 
-    def _forward_scene(self, history: torch.Tensor, n_future: int):
-        """``forward`` for one scene on dense pair tensors (the neighbour masks of the 8 observed
-        steps computed at once; the relative-position features per step, which keeps the working
-        set in cache)."""
+            def neighbours(t):
+                return None, None, None, (masks[t] if masks is not None else None)
+        else:
+            if self.refine:
+                src, dst = candidate_pairs(window)
+            else:  # the vanilla LSTM has no neighbours
+                src = dst = torch.zeros(0, dtype=torch.long)
+            actives = {}
+
+            def neighbours(t):
+                if t not in actives:
+                    actives[t] = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
+                return src, dst, actives[t], None
+        return self._roll(present, pos_all, offsets, frame, scale, neighbours, n_future)
+
+    def _inputs(self, history: torch.Tensor):
+        """history (B, 8, 2) -> present (B, 8), positions with 0 for NaN, step offsets (0 where a step
+        is not observed at both ends), each pedestrian's heading frame (B, 2, 2) and offset scale."""
         b = history.shape[0]
         present = ~torch.isnan(history[..., 0])  # (B, 8)
         pos_all = torch.nan_to_num(history, nan=0.0)
@@ -241,23 +220,28 @@ class SRLSTM(nn.Module):
         offsets[:, 1:] = torch.where(both[..., None], pos_all[:, 1:] - pos_all[:, :-1], 0.0)
         frame = heading_frames(offsets, present) if self.cfg.heading_frame else (
             torch.eye(2, dtype=history.dtype).expand(b, 2, 2))
-        scale = offset_scales(offsets, present, self.cfg)
-        pos_t = pos_all.transpose(0, 1)  # (8, B, 2)
-        if self.refine:
-            masks = dense_masks(pos_t, present.transpose(0, 1), self.cfg.radius)  # (8, B, B)
-        h = history.new_zeros(b, self.cfg.hidden)
-        c = history.new_zeros(b, self.cfg.hidden)
+        return present, pos_all, offsets, frame, offset_scales(offsets, present, self.cfg)
+
+    def _roll(self, present, pos_all, offsets, frame, scale, neighbours, n_future: int):
+        """The recurrence over the 8 observed steps, then the ``n_future`` predicted ones fed back;
+        ``neighbours(t)`` gives the step's (src, dst, active, dense_mask) for observed step t, and
+        the prediction keeps the neighbour set of the last observed step, with relative positions
+        from the predictions (as in the official code)."""
+        b = pos_all.shape[0]
+        h = pos_all.new_zeros(b, self.cfg.hidden)
+        c = pos_all.new_zeros(b, self.cfg.hidden)
         obs_pred = []
         next_offset = offsets[:, 0]
         for t in range(OBS_LEN):
-            mask = masks[t] if self.refine else None
-            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, None, None, None, frame, mask, scale)
+            src, dst, active, mask = neighbours(t)
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame, mask, scale)
             keep = present[:, t : t + 1]
             h = torch.where(keep, h_new, h)
             c = torch.where(keep, c_new, c)
             next_offset = nxt
             if t < OBS_LEN - 1:
                 obs_pred.append(nxt)
+        src, dst, frozen, mask = neighbours(OBS_LEN - 1)
         pos = pos_all[:, -1]
         future = []
         for k in range(n_future):
@@ -265,8 +249,7 @@ class SRLSTM(nn.Module):
             future.append(pos)
             if k == n_future - 1:
                 break
-            mask = masks[-1] if self.refine else None  # neighbour set frozen at the last observed step
-            next_offset, h, c = self._step(next_offset, pos, h, c, None, None, None, frame, mask, scale)
+            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame, mask, scale)
         return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
 
 
