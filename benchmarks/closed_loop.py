@@ -43,6 +43,9 @@ def main() -> None:
                         help="set a field of the tracker's config in every run, e.g. w_speed=20")
     parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
+    parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
+                        help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
+                             "embedded scenarios); default all")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data-dir", default=None)
@@ -53,6 +56,13 @@ def main() -> None:
     speed_ov = _overrides(parser, args.speed_plan_override)
     windows = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
     scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
+    if args.scenes:
+        known = sorted({w.scene for w in windows}) + ["paper"]
+        unknown = sorted(set(args.scenes) - set(known))
+        if unknown:
+            parser.error(f"--scenes: unknown {unknown}; known: {known}")
+        scenarios = [s for s in scenarios if (s.scene or "paper") in args.scenes]
+        windows = [w for w in windows if w.scene in args.scenes]
     configs, keys = [], []
     for combo in args.configs:
         parts = combo.split("+")
@@ -65,7 +75,8 @@ def main() -> None:
                                      speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False),
                                      tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov))
             keys.append(combo)
-    print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + 2 paper scenarios) x {len(args.configs)} "
+    n_paper = len(scenarios) - len(windows)
+    print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "
           f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}", flush=True)
     t0 = time.perf_counter()
     done = [0]

@@ -132,7 +132,7 @@ def plot_summary(result, path: Path) -> None:
 
     r = result.records
     setup = result.setup
-    fig = plt.figure(figsize=(12, 7.5))
+    fig = plt.figure(figsize=(12, 7.5), layout="constrained")  # (an equal-aspect map under tight_layout drifts aside)
     grid = fig.add_gridspec(2, 2, height_ratios=[1.6, 1])
     ax = fig.add_subplot(grid[0, :])
     poly = np.vstack([setup.bounds, setup.bounds[:1]])
@@ -149,7 +149,7 @@ def plot_summary(result, path: Path) -> None:
         ax.plot(pts[-1, 1], pts[-1, 2], "o", color="tab:orange", ms=3)
     if len(r["t"]):
         sc = ax.scatter(r["x"], r["y"], c=r["speed"], s=6, cmap="viridis", label="scooter (colour: speed)")
-        fig.colorbar(sc, ax=ax, label="speed [m/s]", fraction=0.03)
+        fig.colorbar(sc, ax=ax, label="speed [m/s]", shrink=0.9)
     for c in result.contacts:
         k = int(np.searchsorted(r["t"], c["t"]))
         k = min(k, len(r["t"]) - 1)
@@ -160,10 +160,11 @@ def plot_summary(result, path: Path) -> None:
     ax.set_xlim(lo[0], hi[0])  # pedestrians walk on beyond the area; keep the view on the ride
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
+    ax.set_anchor("C")  # centred in its row (the default anchors an equal-aspect map's box to one side here)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     m = result.metrics
-    ax.set_title(f"{setup.label}: {result.config.predictor} + {result.config.planner} + {result.config.controller} — "
+    fig.suptitle(f"{setup.label}: {result.config.predictor} + {result.config.planner} + {result.config.controller} — "
                  f"{result.outcome}, {m['n_collisions']} collision(s), min distance "
                  f"{m['min_distance_m'] if m['min_distance_m'] is None else round(m['min_distance_m'], 2)} m")
     ax.legend(loc="upper right", fontsize=8)
@@ -183,7 +184,6 @@ def plot_summary(result, path: Path) -> None:
                  top=min(8.0, float(np.nanmax(np.where(np.isfinite(d), d, np.nan))) + 0.5) if np.isfinite(d).any() else 8.0)
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
 

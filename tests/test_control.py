@@ -10,7 +10,7 @@ import pytest
 from ecas_mj.control.base import ActuationLimits, checked_command, load_tracker
 from ecas_mj.control.kinematic_sim import KinematicSim
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, MPCController
-from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
+from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv, reference_from_points
 from ecas_mj.control.progress import project
 from ecas_mj.control.tracking import TrackingConfig, run_tracking
 from ecas_mj.control.vehicle_model import IDCMD, IV, IX, IY, IYAW, VehicleParams, effective_steer, initial_state, simulate
@@ -229,3 +229,22 @@ def test_kinematic_sim_brakes_to_a_stop_not_backwards():
     ego = sim.ego_state()
     assert ego.speed == 0.0
     assert ego.x == pytest.approx(3.0**2 / (2 * 3.5), rel=1e-3)
+
+
+@pytest.mark.parametrize("kappa", [0.05, 0.1])
+def test_mpc_rides_on_into_a_turn_the_other_way(kappa):
+    """In a right turn at 4.6 m/s, handed a plan that curves left (what a re-plan does): the MPC
+    turns over and rides on; without the one-sided speed weight it found stopping cheapest."""
+    s = np.arange(0.0, 40.0, 0.1)
+    yaw = kappa * s
+    ref = reference_from_points(np.stack([np.cumsum(np.cos(yaw)), np.cumsum(np.sin(yaw))], axis=1) * 0.1, 4.5)
+    ego = EgoState(t=0.0, x=0.0, y=0.0, yaw=-0.1, speed=4.6, yaw_rate=-4.6 * 0.1 / 0.87)
+    min_speed = {}
+    for weight in (0.0, MPCConfig().w_underspeed):
+        mpc = MPCController(PARAMS, MPCConfig(timeout=10.0, w_underspeed=weight))
+        mpc._last = Command(accel=0.0, steer=-0.1)  # settled in the right turn
+        mpc.step(ego, ref)
+        assert mpc.status.mode == "ok"
+        min_speed[weight] = float(mpc.plan.z[:, IV].min())
+    assert min_speed[0.0] < 0.5  # the pathology: a planned stop the reference never asked for
+    assert min_speed[MPCConfig().w_underspeed] > 2.5

@@ -3,7 +3,8 @@
 The optimal control problem (states and inputs as in ``vehicle_model``), over stages k = 0..N:
 
     min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k))
-                       + w_speed (v_k - v_ref,k)^2 + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
+                       + w_speed (v_k - v_ref,k)^2 + w_underspeed min(0, v_k - v_ref,k)^2
+                       + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
         + sum_k  c_k [ w_steer_rate s_k u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
     s.t.  z_0 = z_measured,   z_{k+1} = F_k(z_k, u_k)                 (RK4 of the identified model)
           |dcmd_k| <= max_steer, |u_k,0| <= max_steer_rate,  -max_decel <= acmd_k <= max_accel,
@@ -40,7 +41,8 @@ from ecas_mj.types import Command, EgoState
 
 SOLVERS = ("fatrop", "ipopt", "sqp-qrqp", "sqp-osqp", "sqp-hpipm")
 _NREF = 4  # reference values per stage: x, y, yaw, v
-_WEIGHTS = ("w_lateral", "w_longitudinal", "w_heading", "w_speed", "w_steer", "w_accel", "w_steer_rate", "w_jerk")
+_WEIGHTS = ("w_lateral", "w_longitudinal", "w_heading", "w_speed", "w_steer", "w_accel", "w_steer_rate", "w_jerk",
+            "w_underspeed")
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,11 @@ class MPCConfig:
     w_accel: float = 0.05  # s^4/m^2, acceleration demand
     w_steer_rate: float = 0.063  # steering-demand rate: s^6/m^2 of lateral jerk (s^2/rad^2 if not lateral_smoothness)
     w_jerk: float = 1.66  # s^6/m^2, acceleration-demand rate
+    w_underspeed: float = 300.0  # s^2/m^2, extra weight of riding slower than the reference (one-sided): the
+    # speed plan owns the decision to slow down. Without it, a scooter leaning into one turn when a new plan
+    # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
+    # stop where the plan rode on (closed loop, benchmarks/closed_loop.py: 77-81% success without, 87% with;
+    # circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.048 m, it slows less there)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
     smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting
@@ -163,7 +170,7 @@ class MPCController:
         ref = ca.SX.sym("ref", _NREF, n + 1)
         wts = ca.SX.sym("weights", len(_WEIGHTS) + 1)
         theta = ca.SX.sym("theta", NTHETA)  # steering coefficients at the current speed
-        w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_term = ca.vertsplit(wts)
+        w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_under, w_term = ca.vertsplit(wts)
         X = [w[self._xi[k]] for k in range(n + 1)]
         U = [w[self._ui[k]] for k in range(n)]
 
@@ -191,7 +198,7 @@ class MPCController:
             e_lat = -ca.sin(th) * dx + ca.cos(th) * dy
             e_lon = ca.cos(th) * dx + ca.sin(th) * dy
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
-                     + w_speed * (X[k][IV] - vr) ** 2)
+                     + w_speed * (X[k][IV] - vr) ** 2 + w_under * ca.fmin(X[k][IV] - vr, 0.0) ** 2)
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
