@@ -67,6 +67,20 @@ def test_goes_first_when_there_is_time():
     np.testing.assert_allclose(plan.v, 3.0)
 
 
+def test_puts_off_a_conflict_it_cannot_avoid():
+    """Someone walks head-on along the path from 9 m: on this path every plan meets them. Counting
+    every forbidden stage alike, riding through at speed is cheapest (fewest stages); weighing a
+    conflict soon above one later, the plan brakes to a stop (a re-plan may find a way round)."""
+    xy, s = straight()
+    pred = np.stack([np.column_stack([9.0 - 1.3 * STEPS, np.zeros(12)])])
+    flat = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, SpeedPlanConfig(forbidden_decay_s=math.inf))
+    decayed = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0)
+    assert flat.forbidden and decayed.forbidden
+    assert flat.v.min() > 2.0  # on into them at speed
+    assert decayed.v[:8].min() == 0.0  # stopped within 2 s
+    assert decayed.min_clearance_m > flat.min_clearance_m
+
+
 def test_profile_on_path_times_match_the_plan():
     xy, s = straight()
     plan = plan_speed(xy, s, np.full(s.size, 3.0), crossing(3.0, 2.5, speed=0.5), 0.0, 3.0)

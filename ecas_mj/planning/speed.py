@@ -16,8 +16,8 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
              + w_accel a_k^2                                          comfort
              + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
              + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
-        + collision_cost   if d(s_k, t_k) < d_hard(t_k) + foot_clearance and v_k < foot_speed  (a foot down)
-        + collision_cost   if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
+        + C(t_k)           if d(s_k, t_k) < d_hard(t_k) + foot_clearance and v_k < foot_speed  (a foot down)
+        + C(t_k)           if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
         + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard]   (the kerbs)
 
@@ -26,7 +26,8 @@ with d(s, t) the smallest centre distance between the scooter's footprint points
 (linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
 clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
-and e(s) the distance from the wheels (``edge_points_m``) to the drivable area's edges, a property
+C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead, which the
+prediction is less sure of and a later re-plan can still avoid), and e(s) the distance from the wheels (``edge_points_m``) to the drivable area's edges, a property
 of the path alone: a candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value function on the grid,
 
     V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
@@ -72,7 +73,11 @@ class SpeedPlanConfig:
     crawl_speed_mps: float = 1.5  # m/s
     foot_speed_mps: float = 1.0  # m/s, below this the rider has a foot on the ground ...
     foot_clearance_m: float = 0.3  # m ... which widens the scooter: the forbidden distance is this much larger
-    collision_cost: float = 1e4  # per forbidden stage
+    collision_cost: float = 1e4  # per forbidden stage ...
+    forbidden_decay_s: float = 2.0  # ... times exp(-t / this) at t s ahead: a conflict soon is certain,
+    # one far ahead may not come (the prediction spreads) and the next re-plan can still act on it. Where
+    # no plan keeps clear, this prefers putting the conflict off (slowing, waiting back) to riding into
+    # one now (closed loop: 85-87% -> 87-94% success over the MPC rows; inf = every stage alike)
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
@@ -198,13 +203,15 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
                    + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9))  # (S, V)
     foot_down = grid_v[None, :] < cfg.foot_speed_mps  # (1, V)
 
+    forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
+
     def state_cost(k: int) -> np.ndarray:
         """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
-        c = dt * cfg.w_clear * short ** 2 + cfg.collision_cost * (clear[k] < d_hard[k])
+        c = dt * cfg.w_clear * short ** 2 + forbid[k] * (clear[k] < d_hard[k])
         # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
         foot = (clear[k][:, None] < d_hard[k] + cfg.foot_clearance_m) & foot_down
-        return static_cost + c[:, None] + cfg.collision_cost * foot
+        return static_cost + c[:, None] + forbid[k] * foot
 
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
