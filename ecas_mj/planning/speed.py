@@ -81,8 +81,9 @@ class SpeedPlanConfig:
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
-    edge_hard_m: float = 0.45  # m, closer than this to an edge is forbidden (a foot put down, the tracking error)
-    edge_soft_m: float = 0.9  # m, closer than this costs w_edge per m^2 per s
+    edge_hard_m: float = 0.6  # m, closer than this to an edge is forbidden (a foot put down, the tracking error:
+    # at 0.45 / 0.9 m the closed loop touched a kerb in 4% of the rides, two of them ending in a fall)
+    edge_soft_m: float = 1.2  # m, closer than this costs w_edge per m^2 per s
     w_edge: float = 20.0
 
     def __post_init__(self) -> None:
