@@ -112,10 +112,29 @@ def main() -> None:
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "
               f"{s['realtime_factor_cpu_median']:.1f} / {s['realtime_factor_cpu_min']:.1f} | "
               f"{s['solves_over_deadline_cpu']} of {s['solves']} |")
+    print()
+    print(per_scene_table(metrics, keys, list(args.configs)))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"summary": table, "runs": metrics,
                                          "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+
+
+def per_scene_table(metrics: list[dict], keys: list[str], configs: list[str]) -> str:
+    """Markdown: successes per scene (replay scene files, then the paper's scenarios) for each configuration."""
+    def scene(m):
+        return m.get("scenario", "?").split("@")[0]
+    scenes = sorted({scene(m) for m in metrics}, key=lambda s: (s in ("parallel", "crossing"), s))
+    lines = ["Successes per scene:", "", "| configuration | " + " | ".join(scenes) + " |",
+             "| --- |" + " --- |" * len(scenes)]
+    for combo in configs:
+        rows = [m for m, k in zip(metrics, keys) if k == combo]
+        cells = []
+        for sc in scenes:
+            mine = [m for m in rows if scene(m) == sc]
+            cells.append(f"{sum(bool(m.get('success')) for m in mine)}/{len(mine)}")
+        lines.append(f"| {combo} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _overrides(parser, items: list[str]) -> tuple:
