@@ -125,6 +125,13 @@ class Plan:
         return np.array([np.interp(tau, self.times, self.z[:, i]) for i in range(NX)])
 
 
+def _below(v, v_ref, eps: float = 0.05):
+    """About max(0, v_ref - v) [m/s], smooth (the kink of max made the solves a third slower): zero
+    with zero slope at v = v_ref, so its square adds no speed bias; -eps/2 at most above it."""
+    d = v_ref - v
+    return 0.5 * (d + ca.sqrt(d * d + eps * eps) - eps)
+
+
 def _ocp_layout(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Indices of X_k (N+1, NX) and U_k (N, NU) in the stage-by-stage decision vector."""
     stride = NX + NU
@@ -198,7 +205,7 @@ class MPCController:
             e_lat = -ca.sin(th) * dx + ca.cos(th) * dy
             e_lon = ca.cos(th) * dx + ca.sin(th) * dy
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
-                     + w_speed * (X[k][IV] - vr) ** 2 + w_under * ca.fmin(X[k][IV] - vr, 0.0) ** 2)
+                     + w_speed * (X[k][IV] - vr) ** 2 + w_under * _below(X[k][IV], vr) ** 2)
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
