@@ -12,6 +12,7 @@ Runs go through ``ecas_mj.evaluation.run_many`` (a process pool; swap in a distr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -43,6 +44,8 @@ def main() -> None:
                         help="set a field of the tracker's config in every run, e.g. w_speed=20")
     parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
+                        help="set a field of RunConfig in every run, e.g. switch_margin=0.1 or follow_clock=False")
     parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")
@@ -54,6 +57,11 @@ def main() -> None:
 
     tracker_ov = _overrides(parser, args.tracker_override)
     speed_ov = _overrides(parser, args.speed_plan_override)
+    run_set = dict(_overrides(parser, args.run_set))
+    known_fields = {f.name for f in dataclasses.fields(RunConfig)}
+    bad = sorted(set(run_set) - known_fields)
+    if bad:
+        parser.error(f"--set: RunConfig has no field {bad}; fields: {sorted(known_fields)}")
     windows = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
     scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
     if args.scenes:
@@ -73,7 +81,7 @@ def main() -> None:
         for spec in scenarios:
             configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
                                      speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False),
-                                     tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov))
+                                     tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov, **run_set))
             keys.append(combo)
     n_paper = len(scenarios) - len(windows)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "
