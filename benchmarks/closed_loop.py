@@ -50,7 +50,10 @@ def main() -> None:
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seeds the runs and (without --window-seeds) the windows")
+    parser.add_argument("--window-seeds", nargs="+", type=int, default=None, metavar="N",
+                        help="draw the windows with each of these seeds and ride them all (e.g. 1 2: a set the "
+                             "defaults were not tuned on)")
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
@@ -62,7 +65,12 @@ def main() -> None:
     bad = sorted(set(run_set) - known_fields)
     if bad:
         parser.error(f"--set: RunConfig has no field {bad}; fields: {sorted(known_fields)}")
-    windows = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
+    windows, seen = [], set()
+    for window_seed in args.window_seeds or [args.seed]:  # several draws: a larger set (duplicates dropped)
+        for w in benchmark_windows(per_scene=args.per_scene, seed=window_seed, data_dir=args.data_dir):
+            if w.label() not in seen:
+                seen.add(w.label())
+                windows.append(w)
     scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
     if args.scenes:
         known = sorted({w.scene for w in windows}) + ["paper"]
