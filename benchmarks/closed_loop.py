@@ -45,7 +45,7 @@ def main() -> None:
     parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
-                        help="set a field of RunConfig in every run, e.g. switch_margin=0.1 or follow_clock=False")
+                        help="set a field of RunConfig in every run, e.g. follow_clock=False or ride_through_m=1.0")
     parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")

@@ -75,8 +75,8 @@ class MPCConfig:
     w_underspeed: float = 300.0  # s^2/m^2, extra weight of riding slower than the reference (one-sided): the
     # speed plan owns the decision to slow down. Without it, a scooter leaning into one turn when a new plan
     # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
-    # stop where the plan rode on (closed loop, benchmarks/closed_loop.py: 77-81% success without, 87% with;
-    # circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.048 m, it slows less there)
+    # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
+    # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
     smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting

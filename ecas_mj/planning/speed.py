@@ -26,9 +26,11 @@ with d(s, t) the smallest centre distance between the scooter's footprint points
 (linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
 clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
-C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead, which the
-prediction is less sure of and a later re-plan can still avoid), and e(s) the distance from the wheels (``edge_points_m``) to the drivable area's edges, a property
-of the path alone: a candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value function on the grid,
+C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead,
+which the prediction is less sure of and a later re-plan can still avoid), and e(s) the distance
+from the wheels (``edge_points_m``) to the drivable area's edges, a property of the path alone: a
+candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value
+function on the grid,
 
     V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
 
