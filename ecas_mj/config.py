@@ -77,6 +77,9 @@ class RunConfig:
     # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant"
     controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
     speed_plan_overrides: tuple = ()  # (field, value) pairs set on planning.speed.SpeedPlanConfig
+    rideable: bool = True  # timed plans: judge and follow every candidate path as the scooter would ride
+    # it (planning.rideable: bounded curvature and curvature rate) instead of as the planner drew it
+    rideable_overrides: tuple = ()  # (field, value) pairs set on planning.rideable.RideableConfig
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
     # simulation waits for the solver, so a run does not depend on the machine's load (metrics report

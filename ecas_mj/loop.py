@@ -6,7 +6,8 @@ Reads top to bottom as the pipeline does (DESIGN.md "The flow of one run"):
     every pedestrian step (10 ms)   the crowd's mocap bodies are re-posed; contacts are checked
     every control step (50 ms)      EgoState -> tracker.step(ego, reference) -> Command; a record
     every perception step (0.4 s)   observe -> history (N, 8, 2) -> predictor -> (N, 12, 2)
-                                    -> planner (from the scooter's position) -> Reference
+                                    -> planner (from the scooter's position) -> candidate paths,
+                                    each ridden (planning.rideable) -> speed plans -> Reference
     every video frame               the views with the prediction, the plan and the goal drawn in
 
 The run ends when the scooter is within ``goal_radius`` of the goal (success unless it collided),
@@ -32,6 +33,7 @@ from ecas_mj.control.progress import project
 from ecas_mj.planning.base import make_planner
 from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
+from ecas_mj.planning.rideable import RideableConfig, rideable_paths
 from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
 from ecas_mj.replay_scenarios import Setup, build_setup
 from ecas_mj.sim.crowd import future_positions
@@ -39,7 +41,7 @@ from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command, EgoState
 
 START_SPEED_FLOOR = 1.0  # m/s, lowest speed a "proximity" reference starts at (see run())
-HEADING_BLEND_M = 2.5  # m, a timed plan's candidates leave along the scooter's heading over this length
+HEADING_BLEND_M = 2.5  # m, without rideable paths: the candidates leave along the scooter's heading over this length
 PLANNER_CANDIDATES = 4  # the planner's lowest-energy paths the speed plan chooses among (and its own plan)
 LANE_OFFSETS_M = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the temporal planner's extra lane-shift candidates
 LANE_RAMP_MIN_M, LANE_RAMP_S = 4.0, 2.0  # m and s: their ramp is max(4 m, 2 s x speed) long
@@ -174,6 +176,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                                         **{str(k): (tuple(v) if isinstance(v, list) else v) for k, v in cfg.speed_plan_overrides}})
     ref_cfg = ReferenceConfig(speed_mode=cfg.speed_mode, extend_m=cfg.ride_through_m, speed_plan=speed_plan_cfg,
                               stop_at_goal=cfg.ride_through_m <= 0, prediction_dt_s=rates.perception_dt)
+    rideable_cfg = RideableConfig(**{str(k): v for k, v in cfg.rideable_overrides})
     straight_time = float(np.hypot(*(goal - start))) / setup.speed
     time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
 
@@ -252,7 +255,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         ramp = max(LANE_RAMP_MIN_M, LANE_RAMP_S * ego.speed)
                         candidates += lane_shift_paths(plan_start, start, goal, LANE_OFFSETS_M, ramp, setup.bounds,
                                                        margin_m=LANE_MARGIN_M)
-                    candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
+                    if cfg.rideable:  # as the scooter would ride them, from its pose and present turn
+                        candidates = rideable_paths(candidates, plan_start, ego.yaw, _present_curvature(ego),
+                                                    rideable_cfg)
+                    else:
+                        candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
                     reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,
                                                                      start_speed=max(ego.speed, 0.0), bounds=setup.bounds)
                     path = candidates[chosen]
@@ -402,6 +409,12 @@ def _plan_start(ego: EgoState, setup: Setup) -> np.ndarray:
     if (potential.edge_distances(q, normals, offsets) < 0.05).any():
         q = potential.project_inside(q, normals, offsets, 0.05)
     return q
+
+
+def _present_curvature(ego: EgoState) -> float:
+    """1/m, the curvature the scooter is turning on (yaw rate over speed; 0 near rest, where it is
+    not defined and a new plan may start any way)."""
+    return ego.yaw_rate / ego.speed if ego.speed > 0.5 else 0.0
 
 
 def _scooter_centre(ego: EgoState) -> np.ndarray:

@@ -19,7 +19,7 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
         + C(t_k)           if d(s_k, t_k) < d_hard(t_k) + foot_clearance and v_k < foot_speed  (a foot down)
         + C(t_k)           if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
-        + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard]   (the kerbs)
+        + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard + t_r v_k]   (the kerbs)
 
 with d(s, t) the smallest centre distance between the scooter's footprint points (the path points
 ``footprint_m`` ahead of the rear axle at s) and any pedestrian where the prediction puts them at t
@@ -87,6 +87,8 @@ class SpeedPlanConfig:
     # at 0.45 / 0.9 m the closed loop touched a kerb in 4% of the rides, two of them ending in a fall)
     edge_soft_m: float = 1.2  # m, closer than this costs w_edge per m^2 per s
     w_edge: float = 20.0
+    edge_reaction_s: float = 0.0  # s: the forbidden distance to an edge grows by this times the speed (the
+    # braking lag: a scooter riding at a kerb needs room to stop in, one riding along it does not)
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "horizon_s", "ds_m", "dv_mps", "prediction_dt_s"):
@@ -198,11 +200,13 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
     remaining = np.maximum(length - grid_s, 0.0)  # (S,)
     edge = edge_clearance(xy, s, grid_s, bounds, cfg, edge_until_s)  # (S,)
-    edge_cost = dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2 + cfg.collision_cost * (edge < cfg.edge_hard_m)
+    edge_limit = cfg.edge_hard_m + cfg.edge_reaction_s * grid_v  # (V,) m
+    edge_cost = (dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2)[:, None] \
+        + cfg.collision_cost * (edge[:, None] < edge_limit[None, :])  # (S, V)
 
     # the stage cost's parts that do not change with the stage: progress, kerbs, crawling, speed caps
     crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
-    static_cost = ((dt * cfg.w_progress * remaining + edge_cost)[:, None] + crawl[None, :]
+    static_cost = ((dt * cfg.w_progress * remaining)[:, None] + edge_cost + crawl[None, :]
                    + cfg.collision_cost * (grid_v[None, :] > v_cap[:, None] + 1e-9))  # (S, V)
     foot_down = grid_v[None, :] < cfg.foot_speed_mps  # (1, V)
 
@@ -273,7 +277,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     d_roll = clear[np.arange(at.size), at]
     e_roll = edge[at]
     too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
-    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m) or np.any(too_fast))
+    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
     total = float(interp_value(0, 0.0, float(v0)))
     return SpeedPlan(t=np.array(ts), s=ss_arr, v=vs_arr, a=np.array(aa),
                      min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,

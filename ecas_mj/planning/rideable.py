@@ -1,0 +1,137 @@
+"""Rideable paths: a candidate path as the scooter would actually ride it (bounded curvature and curvature rate).
+
+The potential-field planners bend their paths wherever the field is steep, and a blend onto the
+scooter's heading or a lane shift can turn tighter than a scooter with a 2.4 m turning radius and a
+lean that lags the handlebar can follow. Measured on one crowds_zara02 ride, 59-65% of the candidates
+turned tighter than that within their first 5 m. The speed plan then judges a path the scooter will
+not ride: a sharp turn into a gap between pedestrians looks clear on paper, and the tracker, unable
+to follow it, cuts or overshoots the corner into the people it was meant to avoid.
+
+Here each candidate is ridden once, geometrically, before it is judged: pure pursuit in arc length
+from the scooter's pose and present curvature, with the curvature limited to ``max_curvature`` and
+its change to ``max_curvature_rate`` per metre (the lean has to follow the handlebar)::
+
+    kappa* = 2 sin(alpha) / l         alpha: bearing of the point ``lookahead_m`` ahead on the path
+    kappa_{i+1} = clip(kappa*, kappa_i -+ rate ds, -+ max_curvature)
+    yaw_{i+1} = yaw_i + kappa_{i+1} ds,   p_{i+1} = p_i + ds (cos, sin)(yaw_i + kappa_{i+1} ds / 2)
+
+until the ride has passed the candidate's end. The result is a path the scooter can follow; the
+speed plan (``ecas_mj.planning.speed``) judges it, and the tracker gets it as its reference. All
+candidates are ridden at once (numpy over the candidates; one Python loop over the steps).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RideableConfig:
+    """Limits and the follower of ``rideable_paths`` (SI units)."""
+
+    max_curvature: float = 0.38  # 1/m: a 2.6 m radius, inside the scooter's tightest (2.4 m, full lock)
+    max_curvature_rate: float = 0.5  # 1/m per m: straight to the tightest turn in 0.76 m (0.25 s at 3 m/s,
+    # near the lag of the lean behind the handlebar, BENCHMARKS "Vehicle dynamics")
+    lookahead_m: float = 2.5  # m, the pursuit's look-ahead along the candidate: about a turning radius, so
+    # that a sharp corner is cut rather than overshot (1.5 m: kerbs touched in 6% of the closed-loop rides
+    # instead of 2%, BENCHMARKS "Closed loop")
+    step_m: float = 0.1  # m, arc length per integration step
+    search_m: float = 2.0  # m, how far along the candidate the nearest point is searched per step
+
+    def __post_init__(self) -> None:
+        for name in ("max_curvature", "max_curvature_rate", "lookahead_m", "step_m", "search_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RideableConfig.{name} must be positive, got {getattr(self, name)}")
+
+
+def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float, curvature: float = 0.0,
+                   config: RideableConfig | None = None) -> list[np.ndarray]:
+    """Each candidate (P_i, 2) m as ridden from ``position`` (2,) m at ``heading`` rad with present
+    ``curvature`` 1/m (module docstring): a list of (Q_i, 2) m paths, every one starting at
+    ``position``. Candidates with fewer than two distinct points come back as they are."""
+    from ecas_mj.planning.reference import resample_even
+
+    cfg = config or RideableConfig()
+    position = np.asarray(position, dtype=np.float64).reshape(2)
+    if not (math.isfinite(heading) and math.isfinite(curvature)) or not np.isfinite(position).all():
+        raise ValueError(f"rideable_paths: finite position, heading and curvature needed, got {position}, {heading}, {curvature}")
+    ds = cfg.step_m
+    out: list[np.ndarray | None] = [None] * len(paths)
+    rows, ends = [], []
+    for n, path in enumerate(paths):
+        path = np.asarray(path, dtype=np.float64)
+        if path.ndim != 2 or path.shape[1] != 2 or not np.isfinite(path).all():
+            raise ValueError(f"rideable_paths: candidate {n} must be a finite (P, 2) array, got shape {path.shape}")
+        if path.shape[0] < 2 or float(np.hypot(*np.diff(path, axis=0).T).sum()) < 2 * ds:
+            out[n] = path
+            continue
+        rows.append((n, resample_even(path, ds)))
+    if not rows:
+        return out
+    pad = int(math.ceil((cfg.lookahead_m + cfg.search_m) / ds)) + 2
+    width = max(len(xy) for _, xy in rows) + pad
+    P = np.empty((len(rows), width, 2))
+    for r, (_, xy) in enumerate(rows):  # straight on past the end, so the look-ahead always has a point
+        tail = xy[-1] - xy[-2]
+        tail = tail / max(float(np.hypot(*tail)), 1e-12)
+        extra = width - len(xy)
+        P[r, :len(xy)] = xy
+        P[r, len(xy):] = xy[-1] + ds * np.arange(1, extra + 1)[:, None] * tail
+        ends.append(len(xy) - 1)
+    ends = np.array(ends)
+    C = len(rows)
+    x = np.full(C, position[0])
+    y = np.full(C, position[1])
+    yaw = np.full(C, float(heading))
+    kappa = np.full(C, float(np.clip(curvature, -cfg.max_curvature, cfg.max_curvature)))
+    idx = np.zeros(C, dtype=np.intp)
+    window = np.arange(int(math.ceil(cfg.search_m / ds)) + 1)
+    ahead = int(round(cfg.lookahead_m / ds))
+    done = np.zeros(C, bool)
+    trace_x, trace_y, alive = [x.copy()], [y.copy()], [np.ones(C, bool)]
+    crow = np.arange(C)[:, None]
+    for _ in range(int(2.0 * ends.max()) + pad):
+        cand = np.minimum(idx[:, None] + window[None, :], width - 1)  # (C, W)
+        d2 = (P[crow, cand, 0] - x[:, None]) ** 2 + (P[crow, cand, 1] - y[:, None]) ** 2
+        idx = cand[np.arange(C), np.argmin(d2, axis=1)]
+        done |= idx >= ends
+        if done.all():
+            break
+        target = P[np.arange(C), np.minimum(idx + ahead, width - 1)]
+        dx, dy = target[:, 0] - x, target[:, 1] - y
+        dist = np.maximum(np.hypot(dx, dy), ds)
+        alpha = np.arctan2(dy, dx) - yaw
+        want = 2.0 * np.sin(alpha) / dist
+        kappa = np.clip(np.clip(want, kappa - cfg.max_curvature_rate * ds, kappa + cfg.max_curvature_rate * ds),
+                        -cfg.max_curvature, cfg.max_curvature)
+        mid = yaw + 0.5 * kappa * ds
+        step = ~done
+        x = np.where(step, x + ds * np.cos(mid), x)
+        y = np.where(step, y + ds * np.sin(mid), y)
+        yaw = np.where(step, yaw + kappa * ds, yaw)
+        trace_x.append(x.copy())
+        trace_y.append(y.copy())
+        alive.append(step)
+    tx, ty, live = np.array(trace_x), np.array(trace_y), np.array(alive)  # (steps, C)
+    for r, (n, xy) in enumerate(rows):
+        keep = live[:, r]
+        ride = np.stack([tx[keep, r], ty[keep, r]], axis=1)
+        out[n] = ride
+    return out
+
+
+def path_curvature(path: np.ndarray) -> np.ndarray:
+    """(P,) 1/m: the discrete curvature at each point of a polyline (0 at the ends), from the turn
+    between neighbouring segments over their mean length."""
+    path = np.asarray(path, dtype=np.float64)
+    k = np.zeros(len(path))
+    if len(path) < 3:
+        return k
+    a, b = np.diff(path[:-1], axis=0), np.diff(path[1:], axis=0)
+    turn = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(axis=1))
+    length = 0.5 * (np.hypot(*a.T) + np.hypot(*b.T))
+    k[1:-1] = turn / np.maximum(length, 1e-12)
+    return k
