@@ -17,7 +17,7 @@ import json
 import time
 from pathlib import Path
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig
+from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, with_overrides
 from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.replay_scenarios import benchmark_windows
 
@@ -45,7 +45,8 @@ def main() -> None:
     parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
-                        help="set a field of RunConfig in every run, e.g. follow_clock=False or ride_through_m=1.0")
+                        help="set a field of RunConfig in every run, e.g. follow_clock=False or ride_through_m=1.0; "
+                             "a dotted name sets a section's field, e.g. rates.replan_dt=0.2")
     parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")
@@ -61,10 +62,16 @@ def main() -> None:
     tracker_ov = _overrides(parser, args.tracker_override)
     speed_ov = _overrides(parser, args.speed_plan_override)
     run_set = dict(_overrides(parser, args.run_set))
+    dotted = {k: v for k, v in run_set.items() if "." in k}  # a section's field, e.g. rates.replan_dt
+    run_set = {k: v for k, v in run_set.items() if "." not in k}
     known_fields = {f.name for f in dataclasses.fields(RunConfig)}
     bad = sorted(set(run_set) - known_fields)
     if bad:
         parser.error(f"--set: RunConfig has no field {bad}; fields: {sorted(known_fields)}")
+    try:
+        with_overrides(RunConfig(), dotted)
+    except ValueError as err:
+        parser.error(f"--set: {err}")
     windows, seen = [], set()
     for window_seed in args.window_seeds or [args.seed]:  # several draws: a larger set (duplicates dropped)
         for w in benchmark_windows(per_scene=args.per_scene, seed=window_seed, data_dir=args.data_dir):
@@ -90,6 +97,8 @@ def main() -> None:
             configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
                                      speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False),
                                      tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov, **run_set))
+            if dotted:
+                configs[-1] = with_overrides(configs[-1], dotted)
             keys.append(combo)
     n_paper = len(scenarios) - len(windows)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "

@@ -40,7 +40,29 @@ class RatesConfig:
 
     physics_dt: float = 0.002  # s, MuJoCo step
     control_dt: float = 0.05  # s, tracker period (20 Hz)
-    perception_dt: float = 0.4  # s, observe + predict + re-plan period (the data's rate)
+    perception_dt: float = 0.4  # s, the data's rate: the step of the observed history and the prediction
+    replan_dt: float | None = None  # s, observe + predict + re-plan period; None = perception_dt. Shorter
+    # (a divisor of perception_dt): the history is still sampled every perception_dt back from now
+
+    def __post_init__(self) -> None:
+        for name in ("physics_dt", "control_dt", "perception_dt", "pedestrian_dt"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RatesConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.replan_dt is not None:
+            ratio = self.perception_dt / self.replan_dt if self.replan_dt > 0 else 0.0
+            if not (ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
+                raise ValueError(f"RatesConfig.replan_dt must divide perception_dt = {self.perception_dt} s "
+                                 f"(e.g. {self.perception_dt / 2:g}), got {self.replan_dt}")
+
+    @property
+    def replan_period(self) -> float:
+        """s between re-plans."""
+        return self.perception_dt if self.replan_dt is None else self.replan_dt
+
+    @property
+    def replans_per_step(self) -> int:
+        """Re-plans per data step (1 unless replan_dt is shorter)."""
+        return max(1, int(round(self.perception_dt / self.replan_period)))
     pedestrian_dt: float = 0.01  # s, mocap pedestrians are re-posed this often (100 Hz)
 
 

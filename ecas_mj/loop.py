@@ -6,6 +6,7 @@ Reads top to bottom as the pipeline does (DESIGN.md "The flow of one run"):
     every pedestrian step (10 ms)   the crowd's mocap bodies are re-posed; contacts are checked
     every control step (50 ms)      EgoState -> tracker.step(ego, reference) -> Command; a record
     every perception step (0.4 s)   observe -> history (N, 8, 2) -> predictor -> (N, 12, 2)
+      (or every replan_dt, shorter: the history still steps 0.4 s back from now)
                                     -> planner (from the scooter's position) -> candidate paths,
                                     each ridden (planning.rideable) -> speed plans -> Reference
     every video frame               the views with the prediction, the plan and the goal drawn in
@@ -68,20 +69,23 @@ class Records:
     tracker_mode: list = field(default_factory=list)  # "ok" / "shifted" / "stop"
 
 
-@dataclass
 class Perception:
-    """The observation buffer: the last OBS_LEN perception frames {id: xy}."""
+    """The observation buffer: perception frames {id: xy}, one per re-plan, ``every`` of them per data
+    step; the history is the latest frame and every ``every``-th before it (OBS_LEN in all)."""
 
-    frames: deque = field(default_factory=lambda: deque(maxlen=OBS_LEN))
+    def __init__(self, every: int = 1):
+        self.every = int(every)
+        self.frames: deque = deque(maxlen=(OBS_LEN - 1) * self.every + 1)
 
     def add(self, ids: np.ndarray, xy: np.ndarray) -> None:
         self.frames.append({int(i): p for i, p in zip(ids, xy)})
 
     def history(self, ids: np.ndarray) -> np.ndarray:
-        """(len(ids), OBS_LEN, 2) [m] at the perception steps, NaN where not observed."""
+        """(len(ids), OBS_LEN, 2) [m] at the data's steps back from now, NaN where not observed."""
         out = np.full((len(ids), OBS_LEN, 2), np.nan)
-        offset = OBS_LEN - len(self.frames)
-        for k, frame in enumerate(self.frames):
+        picked = list(self.frames)[::-1][::self.every][::-1]
+        offset = OBS_LEN - len(picked)
+        for k, frame in enumerate(picked):
             for row, pid in enumerate(ids):
                 p = frame.get(int(pid))
                 if p is not None:
@@ -182,14 +186,14 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
 
     n_phys = int(round(time_limit / rates.physics_dt))
     every_ctrl = max(1, int(round(rates.control_dt / rates.physics_dt)))
-    every_perc = max(1, int(round(rates.perception_dt / rates.physics_dt)))
+    every_perc = max(1, int(round(rates.replan_period / rates.physics_dt)))
     every_ped = max(1, int(round(rates.pedestrian_dt / rates.physics_dt)))
 
     # the perception has been watching for OBS_LEN - 1 steps before the run starts (where the
     # crowd has data then: a replay does, an embedded scenario starts at 0)
-    perception = Perception()
-    for k in range(OBS_LEN - 1, 0, -1):
-        ids, xy = _perceive(setup, cfg, -k * rates.perception_dt, start, rng)
+    perception = Perception(every=rates.replans_per_step)
+    for k in range((OBS_LEN - 1) * rates.replans_per_step, 0, -1):
+        ids, xy = _perceive(setup, cfg, -k * rates.replan_period, start, rng)
         perception.add(ids, xy)
 
     renderer = video = None
@@ -257,7 +261,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                                                        margin_m=LANE_MARGIN_M)
                     if cfg.rideable:  # as the scooter would ride them, from its pose and present turn
                         candidates = rideable_paths(candidates, plan_start, ego.yaw, _present_curvature(ego),
-                                                    rideable_cfg)
+                                                    rideable_cfg, speed=max(ego.speed, 0.0))
                     else:
                         candidates = [blend_heading(c, ego.yaw, HEADING_BLEND_M) for c in candidates]
                     reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,

@@ -101,6 +101,25 @@ def test_perception_history_is_aligned_to_the_last_step():
     assert np.isnan(h[:, :6]).all()
 
 
+def test_perception_history_steps_the_data_rate_when_replanning_faster():
+    p = Perception(every=2)  # re-planning every 0.2 s, history at the data's 0.4 s
+    for k in range(20):  # pedestrian 7 walks 0.1 m per re-plan
+        p.add(np.array([7]), np.array([[0.1 * k, 0.0]]))
+    h = p.history(np.array([7]))
+    np.testing.assert_allclose(h[0, :, 0], 0.1 * np.arange(5, 20, 2))  # the latest and every 2nd before it
+    assert len(p.frames) == 15
+
+
+def test_replan_period_must_divide_the_data_step():
+    from ecas_mj.config import RatesConfig
+
+    assert RatesConfig().replans_per_step == 1 and RatesConfig(replan_dt=0.2).replans_per_step == 2
+    with pytest.raises(ValueError, match="replan_dt must divide"):
+        RatesConfig(replan_dt=0.3)
+    with pytest.raises(ValueError, match="replan_dt must divide"):
+        RatesConfig(replan_dt=0.8)
+
+
 def test_config_overrides_and_round_trip():
     cfg = with_overrides(RunConfig(), {"rates.control_dt": 0.1, "planner": "paper"})
     assert cfg.rates.control_dt == 0.1 and cfg.planner == "paper"

@@ -81,6 +81,25 @@ def test_puts_off_a_conflict_it_cannot_avoid():
     assert decayed.min_clearance_m > flat.min_clearance_m
 
 
+def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
+    """A pedestrian walking head-on 0.3 m or 0.8 m beside the path: every plan meets them closer than
+    the forbidden 0.95 m. Counting only whether a stage is forbidden, the close pass costs a little more (for a few
+    more forbidden stages); with a depth weight it costs clearly more, so a choice among plans that cannot keep clear takes
+    the one that keeps furthest off."""
+    xy, s = straight()
+    cap = np.full(s.size, 3.0)
+    cost = {}
+    for w in (0.0, 3.0):
+        cfg = SpeedPlanConfig(forbidden_depth_weight=w)
+        for gap in (0.3, 0.8):
+            pred = np.stack([np.column_stack([9.0 - 1.3 * STEPS, np.full(12, gap)])])
+            plan = plan_speed(xy, s, cap, pred, 3.0, 3.0, cfg)
+            assert plan.forbidden
+            cost[w, gap] = plan.cost
+    flat, deep = cost[0.0, 0.3] / cost[0.0, 0.8], cost[3.0, 0.3] / cost[3.0, 0.8]
+    assert deep > flat + 0.4  # measured: 1.87 against 1.27
+
+
 def test_profile_on_path_times_match_the_plan():
     xy, s = straight()
     plan = plan_speed(xy, s, np.full(s.size, 3.0), crossing(3.0, 2.5, speed=0.5), 0.0, 3.0)

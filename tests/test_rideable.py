@@ -74,3 +74,15 @@ def test_bad_limits_are_refused():
         RideableConfig(max_curvature=0.0)
     with pytest.raises(ValueError, match="finite"):
         rideable_paths([np.array([[0.0, 0.0], [1.0, 0.0]])], np.zeros(2), math.nan)
+
+
+def test_a_fast_start_turns_wide():
+    cfg = RideableConfig()
+    corner = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 8.0]])
+    (slow,) = rideable_paths([corner], np.zeros(2), 0.0, 0.0, cfg, speed=1.0)
+    (fast,) = rideable_paths([corner], np.zeros(2), 0.0, 0.0, cfg, speed=4.5)
+    k = path_curvature(fast)
+    s = cfg.step_m * np.arange(len(fast))
+    v2 = np.maximum(4.5**2 - 2 * cfg.braking_mps2 * s, 1e-9)
+    assert (np.abs(k[1:-1]) <= np.minimum(cfg.max_curvature, cfg.lateral_accel_mps2 / v2[1:-1]) + 1e-6).all()
+    assert fast[:, 0].max() > slow[:, 0].max() + 0.5  # the fast ride swings out further

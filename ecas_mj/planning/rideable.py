@@ -12,10 +12,11 @@ from the scooter's pose and present curvature, with the curvature limited to ``m
 its change to ``max_curvature_rate`` per metre (the lean has to follow the handlebar)::
 
     kappa* = 2 sin(alpha) / l         alpha: bearing of the point ``lookahead_m`` ahead on the path
-    kappa_{i+1} = clip(kappa*, kappa_i -+ rate ds, -+ max_curvature)
+    kappa_{i+1} = clip(kappa*, kappa_i -+ rate ds, -+ min(max_curvature, a_lat / v_i^2))
     yaw_{i+1} = yaw_i + kappa_{i+1} ds,   p_{i+1} = p_i + ds (cos, sin)(yaw_i + kappa_{i+1} ds / 2)
 
-until the ride has passed the candidate's end. The result is a path the scooter can follow; the
+with v_i the speed left at that arc length after braking from the present speed (a plan that
+starts fast starts wide), until the ride has passed the candidate's end. The result is a path the scooter can follow; the
 speed plan (``ecas_mj.planning.speed``) judges it, and the tracker gets it as its reference. All
 candidates are ridden at once (numpy over the candidates; one Python loop over the steps).
 """
@@ -40,18 +41,23 @@ class RideableConfig:
     # instead of 2%, BENCHMARKS "Closed loop")
     step_m: float = 0.1  # m, arc length per integration step
     search_m: float = 2.0  # m, how far along the candidate the nearest point is searched per step
+    lateral_accel_mps2: float = 1.5  # m/s^2: at speed v the curvature is held under this / v^2 as well
+    # (the reference's turn limit), with v the speed left after braking at ``braking_mps2`` from the
+    # scooter's present speed over the arc length so far: a plan that starts at 4.5 m/s starts wide
+    braking_mps2: float = 2.0  # m/s^2
 
     def __post_init__(self) -> None:
-        for name in ("max_curvature", "max_curvature_rate", "lookahead_m", "step_m", "search_m"):
+        for name in ("max_curvature", "max_curvature_rate", "lookahead_m", "step_m", "search_m",
+                     "lateral_accel_mps2", "braking_mps2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RideableConfig.{name} must be positive, got {getattr(self, name)}")
 
 
 def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float, curvature: float = 0.0,
-                   config: RideableConfig | None = None) -> list[np.ndarray]:
+                   config: RideableConfig | None = None, speed: float = 0.0) -> list[np.ndarray]:
     """Each candidate (P_i, 2) m as ridden from ``position`` (2,) m at ``heading`` rad with present
-    ``curvature`` 1/m (module docstring): a list of (Q_i, 2) m paths, every one starting at
-    ``position``. Candidates with fewer than two distinct points come back as they are."""
+    ``curvature`` 1/m and ``speed`` m/s (module docstring): a list of (Q_i, 2) m paths, every one
+    starting at ``position``. Candidates with fewer than two distinct points come back as they are."""
     from ecas_mj.planning.reference import resample_even
 
     cfg = config or RideableConfig()
@@ -93,7 +99,11 @@ def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float
     done = np.zeros(C, bool)
     trace_x, trace_y, alive = [x.copy()], [y.copy()], [np.ones(C, bool)]
     crow = np.arange(C)[:, None]
-    for _ in range(int(2.0 * ends.max()) + pad):
+    v2 = max(float(speed), 0.0) ** 2
+    for n_step in range(int(2.0 * ends.max()) + pad):
+        # the turn limit at the speed left after braking over the arc so far (all rides have the same)
+        v2_here = max(v2 - 2.0 * cfg.braking_mps2 * n_step * ds, 1e-9)
+        k_max = min(cfg.max_curvature, cfg.lateral_accel_mps2 / v2_here)
         cand = np.minimum(idx[:, None] + window[None, :], width - 1)  # (C, W)
         d2 = (P[crow, cand, 0] - x[:, None]) ** 2 + (P[crow, cand, 1] - y[:, None]) ** 2
         idx = cand[np.arange(C), np.argmin(d2, axis=1)]
@@ -106,7 +116,7 @@ def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float
         alpha = np.arctan2(dy, dx) - yaw
         want = 2.0 * np.sin(alpha) / dist
         kappa = np.clip(np.clip(want, kappa - cfg.max_curvature_rate * ds, kappa + cfg.max_curvature_rate * ds),
-                        -cfg.max_curvature, cfg.max_curvature)
+                        -k_max, k_max)
         mid = yaw + 0.5 * kappa * ds
         step = ~done
         x = np.where(step, x + ds * np.cos(mid), x)

@@ -16,8 +16,9 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
              + w_accel a_k^2                                          comfort
              + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
              + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
-        + C(t_k)           if d(s_k, t_k) < d_hard(t_k) + foot_clearance and v_k < foot_speed  (a foot down)
-        + C(t_k)           if d(s_k, t_k) < d_hard(t_k)               (a forbidden state)
+        + C(t_k) D(d, d_hard + foot_clearance)  if d(s_k, t_k) < d_hard(t_k) + foot_clearance
+                                                    and v_k < foot_speed   (a foot down)
+        + C(t_k) D(d, d_hard)  if d(s_k, t_k) < d_hard(t_k)           (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
         + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard + t_r v_k]   (the kerbs)
 
@@ -27,7 +28,9 @@ with d(s, t) the smallest centre distance between the scooter's footprint points
 clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
 C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead,
-which the prediction is less sure of and a later re-plan can still avoid), and e(s) the distance
+which the prediction is less sure of and a later re-plan can still avoid), D(d, h) = 1 + w_depth
+(1 - d / h) how deep inside (``forbidden_depth_weight``; 1 with it 0), t_r = ``edge_reaction_s``,
+and e(s) the distance
 from the wheels (``edge_points_m``) to the drivable area's edges, a property of the path alone: a
 candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value
 function on the grid,
@@ -80,6 +83,8 @@ class SpeedPlanConfig:
     # one far ahead may not come (the prediction spreads) and the next re-plan can still act on it. Where
     # no plan keeps clear, this prefers putting the conflict off (slowing, waiting back) to riding into
     # one now (closed loop: 85-87% -> 87-94% success over the MPC rows; inf = every stage alike)
+    forbidden_depth_weight: float = 0.0  # a forbidden stage costs (1 + this x (d_hard - d) / d_hard) times
+    # C(t): where no plan keeps clear, the one that keeps further off wins (0: how deep does not count)
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
@@ -215,9 +220,12 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     def state_cost(k: int) -> np.ndarray:
         """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
-        c = dt * cfg.w_clear * short ** 2 + forbid[k] * (clear[k] < d_hard[k])
+        inside = (clear[k] < d_hard[k]) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_hard[k], 0.0, 1.0))
+        c = dt * cfg.w_clear * short ** 2 + forbid[k] * inside
         # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
-        foot = (clear[k][:, None] < d_hard[k] + cfg.foot_clearance_m) & foot_down
+        d_foot = d_hard[k] + cfg.foot_clearance_m
+        foot = ((clear[k] < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_foot, 0.0, 1.0)))[:, None] \
+            * foot_down
         return static_cost + c[:, None] + forbid[k] * foot
 
     unit = cfg.dv_mps / dt
