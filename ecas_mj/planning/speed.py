@@ -83,8 +83,9 @@ class SpeedPlanConfig:
     # one far ahead may not come (the prediction spreads) and the next re-plan can still act on it. Where
     # no plan keeps clear, this prefers putting the conflict off (slowing, waiting back) to riding into
     # one now (closed loop: 85-87% -> 87-94% success over the MPC rows; inf = every stage alike)
-    forbidden_depth_weight: float = 0.0  # a forbidden stage costs (1 + this x (d_hard - d) / d_hard) times
-    # C(t): where no plan keeps clear, the one that keeps further off wins (0: how deep does not count)
+    forbidden_depth_weight: float = 3.0  # a forbidden stage costs (1 + this x (d_hard - d) / d_hard) times
+    # C(t): where no plan keeps clear, the one that keeps further off wins (0: how deep does not count;
+    # 197 closed-loop rides: 0 -> 3 took SR-LSTM 173 -> 173, oracle 170 -> 174 successes, falls 20/19 -> 20/14)
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
