@@ -73,12 +73,17 @@ def test_puts_off_a_conflict_it_cannot_avoid():
     conflict soon above one later, the plan brakes to a stop (a re-plan may find a way round)."""
     xy, s = straight()
     pred = np.stack([np.column_stack([9.0 - 1.3 * STEPS, np.zeros(12)])])
-    flat = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, SpeedPlanConfig(forbidden_decay_s=math.inf))
-    decayed = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0)
+    # the decay alone (no depth weight: how deep a stage is inside does not count)
+    flat = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0,
+                      SpeedPlanConfig(forbidden_decay_s=math.inf, forbidden_depth_weight=0.0))
+    decayed = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, SpeedPlanConfig(forbidden_depth_weight=0.0))
     assert flat.forbidden and decayed.forbidden
     assert flat.v.min() > 2.0  # on into them at speed
     assert decayed.v[:8].min() == 0.0  # stopped within 2 s
     assert decayed.min_clearance_m > flat.min_clearance_m
+    # the defaults (decay and depth weight) brake to a stop too
+    default = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0)
+    assert default.forbidden and default.v[:8].min() == 0.0
 
 
 def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
