@@ -238,6 +238,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             else:
                 prediction = predictor.predict(history)
             timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
+            if hasattr(tracker, "set_pedestrians"):  # a tracker that keeps clear itself between re-plans
+                tracker.set_pedestrians(obs, prediction, t, rates.perception_dt)
             plan_start = _plan_start(ego, setup)
             result = planner(plan_start, goal, prediction, setup.bounds, None, None, rng, speed=setup.speed)
             timings["plan_ms"].append(result.plan_time_ms)

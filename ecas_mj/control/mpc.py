@@ -85,6 +85,13 @@ class MPCConfig:
     max_bias: float = 0.03  # rad, bound of the steering-bias estimate
     max_shift_time: float = 1.0  # s, how long the previous plan may be replayed before a controlled stop
     stop_decel: float = 2.0  # m/s^2, deceleration of the controlled stop (<= limits.max_decel)
+    # keeping clear of pedestrians at the control rate (``set_pedestrians``): a stage whose footprint
+    # point comes closer than the clearance to where a pedestrian is predicted then costs
+    # w_pedestrian (clearance - d)^2 per point and pedestrian; 0: off (the problem has no such terms)
+    w_pedestrian: float = 0.0  # 1/m^2
+    pedestrian_slots: int = 6  # the pedestrians nearest the reference over the horizon that count
+    pedestrian_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian (the speed plan's hard one)
+    pedestrian_points_m: tuple[float, ...] = (0.2, 0.67)  # m ahead of the rear axle (the speed plan's footprint)
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -97,7 +104,11 @@ class MPCConfig:
             raise ValueError(f"MPCConfig.dt must be > 0 s, got {self.dt}")
         if not 0 < self.stop_decel <= self.limits.max_decel:
             raise ValueError(f"MPCConfig.stop_decel must be in (0, {self.limits.max_decel}] m/s^2, got {self.stop_decel}")
-        for name in _WEIGHTS + ("terminal_factor",):
+        if self.pedestrian_slots < 1 or not self.pedestrian_clearance_m > 0 or not self.pedestrian_points_m:
+            raise ValueError("MPCConfig: pedestrian_slots must be >= 1, pedestrian_clearance_m > 0 and "
+                             f"pedestrian_points_m non-empty, got {self.pedestrian_slots}, "
+                             f"{self.pedestrian_clearance_m}, {self.pedestrian_points_m}")
+        for name in _WEIGHTS + ("terminal_factor", "w_pedestrian"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"MPCConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -180,6 +191,9 @@ class MPCController:
         w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_under, w_term = ca.vertsplit(wts)
         X = [w[self._xi[k]] for k in range(n + 1)]
         U = [w[self._ui[k]] for k in range(n)]
+        keep_clear = cfg.w_pedestrian > 0
+        slots = cfg.pedestrian_slots
+        peds = ca.SX.sym("pedestrians", 2 * slots, n + 1) if keep_clear else None  # x, y of each slot per stage
 
         cost = 0
         g, g_lo, g_hi = [], [], []
@@ -206,6 +220,12 @@ class MPCController:
             e_lon = ca.cos(th) * dx + ca.sin(th) * dy
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
                      + w_speed * (X[k][IV] - vr) ** 2 + w_under * _below(X[k][IV], vr) ** 2)
+            if k > 0 and keep_clear:
+                for a in cfg.pedestrian_points_m:
+                    px, py = X[k][IX] + a * ca.cos(X[k][IYAW]), X[k][IY] + a * ca.sin(X[k][IYAW])
+                    for j in range(slots):
+                        d = ca.sqrt((px - peds[2 * j, k]) ** 2 + (py - peds[2 * j + 1, k]) ** 2 + 1e-6)
+                        track += cfg.w_pedestrian * _below(d, cfg.pedestrian_clearance_m) ** 2
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
@@ -219,7 +239,7 @@ class MPCController:
                 # lateral acceleration of the demand held over interval k at the speed it starts with
                 held = X[k][IDCMD] + self.stage_dt[k] * U[k][0]
                 add(X[k][IV] ** 2 * ca.tan(held) / lim.wheelbase, -lim.max_lateral_accel, lim.max_lateral_accel)
-        params = ca.vertcat(z0, ca.vec(ref), wts, theta)
+        params = ca.vertcat(z0, ca.vec(ref), wts, theta, *([ca.vec(peds)] if keep_clear else []))
         nlp = {"x": w, "p": params, "f": cost, "g": ca.vertcat(*g)}
         self._nlp = nlp  # kept to build other solvers of the same problem (benchmarks)
         self._nw, self._ng = w.shape[0], nlp["g"].shape[0]
@@ -290,6 +310,40 @@ class MPCController:
         self._solve_cpu_ms = float("nan")
         self._cpu_ms = 0.0
         self._theta = steer_theta(self.params)
+        self._pedestrians: tuple | None = None  # (tracks (P, J, 2) m, their time stamps (J,) s)
+
+    def set_pedestrians(self, present: np.ndarray, prediction: np.ndarray, t: float, dt: float) -> None:
+        """The pedestrians to keep clear of (``w_pedestrian`` > 0): where they are at run time ``t`` s,
+        (P, 2) m, and their prediction (P, T, 2) m, step j at t + (j + 1) dt; between steps linear,
+        past the last held. Replaces the previous set; no effect with ``w_pedestrian`` = 0."""
+        present = np.asarray(present, dtype=float).reshape(-1, 2)
+        prediction = np.asarray(prediction, dtype=float)
+        if prediction.ndim != 3 or prediction.shape[0] != present.shape[0] or prediction.shape[2] != 2:
+            raise ValueError(f"set_pedestrians: prediction must be ({present.shape[0]}, T, 2) beside present "
+                             f"({present.shape[0]}, 2), got {prediction.shape}")
+        tracks = np.concatenate([present[:, None, :], prediction], axis=1)
+        times = t + dt * np.arange(tracks.shape[1])
+        self._pedestrians = (tracks, times)
+
+    def _pedestrian_window(self, t: float, window: np.ndarray) -> np.ndarray:
+        """(2 slots, N+1): the slots' pedestrians at the stage times, the nearest to the reference first;
+        unused slots far away."""
+        cfg, n = self.config, self.config.horizon
+        out = np.full((2 * cfg.pedestrian_slots, n + 1), 1e4)
+        if self._pedestrians is None or self._pedestrians[0].shape[0] == 0:
+            return out
+        tracks, times = self._pedestrians
+        tau = t + self.stage_times
+        valid = np.isfinite(tracks).all(axis=(1, 2))
+        tracks = tracks[valid]
+        if tracks.shape[0] == 0:
+            return out
+        xs = np.stack([np.interp(tau, times, tr[:, 0]) for tr in tracks])  # (P, N+1)
+        ys = np.stack([np.interp(tau, times, tr[:, 1]) for tr in tracks])
+        near = np.hypot(xs - window[0], ys - window[1]).min(axis=1)
+        for slot, i in enumerate(np.argsort(near)[: cfg.pedestrian_slots]):
+            out[2 * slot], out[2 * slot + 1] = xs[i], ys[i]
+        return out
 
     def _filter_state(self, ego: EgoState) -> np.ndarray:
         """The steering and acceleration filter states now, from the commands actually sent.
@@ -385,7 +439,8 @@ class MPCController:
             return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
         window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta])
+        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta]
+                           + ([self._pedestrian_window(ego.t, window).T.ravel()] if cfg.w_pedestrian > 0 else []))
         x0 = self._initial_guess(z0, window, ego.t)
         sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
         solver_status = str(stats.get("return_status", ""))
