@@ -103,6 +103,10 @@ class RunConfig:
     # it (planning.rideable: bounded curvature and curvature rate) instead of as the planner drew it
     rideable_overrides: tuple = ()  # (field, value) pairs set on planning.rideable.RideableConfig
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
+    keep_clear_weight: float = 3000.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
+    # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;
+    # 0: it only tracks (197 rides: SR-LSTM 173 -> 176, true future 174 -> 182 successes; 10000: 173 / 178)
+    keep_clear_slots: int = 3  # how many pedestrians, nearest the reference, that term counts (6: 176 / 181)
     solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
     # simulation waits for the solver, so a run does not depend on the machine's load (metrics report
     # solve_ms to show the deadline would hold); "cpu" = the solving thread's CPU time; "wall" = live

@@ -367,7 +367,8 @@ def _tracker_config(cfg: RunConfig):
     if cfg.controller == "mpc":
         from ecas_mj.control.mpc import MPCConfig
 
-        return MPCConfig(**{"timeout_clock": cfg.solver_clock, **overrides})
+        return MPCConfig(**{"timeout_clock": cfg.solver_clock, "w_pedestrian": cfg.keep_clear_weight,
+                            "pedestrian_slots": cfg.keep_clear_slots, **overrides})
     if overrides:
         from ecas_mj.control.pure_pursuit import PurePursuitConfig
         from ecas_mj.control.stanley import StanleyConfig
