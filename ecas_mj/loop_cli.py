@@ -41,7 +41,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-video", action="store_true", help="skip video.mp4 (the loop runs faster)")
     p.add_argument("--json", type=Path, default=None, help="also write the metrics here")
     p.add_argument("--data-dir", default=None, help="ETH/UCY directory for --scene (default: $ECAS_MJ_DATA)")
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
+                   help="set a field of RunConfig (a Python literal), a dotted name for a section's field, e.g. "
+                        "keep_clear_weight=0 rates.replan_dt=0.2 (README: Closed loop)")
     p.set_defaults(func=_run)
+
+
+def _with_set(cfg, items: list[str]):
+    """``cfg`` with the ``--set FIELD=VALUE`` items applied; a clear SystemExit on a bad one."""
+    import ast
+
+    from ecas_mj.config import with_overrides
+
+    values = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"ecas-mj run --set {item!r}: expected FIELD=VALUE, e.g. keep_clear_weight=0")
+        try:
+            values[name] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            raise SystemExit(f"ecas-mj run --set {item!r}: {text!r} is not a Python literal (a number, a string "
+                             "in quotes, a tuple ...)") from None
+    try:
+        return with_overrides(cfg, values)
+    except (ValueError, TypeError) as err:
+        raise SystemExit(f"ecas-mj run --set: {err}") from None
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -64,6 +89,8 @@ def _run(args: argparse.Namespace) -> int:
                     speed_mode=args.speed_mode,
                     seed=args.seed, perception=PerceptionConfig(noise_std=args.noise, miss_prob=args.miss),
                     video=VideoConfig(enabled=not args.no_video))
+    if args.run_set:
+        cfg = _with_set(cfg, args.run_set)
     out = args.out or Path("runs") / f"{spec.label().replace('@', '-')}-{args.predictor}-{args.planner}-{args.controller}"
     console = Console()
     start = time.perf_counter()

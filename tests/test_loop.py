@@ -178,3 +178,43 @@ def test_tracker_and_speed_plan_overrides_reach_their_configs():
     assert pp.lookahead_time == 1.0
     with pytest.raises(TypeError):
         _tracker_config(RunConfig(tracker_overrides=(("no_such_weight", 1.0),)))
+
+
+def test_run_cli_set_applies_fields_and_names_bad_ones():
+    """`ecas-mj run --set` takes RunConfig fields (dotted for a section's) as Python literals and
+    refuses an unknown field or a value that is not a literal with one clear line."""
+    from ecas_mj.loop_cli import _with_set
+
+    cfg = _with_set(RunConfig(), ["keep_clear_weight=0", "rates.replan_dt=0.2", "predictor='cv'"])
+    assert cfg.keep_clear_weight == 0 and cfg.rates.replan_dt == 0.2 and cfg.predictor == "cv"
+    with pytest.raises(SystemExit, match="no field 'nope'"):
+        _with_set(RunConfig(), ["nope=1"])
+    with pytest.raises(SystemExit, match="not a Python literal"):
+        _with_set(RunConfig(), ["predictor=cv"])
+    with pytest.raises(SystemExit, match="expected FIELD=VALUE"):
+        _with_set(RunConfig(), ["keep_clear_weight"])
+
+
+def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monkeypatch):
+    """With the keep-clear term on (the default) the MPC is built with it and is given the latest
+    perception and prediction at every re-plan; with it off the problem has no such terms."""
+    from ecas_mj.control.mpc import MPCController
+    from ecas_mj.loop import _tracker_config
+
+    calls = []
+    original = MPCController.set_pedestrians
+
+    def record(self, present, prediction, t, dt):
+        calls.append((t, np.asarray(present).shape, np.asarray(prediction).shape, dt, self.config.w_pedestrian))
+        original(self, present, prediction, t, dt)
+
+    monkeypatch.setattr(MPCController, "set_pedestrians", record)
+    run(small_config(tmp_path, [[[0.0, 8.0, 5.0], [6.0, 8.0, 5.5]]], time_limit=1.3))
+    assert [round(c[0], 6) for c in calls] == [0.0, 0.4, 0.8, 1.2]  # every re-plan
+    assert all(c[1] == (1, 2) and c[2] == (1, 12, 2) and c[3] == 0.4 and c[4] > 0 for c in calls)
+
+    on, off = _tracker_config(RunConfig()), _tracker_config(RunConfig(keep_clear_weight=0.0))
+    assert on.w_pedestrian == RunConfig().keep_clear_weight > 0 and on.pedestrian_slots == RunConfig().keep_clear_slots
+    assert off.w_pedestrian == 0.0
+    overridden = _tracker_config(RunConfig(tracker_overrides=(("w_pedestrian", 5.0),)))
+    assert overridden.w_pedestrian == 5.0  # an explicit tracker override wins
