@@ -103,9 +103,11 @@ class RunConfig:
     # it (planning.rideable: bounded curvature and curvature rate) instead of as the planner drew it
     rideable_overrides: tuple = ()  # (field, value) pairs set on planning.rideable.RideableConfig
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
-    keep_clear_weight: float = 3000.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
+    keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
     # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;
-    # 0: it only tracks (197 rides: SR-LSTM 173 -> 176, true future 174 -> 182 successes; 10000: 173 / 178)
+    # 0: it only tracks. Off: 3000 took the 197 tuning rides from 173 / 174 to 176 / 182 successes (SR-LSTM /
+    # true future) but the 99 held-out rides not at all (82 / 86 both ways), and cost a quarter of the
+    # real-time factor (slowest ride 0.9x -> 0.7x) with 2.5% of the solves past 40 ms (BENCHMARKS.md)
     keep_clear_slots: int = 3  # how many pedestrians, nearest the reference, that term counts (6: 176 / 181)
     solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
     # simulation waits for the solver, so a run does not depend on the machine's load (metrics report

@@ -196,8 +196,8 @@ def test_run_cli_set_applies_fields_and_names_bad_ones():
 
 
 def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monkeypatch):
-    """With the keep-clear term on (the default) the MPC is built with it and is given the latest
-    perception and prediction at every re-plan; with it off the problem has no such terms."""
+    """With the keep-clear term on the MPC is built with it and is given the latest perception and
+    prediction at every re-plan; with it off (the default) the problem has no such terms."""
     from ecas_mj.control.mpc import MPCController
     from ecas_mj.loop import _tracker_config
 
@@ -209,12 +209,12 @@ def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monk
         original(self, present, prediction, t, dt)
 
     monkeypatch.setattr(MPCController, "set_pedestrians", record)
-    run(small_config(tmp_path, [[[0.0, 8.0, 5.0], [6.0, 8.0, 5.5]]], time_limit=1.3))
+    run(small_config(tmp_path, [[[0.0, 8.0, 5.0], [6.0, 8.0, 5.5]]], time_limit=1.3, keep_clear_weight=3000.0))
     assert [round(c[0], 6) for c in calls] == [0.0, 0.4, 0.8, 1.2]  # every re-plan
     assert all(c[1] == (1, 2) and c[2] == (1, 12, 2) and c[3] == 0.4 and c[4] > 0 for c in calls)
 
-    on, off = _tracker_config(RunConfig()), _tracker_config(RunConfig(keep_clear_weight=0.0))
-    assert on.w_pedestrian == RunConfig().keep_clear_weight > 0 and on.pedestrian_slots == RunConfig().keep_clear_slots
+    on, off = _tracker_config(RunConfig(keep_clear_weight=3000.0)), _tracker_config(RunConfig())
+    assert on.w_pedestrian == 3000.0 and on.pedestrian_slots == RunConfig().keep_clear_slots
     assert off.w_pedestrian == 0.0
     overridden = _tracker_config(RunConfig(tracker_overrides=(("w_pedestrian", 5.0),)))
     assert overridden.w_pedestrian == 5.0  # an explicit tracker override wins
