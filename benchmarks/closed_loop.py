@@ -17,7 +17,7 @@ import json
 import time
 from pathlib import Path
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, with_overrides
+from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.replay_scenarios import benchmark_windows
 
@@ -163,19 +163,10 @@ def per_scene_table(metrics: list[dict], keys: list[str], configs: list[str]) ->
 
 
 def _overrides(parser, items: list[str]) -> tuple:
-    import ast
-
-    out = []
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep:
-            parser.error(f"override {item!r}: expected FIELD=VALUE")
-        try:
-            value = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            parser.error(f"override {item!r}: {text!r} is not a Python literal (a number, a tuple ...)")
-        out.append((name, value))
-    return tuple(out)
+    try:
+        return parse_assignments(items)
+    except ValueError as err:
+        parser.error(f"override {err}")
 
 
 if __name__ == "__main__":

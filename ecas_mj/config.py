@@ -165,6 +165,24 @@ def load_config(path: str | Path) -> RunConfig:
     return from_dict(values, str(path))
 
 
+def parse_assignments(items: list[str]) -> tuple[tuple[str, Any], ...]:
+    """``["FIELD=VALUE", ...]`` (VALUE a Python literal) -> ((field, value), ...); ValueError naming a bad item."""
+    import ast
+
+    out = []
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"{item!r}: expected FIELD=VALUE, e.g. keep_clear_weight=0")
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            raise ValueError(f"{item!r}: {text!r} is not a Python literal (a number, a string in quotes, "
+                             "a tuple ...)") from None
+        out.append((name, value))
+    return tuple(out)
+
+
 def with_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
     """A copy with dotted-path overrides, e.g. ``{"rates.control_dt": 0.1, "planner": "paper"}``."""
     values = to_dict(cfg)

@@ -49,24 +49,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _with_set(cfg, items: list[str]):
     """``cfg`` with the ``--set FIELD=VALUE`` items applied; a clear SystemExit on a bad one."""
-    import ast
+    from ecas_mj.config import parse_assignments, with_overrides
 
-    from ecas_mj.config import with_overrides
-
-    values = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or not name:
-            raise SystemExit(f"ecas-mj run --set {item!r}: expected FIELD=VALUE, e.g. keep_clear_weight=0")
-        try:
-            values[name] = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            raise SystemExit(f"ecas-mj run --set {item!r}: {text!r} is not a Python literal (a number, a string "
-                             "in quotes, a tuple ...)") from None
     try:
-        return with_overrides(cfg, values)
+        return with_overrides(cfg, dict(parse_assignments(items)))
     except (ValueError, TypeError) as err:
-        raise SystemExit(f"ecas-mj run --set: {err}") from None
+        raise SystemExit(f"ecas-mj run --set {err}") from None
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -310,7 +310,7 @@ class MPCController:
         self._solve_cpu_ms = float("nan")
         self._cpu_ms = 0.0
         self._theta = steer_theta(self.params)
-        self._pedestrians: tuple | None = None  # (tracks (P, J, 2) m, their time stamps (J,) s)
+        self._pedestrians: tuple | None = None  # (finite tracks (P, J, 2) m, time of step 0 s, step s)
 
     def set_pedestrians(self, present: np.ndarray, prediction: np.ndarray, t: float, dt: float) -> None:
         """The pedestrians to keep clear of (``w_pedestrian`` > 0): where they are at run time ``t`` s,
@@ -322,8 +322,7 @@ class MPCController:
             raise ValueError(f"set_pedestrians: prediction must be ({present.shape[0]}, T, 2) beside present "
                              f"({present.shape[0]}, 2), got {prediction.shape}")
         tracks = np.concatenate([present[:, None, :], prediction], axis=1)
-        times = t + dt * np.arange(tracks.shape[1])
-        self._pedestrians = (tracks, times)
+        self._pedestrians = (tracks[np.isfinite(tracks).all(axis=(1, 2))], float(t), float(dt))
 
     def _pedestrian_window(self, t: float, window: np.ndarray) -> np.ndarray:
         """(2 slots, N+1): the slots' pedestrians at the stage times, the nearest to the reference first;
@@ -332,17 +331,15 @@ class MPCController:
         out = np.full((2 * cfg.pedestrian_slots, n + 1), 1e4)
         if self._pedestrians is None or self._pedestrians[0].shape[0] == 0:
             return out
-        tracks, times = self._pedestrians
-        tau = t + self.stage_times
-        valid = np.isfinite(tracks).all(axis=(1, 2))
-        tracks = tracks[valid]
-        if tracks.shape[0] == 0:
-            return out
-        xs = np.stack([np.interp(tau, times, tr[:, 0]) for tr in tracks])  # (P, N+1)
-        ys = np.stack([np.interp(tau, times, tr[:, 1]) for tr in tracks])
-        near = np.hypot(xs - window[0], ys - window[1]).min(axis=1)
+        tracks, t0, dt = self._pedestrians
+        last = tracks.shape[1] - 1
+        u = np.clip((t + self.stage_times - t0) / dt, 0.0, last)  # fractional step at each stage, held at the ends
+        j0 = np.minimum(np.floor(u).astype(int), max(last - 1, 0))
+        f = (u - j0)[None, :, None]
+        at = tracks[:, j0] * (1.0 - f) + tracks[:, np.minimum(j0 + 1, last)] * f  # (P, N+1, 2)
+        near = np.hypot(at[..., 0] - window[0], at[..., 1] - window[1]).min(axis=1)
         for slot, i in enumerate(np.argsort(near)[: cfg.pedestrian_slots]):
-            out[2 * slot], out[2 * slot + 1] = xs[i], ys[i]
+            out[2 * slot], out[2 * slot + 1] = at[i, :, 0], at[i, :, 1]
         return out
 
     def _filter_state(self, ego: EgoState) -> np.ndarray:
