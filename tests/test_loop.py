@@ -154,6 +154,28 @@ def test_walk_in_ends_on_the_first_annotation():
     assert plain.n_slots == replay.n_slots and 9 not in dict(zip(*(v.tolist() for v in plain.observe(3.0))))
 
 
+def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
+    """A track that starts standing (the annotation began late) stands on its first point for the
+    walk-in time before it, instead of appearing out of nothing beside the scooter."""
+    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.sim.crowd import ReplayCrowd
+    from ecas_mj.sim.replay import PedestrianReplay
+
+    pos = np.full((30, 2, 2), np.nan)
+    pos[:, 0] = np.column_stack([np.full(30, 2.0), np.linspace(0.0, 2.9, 30)])  # walking all along
+    pos[10:, 1] = [8.0, 3.0]  # pedestrian 11 annotated from step 10 (4.0 s), standing
+    tracks = SceneTracks(name="synthetic", path=None, frame0=0, ped_ids=np.array([7, 11]), positions=pos)
+    replay = PedestrianReplay(tracks, 0.4, 0.0, 11.0)
+    crowd = ReplayCrowd(replay, lead=0.0, walk_in=2.0)
+    seen = lambda t: dict(zip(*(v.tolist() for v in crowd.observe(t))))  # noqa: E731
+    assert 11 not in seen(1.9)
+    for t in (2.0, 3.0, 3.99, 4.0, 6.0):
+        np.testing.assert_allclose(seen(t)[11], [8.0, 3.0], atol=1e-9)
+        assert list(crowd.observe(t)[0]).count(11) == 1
+    xy, yaw, visible = crowd.poses(3.0)
+    assert visible.sum() == 2 and np.isfinite(yaw).all()
+
+
 def test_goal_line_or_point():
     from ecas_mj.loop import _at_goal
     from ecas_mj.types import EgoState

@@ -103,9 +103,11 @@ class ReplayCrowd:
     ``walk_in`` > 0: a pedestrian whose track starts inside the window (they stepped into the
     camera's view, or the annotator started late) first walks in for ``walk_in`` s along the
     straight line of their first annotated velocity, ending exactly on their first annotation, in
-    extra mocap slots after the replay's; before that they are absent. A real sensor on the
-    scooter is not limited to the dataset camera's field of view, and a person does not appear
-    out of nothing a metre from the scooter. Pedestrians still vanish where their track ends.
+    extra mocap slots after the replay's; before that they are absent. One whose first velocity is
+    below ``min_walk_in_speed`` (standing: they were there all along, the annotation started late)
+    stands on their first annotation for those ``walk_in`` s instead. A real sensor on the scooter
+    is not limited to the dataset camera's field of view, and a person does not appear out of
+    nothing a metre from the scooter. Pedestrians still vanish where their track ends.
     """
 
     def __init__(self, replay: PedestrianReplay, lead: float = 0.0, walk_in: float = 0.0,
@@ -122,8 +124,9 @@ class ReplayCrowd:
                     if w < 0 or walk[k - 1, s] == w:
                         continue
                     v = replay.tan[k, s] / dt
+                    heading = math.atan2(v[1], v[0]) if np.hypot(*v) > 1e-9 else 0.0
                     if np.hypot(*v) < min_walk_in_speed:  # someone standing: they were there, not walking in
-                        continue
+                        v = np.zeros(2)
                     t_first = (replay.k0 + k) * dt - replay.t0
                     pid = int(replay.walk_ped_id[w])
                     begin = t_first - walk_in
@@ -135,7 +138,7 @@ class ReplayCrowd:
                             begin = max(begin, (replay.k0 + r) * dt - replay.t0 + 1e-6)
                             break
                     if begin < t_first:
-                        entries.append((begin, t_first, replay.pos[k, s].copy(), v, pid))
+                        entries.append((begin, t_first, replay.pos[k, s].copy(), v, pid, heading))
         entries.sort(key=lambda e: e[0])
         slots, self.n_walk_in_slots = pack_intervals([(begin, end) for begin, end, *_ in entries])
         # the entries as arrays, for one vectorised pose query
@@ -145,7 +148,7 @@ class ReplayCrowd:
         self._wi_v = np.array([e[3] for e in entries], dtype=float).reshape(-1, 2)
         self._wi_id = np.array([e[4] for e in entries], dtype=int)
         self._wi_slot = np.array(slots, dtype=int)
-        self._wi_yaw = np.arctan2(self._wi_v[:, 1], self._wi_v[:, 0]) if entries else np.zeros(0)
+        self._wi_yaw = np.array([e[5] for e in entries], dtype=float)
         self.n_slots = replay.n_slots + self.n_walk_in_slots
 
     def _walk_in_poses(self, tr: float):
