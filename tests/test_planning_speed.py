@@ -134,8 +134,9 @@ def test_choose_reference_takes_the_clear_detour():
     cfg = ReferenceConfig(speed_mode="timed", stop_at_goal=False)
     ref, plan, chosen = choose_reference([straight_path, detour], 3.0, standing, cfg, start_speed=3.0)
     assert chosen == 1 and not plan.forbidden
-    alone, _ = build_reference_plan(straight_path, 3.0, standing, cfg, start_speed=3.0)
-    assert alone.xy.shape == (49, 2)
+    alone, alone_plan = build_reference_plan(straight_path, 3.0, standing, cfg, start_speed=3.0)
+    assert alone_plan.v[-1] == 0.0  # it stops short of the pedestrian and waits
+    assert alone.xy.shape == (49 + 2, 2)  # evenly spaced, and the wait's two points
     with pytest.raises(ValueError, match="no candidate"):
         choose_reference([], 3.0, standing, cfg, 3.0)
 
@@ -154,3 +155,30 @@ def test_bad_config_is_refused():
         SpeedPlanConfig(accelerations_mps2=(-1.3, 0.0, 1.0))
     with pytest.raises(ValueError, match="speed_mode"):
         ReferenceConfig(speed_mode="fast")
+
+
+def test_a_short_stop_is_held_in_the_reference():
+    """From a crawl the plan stops within a few centimetres and waits; the reference must hold
+    that wait (speed 0, position held) instead of spreading it over its 0.25 m spacing, which a
+    tracker rides through at crawl speed."""
+    from ecas_mj.control.progress import horizon_arc_lengths, sample
+    from ecas_mj.planning.speed import WAIT_STEP_M
+
+    xy, s = straight()
+    # a pedestrian stands 2.2 m ahead on the path for 2.4 s, then walks off sideways at 1 m/s
+    side = np.maximum(STEPS - 2.4, 0.0)
+    pred = np.stack([np.column_stack([np.full(12, 2.2), side])])
+    cfg = ReferenceConfig(speed_mode="timed", stop_at_goal=False)
+    ref, plan = build_reference_plan(xy, 3.0, pred, cfg, start_speed=0.45)
+    assert plan.v[1] == 0.0 and plan.s[1] < 0.1  # at rest within one step, 6 cm on
+    rest = int(np.argmax(ref.speed == 0.0))
+    assert 0 < rest and ref.s[rest] == pytest.approx(plan.s[1], abs=1e-9)
+    assert ref.s[rest + 1] - ref.s[rest] == pytest.approx(WAIT_STEP_M)
+    assert ref.t[rest + 1] - ref.t[rest] > 2.0  # the wait, between the two points
+    # a tracker's horizon (by the plan's clock) holds at the stop and asks for no speed there
+    tau = np.full(30, 0.1)
+    s_k = horizon_arc_lengths(ref, 0.0, tau, t_now=0.0)
+    _, _, _, v_k = sample(ref, s_k)
+    waiting = (np.cumsum(np.r_[0.0, tau]) > 0.4) & (np.cumsum(np.r_[0.0, tau]) < 2.0)
+    assert (s_k[waiting] <= ref.s[rest] + WAIT_STEP_M + 1e-9).all()
+    assert (v_k[waiting] < 0.05).all()

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecas_mj.planning.base import SPEED_LIMIT, check_prediction
-from ecas_mj.planning.speed import SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path
+from ecas_mj.planning.speed import SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path, wait_points
 
 SPEED_MODES = ("proximity", "timed", "constant")
 
@@ -57,7 +57,7 @@ class Reference:
     makes one from a planned path, ``ecas_mj.control.paths`` makes test ones.
     """
 
-    xy: np.ndarray  # (M, 2) m, evenly spaced along the path
+    xy: np.ndarray  # (M, 2) m, along the path: evenly spaced (a timed plan adds two points at each wait)
     yaw: np.ndarray  # (M,) rad, heading of the path, counter-clockwise from +x, unwrapped
     speed: np.ndarray  # (M,) m/s, the speed to ride at each point, <= 20 km/h
     t: np.ndarray  # (M,) s, when to be at each point, t[0] = 0
@@ -286,6 +286,11 @@ def build_reference_plan(path: np.ndarray, speed: float, prediction: np.ndarray 
         v_start = v0 if math.isfinite(v0) else float(plan_cap[0])
         plan = plan_speed(xy, s, plan_cap, pred, v_start, v_top, cfg.speed_plan, bounds,
                           edge_until_s=path_length + 1.0)  # the run-out past the finish may leave the area
+        s_ref = wait_points(plan, s)  # the plan's waits as points of their own
+        if s_ref.size != s.size:
+            xy = np.column_stack([np.interp(s_ref, s, xy[:, 0]), np.interp(s_ref, s, xy[:, 1])])
+            yaw, curvature, plan_cap = (np.interp(s_ref, s, a) for a in (yaw, curvature, plan_cap))
+            s = s_ref
         v, t = profile_on_path(plan, s, plan_cap, cfg.accel_mps2, cfg.decel_mps2)
         v = np.minimum(v, cfg.max_speed_mps)
         return Reference(xy=xy, yaw=yaw, speed=v, t=t, s=s, curvature=curvature), plan

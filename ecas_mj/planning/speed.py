@@ -299,6 +299,32 @@ def _allowed(v, a, dt: float, v_top: float, cfg: SpeedPlanConfig):
     return (v + a * dt <= v_top + 1e-9) & ~((v < cfg.pushoff_speed_mps - 1e-9) & (a > cfg.pushoff_accel_mps2 + 1e-9))
 
 
+WAIT_STEP_M = 0.002  # m, a wait in a reference: a point where the plan comes to rest, and one this far on for its end
+
+
+def rest_positions(plan: SpeedPlan) -> np.ndarray:
+    """Arc lengths [m] where the roll-out comes to rest and waits (each run of stages at speed 0
+    after the start, or from the start if it starts at rest), in order."""
+    still = plan.v <= 1e-9
+    first = still & np.concatenate([[True], ~still[:-1]])
+    return plan.s[first]
+
+
+def wait_points(plan: SpeedPlan, s: np.ndarray) -> np.ndarray:
+    """The arc lengths ``s`` (M,) [m] with each of the plan's waits added as two points: where it
+    comes to rest, and ``WAIT_STEP_M`` beyond, for when it moves on. A reference sampled only at
+    even spacing cannot hold a stop shorter than one spacing: the wait is spread over the segment it
+    falls in, whose speed is interpolated between points where the plan moves, so a tracker rolls
+    through it (closed loop: waits ridden at 0.4 m/s for seconds)."""
+    rest = rest_positions(plan)
+    extra = np.concatenate([rest, rest + WAIT_STEP_M])
+    extra = extra[(extra > s[0]) & (extra < s[-1])]
+    if not extra.size:
+        return s
+    out = np.unique(np.concatenate([s, extra]))
+    return out[np.concatenate([[True], np.diff(out) > 1e-6])]
+
+
 def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: float, decel: float) -> tuple[np.ndarray, np.ndarray]:
     """Speeds and time stamps (M,) at the path's arc lengths ``s`` from a SpeedPlan.
 
