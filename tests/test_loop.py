@@ -155,8 +155,8 @@ def test_walk_in_ends_on_the_first_annotation():
 
 
 def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
-    """A track that starts standing (the annotation began late) stands on its first point for the
-    walk-in time before it, instead of appearing out of nothing beside the scooter."""
+    """A track that starts standing (the annotation began late) stands on its first point from the
+    start, instead of appearing out of nothing (beside the scooter, as likely as anywhere)."""
     from ecas_mj.prediction.data import SceneTracks
     from ecas_mj.sim.crowd import ReplayCrowd
     from ecas_mj.sim.replay import PedestrianReplay
@@ -168,8 +168,7 @@ def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
     replay = PedestrianReplay(tracks, 0.4, 0.0, 11.0)
     crowd = ReplayCrowd(replay, lead=0.0, walk_in=2.0)
     seen = lambda t: dict(zip(*(v.tolist() for v in crowd.observe(t))))  # noqa: E731
-    assert 11 not in seen(1.9)
-    for t in (2.0, 3.0, 3.99, 4.0, 6.0):
+    for t in (0.0, 1.9, 3.0, 3.99, 4.0, 6.0):
         np.testing.assert_allclose(seen(t)[11], [8.0, 3.0], atol=1e-9)
         assert list(crowd.observe(t)[0]).count(11) == 1
     xy, yaw, visible = crowd.poses(3.0)

@@ -105,7 +105,9 @@ class ReplayCrowd:
     straight line of their first annotated velocity, ending exactly on their first annotation, in
     extra mocap slots after the replay's; before that they are absent. One whose first velocity is
     below ``min_walk_in_speed`` (standing: they were there all along, the annotation started late)
-    stands on their first annotation for those ``walk_in`` s instead. A real sensor on the scooter
+    stands on their first annotation from the start instead (or from when the same pedestrian was
+    last seen, where the track has a gap): held only ``walk_in`` s, they would appear out of
+    nothing then, beside the scooter as likely as anywhere (biwi_hotel@627.6s). A real sensor on the scooter
     is not limited to the dataset camera's field of view, and a person does not appear out of
     nothing a metre from the scooter. Pedestrians still vanish where their track ends.
     """
@@ -125,13 +127,14 @@ class ReplayCrowd:
                         continue
                     v = replay.tan[k, s] / dt
                     heading = math.atan2(v[1], v[0]) if np.hypot(*v) > 1e-9 else 0.0
-                    if np.hypot(*v) < min_walk_in_speed:  # someone standing: they were there, not walking in
+                    standing = bool(np.hypot(*v) < min_walk_in_speed)  # they were there, not walking in
+                    if standing:
                         v = np.zeros(2)
                     t_first = (replay.k0 + k) * dt - replay.t0
                     pid = int(replay.walk_ped_id[w])
-                    begin = t_first - walk_in
-                    # the same pedestrian seen shortly before (a gap in the track): walk in only after that
-                    back = int(math.ceil(walk_in / dt))
+                    begin = -math.inf if standing else t_first - walk_in
+                    # the same pedestrian seen before (a gap in the track): in only after that
+                    back = k if standing else int(math.ceil(walk_in / dt))
                     for r in range(k - 1, max(k - back, 0) - 1, -1):
                         row = walk[r]
                         if any(x >= 0 and replay.walk_ped_id[x] == pid for x in row):
