@@ -140,10 +140,10 @@ def test_walk_in_ends_on_the_first_annotation():
     pos[10:, 1] = np.column_stack([5.0 + 0.4 * (k - 10), np.full(20, 1.0)])
     tracks = SceneTracks(name="synthetic", path=None, frame0=0, ped_ids=np.array([7, 9]), positions=pos)
     replay = PedestrianReplay(tracks, 0.4, 0.0, 11.0)
-    crowd = ReplayCrowd(replay, lead=0.0, walk_in=2.0)
+    crowd = ReplayCrowd(replay, lead=0.0, walk_in=2.0, walk_in_from_m=1.5)
     assert crowd.n_slots == replay.n_slots + 1
     seen = lambda t: dict(zip(*(v.tolist() for v in crowd.observe(t))))  # noqa: E731
-    assert 9 not in seen(1.9)  # absent before the walk-in (it starts at 4.0 - 2.0 s)
+    assert 9 not in seen(1.9)  # absent before the walk-in (it starts at 4.0 - max(2.0, 1.5 / 1) s)
     np.testing.assert_allclose(seen(2.0)[9], [3.0, 1.0], atol=1e-9)  # 2 m back along 1 m/s
     np.testing.assert_allclose(seen(3.5)[9], [4.5, 1.0], atol=1e-9)
     np.testing.assert_allclose(seen(4.0)[9], [5.0, 1.0], atol=1e-9)  # the annotation itself, once
@@ -152,6 +152,25 @@ def test_walk_in_ends_on_the_first_annotation():
     assert visible.sum() == 2 and np.isclose(yaw[visible][-1], 0.0)
     plain = ReplayCrowd(replay, lead=0.0)
     assert plain.n_slots == replay.n_slots and 9 not in dict(zip(*(v.tolist() for v in plain.observe(3.0))))
+    # by default they come from beyond the perception range (20 m at 1 m/s: 20 s), so are there from the start
+    far = ReplayCrowd(replay, lead=0.0, walk_in=2.0)
+    np.testing.assert_allclose(dict(zip(*(v.tolist() for v in far.observe(0.0))))[9], [1.0, 1.0], atol=1e-9)
+
+
+def test_a_pedestrian_back_from_a_gap_walks_from_where_they_were_last_seen():
+    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.sim.crowd import ReplayCrowd
+    from ecas_mj.sim.replay import PedestrianReplay
+
+    pos = np.full((30, 1, 2), np.nan)
+    pos[:5, 0] = [0.0, 0.0]  # seen standing at the origin until step 4 (1.6 s) ...
+    pos[15:, 0] = np.column_stack([4.0 + 0.4 * np.arange(15), np.zeros(15)])  # ... back at step 15 (6.0 s), 4 m on
+    tracks = SceneTracks(name="synthetic", path=None, frame0=0, ped_ids=np.array([5]), positions=pos)
+    crowd = ReplayCrowd(PedestrianReplay(tracks, 0.4, 0.0, 11.0), lead=0.0, walk_in=2.0)
+    seen = lambda t: dict(zip(*(v.tolist() for v in crowd.observe(t))))  # noqa: E731
+    for t in (1.0, 1.6, 2.6, 3.8, 5.0, 6.0):  # 4 m in the 4.4 s of the gap, at 0.91 m/s
+        assert len(crowd.observe(t)[0]) == 1
+        np.testing.assert_allclose(seen(t)[5], [4.0 * max(t - 1.6, 0.0) / 4.4, 0.0], atol=1e-6)
 
 
 def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():

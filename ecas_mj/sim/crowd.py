@@ -101,47 +101,53 @@ class ReplayCrowd:
     perception can have seen the pedestrians before the run starts).
 
     ``walk_in`` > 0: a pedestrian whose track starts inside the window (they stepped into the
-    camera's view, or the annotator started late) first walks in for ``walk_in`` s along the
-    straight line of their first annotated velocity, ending exactly on their first annotation, in
-    extra mocap slots after the replay's; before that they are absent. One whose first velocity is
-    below ``min_walk_in_speed`` (standing: they were there all along, the annotation started late)
-    stands on their first annotation from the start instead (or from when the same pedestrian was
-    last seen, where the track has a gap): held only ``walk_in`` s, they would appear out of
-    nothing then, beside the scooter as likely as anywhere (biwi_hotel@627.6s). A real sensor on the scooter
-    is not limited to the dataset camera's field of view, and a person does not appear out of
-    nothing a metre from the scooter. Pedestrians still vanish where their track ends.
+    camera's view, or the annotator started late) does not appear out of nothing: before their
+    first annotation they walk in along the straight line of their first annotated velocity,
+    ending exactly on it, in extra mocap slots after the replay's, for ``walk_in`` s or as long as
+    it takes to come from ``walk_in_from_m`` away (beyond the perception range), whichever is
+    longer; one slower than ``min_walk_in_speed`` (standing: they were there all along) stands
+    on their first annotation from the start. Where the same pedestrian was seen before (a gap in
+    the track, or a change of slot), they walk straight from where they were last seen instead. A
+    real sensor on the scooter is not limited to the dataset camera's field of view, and a person
+    who appears from nothing does so beside the scooter as likely as anywhere (biwi_hotel@627.6s:
+    0.86 m from it; biwi_hotel@132.1s: a slow walker 3 m ahead of it, who had walked in for 3 s
+    from a metre away). Pedestrians still vanish where their track ends.
     """
 
     def __init__(self, replay: PedestrianReplay, lead: float = 0.0, walk_in: float = 0.0,
-                 min_walk_in_speed: float = 0.2):
+                 min_walk_in_speed: float = 0.2, walk_in_from_m: float = 20.0):
         self.replay = replay
         self.lead = float(lead)
         self.walk_in = float(walk_in)
-        entries = []  # (begin, end) replay time [s], end position (2,) m, velocity (2,) m/s, pedestrian id
+        entries = []  # (begin, end) replay time [s], end position (2,) m, velocity (2,) m/s, pedestrian id, yaw
         if walk_in > 0:
             walk, dt = replay.walk, replay.dt
+            pid_of = np.where(walk >= 0, replay.walk_ped_id[np.maximum(walk, 0)], -1)  # (rows, slots)
             for s in range(replay.n_slots):
                 for k in range(1, walk.shape[0]):
                     w = walk[k, s]
                     if w < 0 or walk[k - 1, s] == w:
                         continue
-                    v = replay.tan[k, s] / dt
-                    heading = math.atan2(v[1], v[0]) if np.hypot(*v) > 1e-9 else 0.0
-                    standing = bool(np.hypot(*v) < min_walk_in_speed)  # they were there, not walking in
-                    if standing:
-                        v = np.zeros(2)
                     t_first = (replay.k0 + k) * dt - replay.t0
+                    p_first = replay.pos[k, s].copy()
                     pid = int(replay.walk_ped_id[w])
-                    begin = -math.inf if standing else t_first - walk_in
-                    # the same pedestrian seen before (a gap in the track): in only after that
-                    back = k if standing else int(math.ceil(walk_in / dt))
-                    for r in range(k - 1, max(k - back, 0) - 1, -1):
-                        row = walk[r]
-                        if any(x >= 0 and replay.walk_ped_id[x] == pid for x in row):
-                            begin = max(begin, (replay.k0 + r) * dt - replay.t0 + 1e-6)
-                            break
+                    seen = np.nonzero((pid_of[:k] == pid).any(axis=1))[0]
+                    if seen.size:  # seen before: straight on from the last sighting
+                        r = int(seen[-1])
+                        t_last = (replay.k0 + r) * dt - replay.t0
+                        p_last = replay.pos[r, int(np.nonzero(pid_of[r] == pid)[0][0])]
+                        begin = t_last + 1e-6
+                        v = (p_first - p_last) / max(t_first - t_last, 1e-9)
+                    else:
+                        v = replay.tan[k, s] / dt
+                        speed = float(np.hypot(*v))
+                        if speed < min_walk_in_speed:
+                            v, begin = np.zeros(2), -math.inf
+                        else:
+                            begin = t_first - max(walk_in, walk_in_from_m / speed)
+                    heading = math.atan2(v[1], v[0]) if np.hypot(*v) > 1e-9 else 0.0
                     if begin < t_first:
-                        entries.append((begin, t_first, replay.pos[k, s].copy(), v, pid, heading))
+                        entries.append((begin, t_first, p_first, v, pid, heading))
         entries.sort(key=lambda e: e[0])
         slots, self.n_walk_in_slots = pack_intervals([(begin, end) for begin, end, *_ in entries])
         # the entries as arrays, for one vectorised pose query
