@@ -23,8 +23,9 @@ class ScenarioSpec:
     start_speed: float | None = None  # m/s, the scooter rides in at this speed; None = the reference
     # speed (a rolling start, as a rider entering the scene); 0 = from rest, a foot on the ground
     data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
-    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in this long
-    # beforehand at their first velocity (sim.crowd.ReplayCrowd), instead of appearing out of nothing
+    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in at least this
+    # long beforehand at their first velocity, and from at least 20 m away (sim.crowd.ReplayCrowd: standing
+    # ones are there from the start), instead of appearing out of nothing; 0: they appear
 
     def label(self) -> str:
         if self.scene is not None:
