@@ -33,6 +33,8 @@ SCENE_AREAS = {
 REPLAY_SPEED = 3.0  # m/s, default reference speed through a replayed scene
 START_CLEARANCE = 1.0  # m, a start closer than this to a pedestrian's centre at t0 is refused
 LEAD = 2.8  # s of replay before the run starts, so that perception has a full history at t = 0
+MAX_TRIES = 2000  # draws per scene before benchmark_windows gives up on finding per_scene windows (students003,
+# with its standing pedestrians there from the start, needed 1000-1500 for 10 clear starts of seed 0)
 END_MARGIN = 2.0  # m, benchmark windows start and finish this far inside the area's ends (the scooter
 # is 1 m long past its rear axle, and rides in and out at speed)
 
@@ -190,7 +192,7 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
         along_x = (x1 - x0) >= (y1 - y0)
         found, tries = 0, 0
         taken: list[float] = []
-        while found < per_scene and tries < 400:
+        while found < per_scene and tries < MAX_TRIES:
             tries += 1
             t0 = float(np.round(rng.uniform(LEAD, total - 40.0), 1))
             if any(abs(t0 - other) < min_separation_s for other in taken):  # spread over the file

@@ -129,3 +129,29 @@ def test_poses_are_the_hermite_spline_between_annotations(data_dir):
         ref_yaw = replay.yaw[k] + f * dyaw
         err = (yaw - ref_yaw + np.pi) % (2 * np.pi) - np.pi
         np.testing.assert_allclose(err[vis], 0.0, atol=1e-9)
+
+
+def test_benchmark_windows_find_ten_per_scene_and_nobody_appears_beside_the_route(data_dir):
+    """Seed 0 gives 10 windows in every scene (students003, with its standing pedestrians there from
+    the start, needs many draws for clear starts), and in them nobody who comes into the perception
+    appears within 5 m of the straight route: they walk in from beyond it, or were there at the start."""
+    import collections
+
+    from ecas_mj.replay_scenarios import benchmark_windows, build_setup
+
+    windows = benchmark_windows(10, 0, data_dir=str(data_dir))
+    assert collections.Counter(w.scene for w in windows) == {s: 10 for s in
+                                                            ("biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students003")}
+    for spec in windows[::7]:
+        crowd = build_setup(spec).crowd
+        a, b = np.asarray(spec.start), np.asarray(spec.goal)
+        seen = set(crowd.observe(0.0)[0].tolist())
+        for t in np.arange(0.1, 15.0, 0.1):
+            ids, xy = crowd.observe(float(t))
+            for pid, p in zip(ids.tolist(), xy):
+                if pid in seen:
+                    continue
+                seen.add(pid)
+                u = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+                gap = float(np.hypot(*(p - (a + u * (b - a)))))
+                assert gap > 5.0, f"{spec.label()}: pedestrian {pid} appeared {gap:.2f} m from the route at t = {t:.1f} s"
