@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -182,3 +183,31 @@ def test_a_short_stop_is_held_in_the_reference():
     waiting = (np.cumsum(np.r_[0.0, tau]) > 0.4) & (np.cumsum(np.r_[0.0, tau]) < 2.0)
     assert (s_k[waiting] <= ref.s[rest] + WAIT_STEP_M + 1e-9).all()
     assert (v_k[waiting] < 0.05).all()
+
+
+def test_a_tracker_that_rolls_past_a_stop_point_still_waits():
+    """A vehicle that overshoots a wait's stop point (braking lags the plan) is, by its position,
+    past the wait: the reference's time stamp there is the wait's end. Its horizon must still hold
+    at the stop until the plan's clock has waited there, not ride on as if the wait were over."""
+    from ecas_mj.control.progress import horizon, horizon_arc_lengths
+    from ecas_mj.planning.speed import WAIT_STEP_M
+
+    xy, s = straight()
+    side = np.maximum(STEPS - 2.4, 0.0)
+    pred = np.stack([np.column_stack([np.full(12, 2.2), side])])
+    ref, plan = build_reference_plan(xy, 3.0, pred, ReferenceConfig(speed_mode="timed", stop_at_goal=False), start_speed=0.45)
+    ref = dataclasses.replace(ref, start_time=10.0)  # handed over at run time 10 s
+    rest = int(np.argmax(ref.speed == 0.0))
+    tau = np.full(20, 0.1)
+    past = ref.s[rest] + 0.3  # 30 cm past the stop point, 0.5 s into the plan (the wait lasts > 2 s)
+    s_k, v_k = horizon(ref, past, tau, t_now=10.5, hold_waits=True)
+    assert s_k[:10] == pytest.approx(np.full(10, past))  # held where it is (the window never runs backwards)
+    assert (v_k[:10] < 0.05).all()  # and asked for no speed while the plan waits
+    # once the plan's clock is past the wait, the window rides on from where the vehicle is
+    late = float(ref.t[rest + 1]) + 10.0 + 0.1
+    s_late = horizon_arc_lengths(ref, past, tau, t_now=late, hold_waits=True)
+    # without hold_waits (the default) the window rides on from where the vehicle is at once
+    s_on, v_on = horizon(ref, past, tau, t_now=10.5)
+    assert s_on[-1] > past + 0.1 and v_on[-1] > 0.1
+    assert s_late[-1] > past + 0.1
+    assert ref.s[rest + 1] - ref.s[rest] == pytest.approx(WAIT_STEP_M)

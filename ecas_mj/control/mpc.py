@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
-from ecas_mj.control.progress import horizon_arc_lengths, project, sample
+from ecas_mj.control.progress import horizon, project, sample
 from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IXI, IY, IYAW, NU, NX, VehicleParams,
                                            NTHETA, OperatingSchedule, discrete_model, settled_filters, stable_substeps, steer_output,
                                            steer_theta)
@@ -77,6 +77,12 @@ class MPCConfig:
     # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
     # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
+    hold_waits: bool = False  # a timed reference's waits hold the horizon even where the vehicle has rolled
+    # past the stop point (progress.horizon); off: the window rides on from where the vehicle is, the wait's
+    # end by its position. With these weights the MPC brakes 0.35-0.5 s behind a plan's stop and rolls
+    # 1.1-1.7 m past it (benchmarks/braking.py); held there, the true-future closed loop succeeded in 177
+    # of 200 rides against 183 (SR-LSTM 174 either way), and with the speed weights that stop within 0.4 m
+    # (w_speed 15, w_jerk 0.5) in 183 / 169, the paper's 4.5 m/s scenarios falling (BENCHMARKS.md)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
     smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting
@@ -387,8 +393,8 @@ class MPCController:
         else:
             proj = project(reference, ego.position(), s_hint=self._s)
         self._s = proj.s
-        s_k = horizon_arc_lengths(reference, proj.s, self.stage_dt, t_now=ego.t)
-        x, y, th, v = sample(reference, s_k)
+        s_k, v = horizon(reference, proj.s, self.stage_dt, t_now=ego.t, hold_waits=self.config.hold_waits)
+        x, y, th, _ = sample(reference, s_k)
         th = th + 2 * math.pi * round((yaw0 - th[0]) / (2 * math.pi))
         curvature = np.interp(s_k, reference.s, reference.curvature)  # 0 past the ends' straight continuation
         curvature[(s_k < reference.s[0]) | (s_k > reference.s[-1])] = 0.0
