@@ -167,7 +167,8 @@ def main(argv=None) -> int:
             m = ride(name, cfg, v, decel)
             m.update({"tracker": name, "variant": label})
             out.append(m)
-            print(f"| {name} ({label}) | {v:g} | {decel:g} | {m['brake_lag_s']:.2f} | {_signed(m['overshoot_m'])} | "
+            lag = f"{m['brake_lag_s']:.2f}" if math.isfinite(m["brake_lag_s"]) else "never below V/2"
+            print(f"| {name} ({label}) | {v:g} | {decel:g} | {lag} | {_signed(m['overshoot_m'])} | "
                   f"{m['rolled_after_plan_stop_m']:.2f} | {m['slowest_in_wait_mps']:.2f} | {m['restart_lag_s']:.2f} | {m['decel_reached_mps2']:.2f} | "
                   f"{m['jerk_rms']:.1f} | {int(m['fell'])} |", flush=True)
     if args.json:
