@@ -79,8 +79,8 @@ class MPCConfig:
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
     hold_waits: bool = False  # a timed reference's waits hold the horizon even where the vehicle has rolled
     # past the stop point (progress.horizon); off: the window rides on from where the vehicle is, the wait's
-    # end by its position. With these weights the MPC brakes 0.35-0.5 s behind a plan's stop and rolls
-    # 1.1-1.7 m past it (benchmarks/braking.py); held there, the true-future closed loop succeeded in 177
+    # end by its position. With these weights the MPC brakes 0.35-0.5 s behind a plan's stop and, held,
+    # comes to rest 1.1-1.7 m past it (benchmarks/braking.py; not held, it rides through); held there, the true-future closed loop succeeded in 177
     # of 200 rides against 183 (SR-LSTM 174 either way), and with the speed weights that stop within 0.4 m
     # (w_speed 15, w_jerk 0.5) in 183 / 169, the paper's 4.5 m/s scenarios falling (BENCHMARKS.md)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
