@@ -27,6 +27,7 @@ the default rows).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -41,7 +42,8 @@ import numpy as np  # noqa: E402
 from ecas_mj.control.base import load_tracker  # noqa: E402
 from ecas_mj.control.mpc import MPCConfig  # noqa: E402
 from ecas_mj.control.tracking import make_plant  # noqa: E402
-from ecas_mj.planning.reference import Reference  # noqa: E402
+from ecas_mj.planning.reference import Reference, time_stamps  # noqa: E402
+from ecas_mj.planning.speed import WAIT_STEP_M  # noqa: E402
 
 LEAD_S = 3.0  # s of riding at V before the braking starts
 WAIT_S = 2.0  # s at rest at the stop point
@@ -59,18 +61,18 @@ def stop_reference(v: float, decel: float, spacing: float = 0.05) -> tuple[Refer
     s_up = s_stop + v * v / (2 * RESTART_ACCEL)
     s_end = s_up + RUN_OUT_M
     s = np.arange(0.0, s_end + 1e-9, spacing)
-    s = np.unique(np.concatenate([s, [s_brake, s_stop, s_stop + 0.002, s_up]]))
+    s_go = s_stop + WAIT_STEP_M  # a wait as the speed plan's references hold one: two points at rest
+    s = np.unique(np.concatenate([s, [s_brake, s_stop, s_go, s_up]]))
     speed = np.where(s <= s_brake, v, 0.0)
     brake = (s > s_brake) & (s <= s_stop)
     speed[brake] = np.sqrt(np.maximum(v * v - 2 * decel * (s[brake] - s_brake), 0.0))
-    up = s > s_stop + 0.002
-    speed[up] = np.minimum(np.sqrt(np.maximum(2 * RESTART_ACCEL * (s[up] - s_stop - 0.002), 0.0)), v)
+    up = s > s_go
+    speed[up] = np.minimum(np.sqrt(np.maximum(2 * RESTART_ACCEL * (s[up] - s_go), 0.0)), v)
     speed[s >= s_up] = v
     # time stamps: constant acceleration between points, the wait between the two stop points
-    t = np.zeros(s.size)
-    for i in range(1, s.size):
-        ds, mean = s[i] - s[i - 1], 0.5 * (speed[i] + speed[i - 1])
-        t[i] = t[i - 1] + (WAIT_S if abs(s[i - 1] - s_stop) < 1e-9 else ds / max(mean, 1e-3))
+    dt = np.diff(time_stamps(s, speed))
+    dt[np.isclose(s[:-1], s_stop, rtol=0.0, atol=1e-9)] = WAIT_S
+    t = np.concatenate([[0.0], np.cumsum(dt)])
     xy = np.column_stack([s, np.zeros_like(s)])
     ref = Reference(xy=xy, yaw=np.zeros_like(s), speed=speed, t=t, s=s, curvature=np.zeros_like(s))
     events = {"t_brake": LEAD_S, "t_half_down": LEAD_S + 0.5 * v / decel, "t_stop": LEAD_S + v / decel,
@@ -86,7 +88,7 @@ def ride(tracker_name: str, config, v: float, decel: float) -> dict:
     tracker = load_tracker(tracker_name, None, config, control_dt=CONTROL_DT)
     tracker.reset()
     t0 = plant.ego_state().t
-    ref = Reference(xy=ref.xy, yaw=ref.yaw, speed=ref.speed, t=ref.t, s=ref.s, curvature=ref.curvature, start_time=t0)
+    ref = dataclasses.replace(ref, start_time=t0)  # followed by the clock, as in the closed loop
     per = int(round(CONTROL_DT / plant.physics_dt))
     rows, accels = [], []
     fell = False

@@ -206,8 +206,8 @@ def test_a_tracker_that_rolls_past_a_stop_point_still_waits():
     # once the plan's clock is past the wait, the window rides on from where the vehicle is
     late = float(ref.t[rest + 1]) + 10.0 + 0.1
     s_late = horizon_arc_lengths(ref, past, tau, t_now=late, hold_waits=True)
+    assert s_late[-1] > past + 0.1
     # without hold_waits (the default) the window rides on from where the vehicle is at once
     s_on, v_on = horizon(ref, past, tau, t_now=10.5)
     assert s_on[-1] > past + 0.1 and v_on[-1] > 0.1
-    assert s_late[-1] > past + 0.1
     assert ref.s[rest + 1] - ref.s[rest] == pytest.approx(WAIT_STEP_M)
