@@ -2,9 +2,10 @@
 
     python benchmarks/prediction_latency.py [--split zara1] [--repeats 200]
 
-Scenes of 10, 20 and 50 pedestrians, one torch thread; median and p95 per model, constant velocity
-in the same run for comparison. ``predict`` runs SR-LSTM on dense (N, N) pair tensors; the row
-"edge-list path" times the same model through ``predict_windows`` (the batched evaluation path).
+Scenes of 10, 20, 50 and 70 pedestrians (students003 has 50-70 at once), one torch thread; median and
+p95 per model, constant velocity in the same run for comparison. ``predict`` runs SR-LSTM on dense
+(N, N) pair tensors up to ``dense_max`` pedestrians and on the edge list above; the rows "dense path"
+and "edge-list path" time the same model through each path at every size.
 """
 
 from __future__ import annotations
@@ -40,11 +41,14 @@ def main() -> None:
           f"date {time.strftime('%Y-%m-%d')}\n")
     print("| model | pedestrians | median [ms] | p95 [ms] |")
     print("| --- | --- | --- | --- |")
-    scenes = {n: scene(n, rng) for n in (10, 20, 50)}
+    scenes = {n: scene(n, rng) for n in (10, 20, 50, 70)}
     for name in args.models:
         model = load_predictor(name, split=args.split)
         calls = {name: model.predict}
-        if name == "sr-lstm" and not args.no_edges:  # the batched edge-list path, for comparison
+        if name == "sr-lstm" and not args.no_edges:  # each path at every size, for comparison
+            dense = load_predictor(name, split=args.split)
+            dense.dense_max = 10**6
+            calls[f"{name} (dense path)"] = dense.predict
             calls[f"{name} (edge-list path)"] = lambda h, m=model: m.predict_windows(h, np.zeros(h.shape[0], dtype=np.int64))
         for label, call in calls.items():
             for n, hist in scenes.items():

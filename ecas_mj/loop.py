@@ -47,6 +47,8 @@ PLANNER_CANDIDATES = 4  # the planner's lowest-energy paths the speed plan choos
 LANE_OFFSETS_M = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the temporal planner's extra lane-shift candidates
 LANE_RAMP_MIN_M, LANE_RAMP_S = 4.0, 2.0  # m and s: their ramp is max(4 m, 2 s x speed) long
 LANE_MARGIN_M = 0.9  # m, they keep this far from the area's edges (a foot put down must not land on a kerb)
+HOLD_LEAD_S = 0.25  # s, a stop of the timed plan this far ahead is held (about the braking lag)
+HOLD_DECEL = 2.0  # m/s^2, the deceleration of a held stop
 
 
 # --- what a run leaves behind ---------------------------------------------------------------
@@ -216,6 +218,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     outcome = "time limit"
     visible = np.zeros(setup.crowd.n_slots, bool)
     previous_path = None  # the path the scooter follows (timed mode: a candidate of the next plan)
+    timed_plan = None  # (run time it was made, SpeedPlan): the latest timed plan, whose stops are held
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     video_cpu = 0.0
@@ -270,6 +273,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                                                                      start_speed=max(ego.speed, 0.0), bounds=setup.bounds)
                     path = candidates[chosen]
                     previous_path = path
+                    timed_plan = (t, speed_plan)
                     if cfg.follow_clock:
                         reference = dataclasses.replace(reference, start_time=t)  # followed by the clock
                 else:
@@ -287,6 +291,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             ego = world.ego_state()
             t_ctl = time.perf_counter()
             command = tracker.step(ego, reference)
+            if timed_plan is not None and cfg.hold_stops_below > 0:
+                command = _hold_stop(command, ego, timed_plan, t, cfg.hold_stops_below)
             timings["control_ms"].append((time.perf_counter() - t_ctl) * 1e3)
             status = getattr(tracker, "status", None)
             if status is not None and np.isfinite(status.solve_ms):
@@ -350,6 +356,18 @@ def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng:
     if p.noise_std > 0:
         xy = xy + rng.normal(0.0, p.noise_std, size=xy.shape)
     return ids, xy
+
+
+def _hold_stop(command: Command, ego: EgoState, timed_plan, t: float, below: float) -> Command:
+    """The tracker's command, or a stop where the timed plan is at rest ``HOLD_LEAD_S`` from now and
+    the scooter is slower than ``below`` m/s: brake at ``HOLD_DECEL`` to rest and hold there. A
+    tracker that lags the plan's stop, or rolls past the point where it was to stop, would otherwise
+    read the path's speed beyond the wait and ride on into what the plan waited for."""
+    made, plan = timed_plan
+    tau = t - made + HOLD_LEAD_S
+    if ego.speed >= below or tau > plan.t[-1] or float(np.interp(tau, plan.t, plan.v)) > 1e-6:
+        return command
+    return dataclasses.replace(command, accel=-HOLD_DECEL, speed=0.0)
 
 
 def _at_goal(ego: EgoState, goal: np.ndarray, axis: np.ndarray, cfg: RunConfig) -> bool:

@@ -258,3 +258,30 @@ def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monk
     assert off.w_pedestrian == 0.0
     overridden = _tracker_config(RunConfig(tracker_overrides=(("w_pedestrian", 5.0),)))
     assert overridden.w_pedestrian == 5.0  # an explicit tracker override wins
+
+
+def test_a_stop_of_the_timed_plan_is_held_below_the_hold_speed():
+    """The plan brakes to rest within 0.5 s and waits 1 s; a tracker asking to roll on is overruled
+    (brake to rest at 2 m/s^2, target speed 0) only while the plan, 0.25 s ahead, is at rest and the
+    scooter is slower than the hold speed; before the stop, after the wait and at speed it is not."""
+    from ecas_mj.loop import HOLD_DECEL, _hold_stop
+    from ecas_mj.planning.speed import SpeedPlan
+    from ecas_mj.types import Command, EgoState
+
+    t = np.arange(9) * 0.25
+    v = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.5])
+    plan = SpeedPlan(t=t, s=np.zeros(9), v=v, a=np.diff(v) / 0.25, min_clearance_m=2.0, forbidden=False, cost=0.0)
+    ask = Command(accel=0.4, steer=0.1)
+    made = 10.0
+
+    def held(at, speed):
+        out = _hold_stop(ask, EgoState(t=at, x=0.0, y=0.0, yaw=0.0, speed=speed), (made, plan), at, 1.5)
+        return out != ask
+
+    assert not held(made, 0.8)  # 0.25 s ahead the plan still rolls at 0.5 m/s
+    assert held(made + 0.25, 0.8) and held(made + 1.0, 0.2)  # at rest 0.25 s ahead: held
+    out = _hold_stop(ask, EgoState(t=made + 0.5, x=0.0, y=0.0, yaw=0.0, speed=0.6), (made, plan), made + 0.5, 1.5)
+    assert out.accel == -HOLD_DECEL and out.speed == 0.0 and out.steer == ask.steer  # the steering is the tracker's
+    assert not held(made + 1.25, 0.1)  # the plan moves off 0.25 s later: so does the scooter
+    assert not held(made + 0.5, 2.0)  # faster than the hold speed: the tracker brakes
+    assert not held(made + 2.5, 0.1)  # past the plan's horizon: the next plan decides

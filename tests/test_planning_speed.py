@@ -87,6 +87,25 @@ def test_puts_off_a_conflict_it_cannot_avoid():
     assert default.forbidden and default.v[:8].min() == 0.0
 
 
+def test_a_conflict_is_stood_in_rather_than_ridden_into_with_a_speed_weight():
+    """Rolling at 0.5-1 m/s with someone walking head-on at the scooter from 3-4 m: no plan on this
+    path keeps clear. Counting a forbidden stage alike at any speed, the cheapest plan speeds up (the
+    conflict is over sooner, and below walking pace a foot is down and widens the scooter); with the
+    speed weight the plan stops and lets them come, the contact the scooter can least be blamed for."""
+    xy, s = straight()
+    cap = np.full(s.size, 3.0)
+    for x0 in (3.0, 4.0):
+        pred = np.stack([np.column_stack([x0 - 1.3 * STEPS, np.zeros(12)])])
+        for v0 in (0.5, 1.0):
+            flat = plan_speed(xy, s, cap, pred, v0, 3.0, SpeedPlanConfig(forbidden_speed_weight=0.0))
+            weighed = plan_speed(xy, s, cap, pred, v0, 3.0, SpeedPlanConfig(forbidden_speed_weight=3.0))
+            assert flat.forbidden and weighed.forbidden
+            assert flat.v[4] >= 1.0  # on into them
+            assert weighed.v[2:8].max() == 0.0  # stopped within 0.5 s and stays
+    with pytest.raises(ValueError, match="forbidden_speed_weight"):
+        SpeedPlanConfig(forbidden_speed_weight=-1.0)
+
+
 def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
     """A pedestrian walking head-on 0.3 m or 0.8 m beside the path: every plan meets them closer than
     the forbidden 0.95 m. Counting only whether a stage is forbidden, the close pass costs a little more (for a few

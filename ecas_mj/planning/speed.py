@@ -16,9 +16,9 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
              + w_accel a_k^2                                          comfort
              + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
              + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
-        + C(t_k) D(d, d_hard + foot_clearance)  if d(s_k, t_k) < d_hard(t_k) + foot_clearance
+        + C(t_k) D(d, d_hard + foot_clearance) I(v_k)  if d(s_k, t_k) < d_hard(t_k) + foot_clearance
                                                     and v_k < foot_speed   (a foot down)
-        + C(t_k) D(d, d_hard)  if d(s_k, t_k) < d_hard(t_k)           (a forbidden state)
+        + C(t_k) D(d, d_hard) I(v_k)  if d(s_k, t_k) < d_hard(t_k)    (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
         + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard + t_r v_k]   (the kerbs)
 
@@ -29,7 +29,8 @@ clearance_growth_mps t (the prediction is less certain further ahead), and v_cap
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
 C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead,
 which the prediction is less sure of and a later re-plan can still avoid), D(d, h) = 1 + w_depth
-(1 - d / h) how deep inside (``forbidden_depth_weight``; 1 with it 0), t_r = ``edge_reaction_s``,
+(1 - d / h) how deep inside (``forbidden_depth_weight``; 1 with it 0), I(v) = 1 + w_impact v how
+fast it is ridden into (``forbidden_speed_weight``; 1 with it 0), t_r = ``edge_reaction_s``,
 and e(s) the distance
 from the wheels (``edge_points_m``) to the drivable area's edges, a property of the path alone: a
 candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value
@@ -86,6 +87,10 @@ class SpeedPlanConfig:
     forbidden_depth_weight: float = 3.0  # a forbidden stage costs (1 + this x (d_hard - d) / d_hard) times
     # C(t): where no plan keeps clear, the one that keeps further off wins (0: how deep does not count;
     # 197 closed-loop rides: 0 -> 3 took SR-LSTM 173 -> 173, oracle 170 -> 174 successes, falls 20/19 -> 20/14)
+    forbidden_speed_weight: float = 0.0  # per m/s: a forbidden stage costs (1 + this x v) times more at speed v
+    # (where no plan keeps clear, ride into the conflict slowly or stand: the time spent inside is shorter
+    # at speed, which without this favours riding through a pedestrian fast). Measured on 200 tuning rides
+    # (SR-LSTM 174 successes at 0): 1 -> 172, 3 -> 171 (more contacts while standing, more falls)
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
@@ -104,6 +109,8 @@ class SpeedPlanConfig:
         for a in self.accelerations_mps2:
             if abs(a / unit - round(a / unit)) > 1e-9:
                 raise ValueError(f"SpeedPlanConfig: acceleration {a} m/s^2 is not a multiple of dv/dt = {unit} m/s^2")
+        if not self.forbidden_speed_weight >= 0:
+            raise ValueError(f"SpeedPlanConfig.forbidden_speed_weight must be >= 0, got {self.forbidden_speed_weight}")
         if not (0 <= self.hard_clearance_m < self.soft_clearance_m):
             raise ValueError("SpeedPlanConfig: 0 <= hard_clearance_m < soft_clearance_m required")
 
@@ -220,17 +227,18 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     foot_down = grid_v[None, :] < cfg.foot_speed_mps  # (1, V)
 
     forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
+    impact = 1.0 + cfg.forbidden_speed_weight * grid_v  # (V,): a conflict ridden into is worse than one stood in
 
     def state_cost(k: int) -> np.ndarray:
         """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
         short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
         inside = (clear[k] < d_hard[k]) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_hard[k], 0.0, 1.0))
-        c = dt * cfg.w_clear * short ** 2 + forbid[k] * inside
+        c = dt * cfg.w_clear * short ** 2
         # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
         d_foot = d_hard[k] + cfg.foot_clearance_m
         foot = ((clear[k] < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_foot, 0.0, 1.0)))[:, None] \
             * foot_down
-        return static_cost + c[:, None] + forbid[k] * foot
+        return static_cost + c[:, None] + forbid[k] * (inside[:, None] + foot) * impact[None, :]
 
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
