@@ -285,7 +285,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             log.append({"t": t, "ids": ids.tolist(), "history": history, "prediction": prediction,
                         "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes),
                         "speed_plan_clearance_m": None if speed_plan is None else speed_plan.min_clearance_m,
-                        "speed_plan_forbidden": None if speed_plan is None else speed_plan.forbidden})
+                        "speed_plan_forbidden": None if speed_plan is None else speed_plan.forbidden,
+                        "speed_plan": speed_plan})
             overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
         if k % every_ctrl == 0:
             ego = world.ego_state()
