@@ -103,10 +103,11 @@ class RunConfig:
     rideable: bool = True  # timed plans: judge and follow every candidate path as the scooter would ride
     # it (planning.rideable: bounded curvature and curvature rate) instead of as the planner drew it
     rideable_overrides: tuple = ()  # (field, value) pairs set on planning.rideable.RideableConfig
-    hold_stops_below: float = 0.0  # m/s; > 0: where the timed plan is at rest (0.25 s ahead) and the scooter
-    # is slower than this, brake to rest and hold, whatever the tracker asks (0: the tracker alone). The MPC
-    # creeps on at 0.1-0.7 m/s through a plan's wait; 1.5 held it, but 200 tuning rides gave SR-LSTM 174 -> 174
-    # (4 won, 4 lost), true future 183 -> 181 (BENCHMARKS "Closed loop", 2026-12-17 late)
+    hold_stops_below: float = 0.0  # m/s; > 0: where the timed plan keeps clear and is at rest 0.25 s ahead and
+    # the scooter is slower than this, brake to rest and hold, whatever the tracker asks (0: the tracker alone).
+    # The MPC creeps on at 0.1-0.7 m/s through a plan's wait. 1.5 on 200 tuning rides: SR-LSTM 174 -> 173 (1 won,
+    # 2 lost), true future 183 -> 185 (3 won, 1 lost); holding forbidden plans' stops too: 174 / 181
+    # (BENCHMARKS "Closed loop", 2026-12-17 late evening)
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
     # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;

@@ -360,12 +360,14 @@ def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng:
 
 
 def _hold_stop(command: Command, ego: EgoState, timed_plan, t: float, below: float) -> Command:
-    """The tracker's command, or a stop where the timed plan is at rest ``HOLD_LEAD_S`` from now and
-    the scooter is slower than ``below`` m/s: brake at ``HOLD_DECEL`` to rest and hold there. A
+    """The tracker's command, or a stop where the timed plan keeps clear, is at rest ``HOLD_LEAD_S``
+    from now and the scooter is slower than ``below`` m/s: brake at ``HOLD_DECEL`` to rest and hold. A
     tracker that lags the plan's stop, or rolls past the point where it was to stop, would otherwise
     read the path's speed beyond the wait and ride on into what the plan waited for."""
     made, plan = timed_plan
     tau = t - made + HOLD_LEAD_S
+    if plan.forbidden:  # no plan kept clear: its stop is the least bad guess, not a wait to hold
+        return command
     if ego.speed >= below or tau > plan.t[-1] or float(np.interp(tau, plan.t, plan.v)) > 1e-6:
         return command
     return dataclasses.replace(command, accel=-HOLD_DECEL, speed=0.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -263,7 +264,8 @@ def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monk
 def test_a_stop_of_the_timed_plan_is_held_below_the_hold_speed():
     """The plan brakes to rest within 0.5 s and waits 1 s; a tracker asking to roll on is overruled
     (brake to rest at 2 m/s^2, target speed 0) only while the plan, 0.25 s ahead, is at rest and the
-    scooter is slower than the hold speed; before the stop, after the wait and at speed it is not."""
+    scooter is slower than the hold speed; before the stop, after the wait, at speed, and where the
+    plan is forbidden (no candidate kept clear) it is not."""
     from ecas_mj.loop import HOLD_DECEL, _hold_stop
     from ecas_mj.planning.speed import SpeedPlan
     from ecas_mj.types import Command, EgoState
@@ -285,3 +287,5 @@ def test_a_stop_of_the_timed_plan_is_held_below_the_hold_speed():
     assert not held(made + 1.25, 0.1)  # the plan moves off 0.25 s later: so does the scooter
     assert not held(made + 0.5, 2.0)  # faster than the hold speed: the tracker brakes
     assert not held(made + 2.5, 0.1)  # past the plan's horizon: the next plan decides
+    trapped = dataclasses.replace(plan, forbidden=True)  # no plan kept clear: its stop is not held
+    assert _hold_stop(ask, EgoState(t=made + 0.5, x=0.0, y=0.0, yaw=0.0, speed=0.6), (made, trapped), made + 0.5, 1.5) == ask
