@@ -123,10 +123,11 @@ class StatesRefinement(nn.Module):
         """The same pass for one scene of N pedestrians on dense (N, N) pair tensors (inference).
 
         rel_pre: (N, N, 64 + 32) rel_features of p_i - p_j (row i, column j); mask: (N, N) bool,
-        j is a neighbour of i. Identical maths to ``forward``; no gathers or scatters."""
+        j is a neighbour of i. Identical maths to ``forward``; no gathers or scatters. Without autograd
+        (inference) ``rel_pre`` is overwritten: pass a tensor of this call's own."""
         hi, hj = torch.nn.functional.linear(h, torch.cat([self.pair_i.weight, self.pair_j.weight])).chunk(2, dim=-1)
         off = ~mask
-        if not torch.is_grad_enabled():  # inference: the (N, N, 96) work in place (memory bound, ~20% faster)
+        if not torch.is_grad_enabled():  # inference: the (N, N, 96) work in place (memory bound; 25% faster)
             pre = rel_pre.add_(hi[:, None]).add_(hj[None])  # (N, N, 64 + 32); rel_pre is this call's own
             g = pre[..., : self.hid].sigmoid_()  # motion gate g_ij
             e = torch.matmul(pre[..., self.hid :].relu_(), self.att_out.weight[0])  # e_ij = w_a · ReLU(...)
@@ -356,7 +357,8 @@ class SRLSTMPredictor:
         self.name = name
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
         self.dense_max = 150  # predict(): dense (N, N) pair tensors up to this many pedestrians, the
-        # edge list above (measured: dense faster for 10-20, slower for 50; benchmarks/prediction_latency.py)
+        # edge list above, which bounds the memory (measured: dense faster at every size up to 70, on real
+        # students003 crowds too, where 60-70% of pairs are neighbours; benchmarks/prediction_latency.py)
         # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
         # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
         torch.set_num_threads(1)
