@@ -108,6 +108,10 @@ class RunConfig:
     # The MPC creeps on at 0.1-0.7 m/s through a plan's wait. 1.5 on 200 tuning rides: SR-LSTM 174 -> 173 (1 won,
     # 2 lost), true future 183 -> 185 (3 won, 1 lost); holding forbidden plans' stops too: 174 / 181
     # (BENCHMARKS "Closed loop", 2026-12-17 late evening)
+    cv_hypothesis: bool = False  # plan against constant velocity as well as the predictor: every pedestrian
+    # twice, the planner and the speed plan keep clear of both (the MPC's keep-clear term sees the predictor's
+    # only). 200 tuning rides: SR-LSTM 174 -> 178 successes (6 won, 2 lost); held-out seeds 8-9: 94 -> 92 (0 won,
+    # 2 lost); the speed plan and the planner cost 1.5-2x (BENCHMARKS "Closed loop", late evening)
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
     # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;

@@ -101,7 +101,8 @@ class RunResult:
     setup: Setup
     records: dict  # name -> np.ndarray, per control step
     contacts: list  # per contact event: {"t", "pedestrian", "speed", "moving", "kind"}
-    perception: list  # per perception step: {"t", "ids", "history", "prediction", "path", ...}
+    perception: list  # per perception step: {"t", "ids", "history", "prediction", "path", ...} ("prediction":
+    # N rows for the N ids, 2N with ``cv_hypothesis``: the predictor's, then constant velocity's)
     timings: dict  # stage -> list of ms
     outcome: str  # "goal", "fallen", "time limit", "left area"
     sim_time: float  # s
@@ -243,6 +244,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
             if hasattr(tracker, "set_pedestrians"):  # a tracker that keeps clear itself between re-plans
                 tracker.set_pedestrians(obs, prediction, t, rates.perception_dt)
+            if cfg.cv_hypothesis and len(ids) and predictor is not None and predictor.name != "cv":
+                # a second hypothesis per pedestrian: the planner and the speed plan keep clear of both
+                from ecas_mj.prediction.constant_velocity import ConstantVelocity
+
+                prediction = np.concatenate([prediction, ConstantVelocity().predict(history)])
             plan_start = _plan_start(ego, setup)
             result = planner(plan_start, goal, prediction, setup.bounds, None, None, rng, speed=setup.speed)
             timings["plan_ms"].append(result.plan_time_ms)

@@ -289,3 +289,21 @@ def test_a_stop_of_the_timed_plan_is_held_below_the_hold_speed():
     assert not held(made + 2.5, 0.1)  # past the plan's horizon: the next plan decides
     trapped = dataclasses.replace(plan, forbidden=True)  # no plan kept clear: its stop is not held
     assert _hold_stop(ask, EgoState(t=made + 0.5, x=0.0, y=0.0, yaw=0.0, speed=0.6), (made, trapped), made + 0.5, 1.5) == ask
+
+
+def test_a_constant_velocity_hypothesis_is_planned_against_beside_the_predictor(tmp_path):
+    """With ``cv_hypothesis`` every perceived pedestrian is predicted twice, SR-LSTM's rows first and
+    then constant velocity's from the same history, and the run still completes consistently."""
+    from ecas_mj.prediction.constant_velocity import ConstantVelocity
+
+    peds = [[[0.0, 9.0, 3.3], [6.0, 1.0, 3.3]], [[0.0, 8.0, 5.5], [6.0, 8.0, 0.5]]]
+    result = run(small_config(tmp_path, peds, predictor="sr-lstm", cv_hypothesis=True, time_limit=6.0))
+    logged = [e for e in result.perception if len(e["ids"])]
+    assert logged
+    for entry in logged:
+        n = len(entry["ids"])
+        assert entry["prediction"].shape == (2 * n, 12, 2)
+        np.testing.assert_allclose(entry["prediction"][n:], ConstantVelocity().predict(entry["history"]))
+    assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
+    plain = run(small_config(tmp_path, peds, predictor="sr-lstm", time_limit=6.0))
+    assert all(e["prediction"].shape[0] == len(e["ids"]) for e in plain.perception)
