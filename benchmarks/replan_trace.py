@@ -15,11 +15,10 @@ turns forbidden from one re-plan to the next, shows here.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 
-from ecas_mj.config import RunConfig, VideoConfig, parse_assignments
+from ecas_mj.config import RunConfig, VideoConfig, parse_assignments, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.replay_scenarios import benchmark_windows
 
@@ -33,7 +32,7 @@ def main() -> None:
     parser.add_argument("--from", dest="t_from", type=float, default=0.0, help="s, first re-plan printed")
     parser.add_argument("--to", dest="t_to", type=float, default=None, help="s, last re-plan printed (default: the end)")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
-                        help="set a field of RunConfig, e.g. hold_stops_below=1.5")
+                        help="set a field of RunConfig, e.g. hold_stops_below=1.5 or rates.replan_dt=0.2")
     parser.add_argument("--data-dir", default=None)
     args = parser.parse_args()
 
@@ -48,11 +47,10 @@ def main() -> None:
     if spec is None:
         parser.error(f"no window {args.window!r} among the windows of seeds {args.window_seeds} "
                      f"({args.per_scene} per scene); names look like crowds_zara02@274.7s")
-    try:
-        run_set = dict(parse_assignments(args.run_set))
-        cfg = dataclasses.replace(RunConfig(scenario=spec, predictor=args.predictor, video=VideoConfig(enabled=False)),
-                                  **run_set)
-    except (ValueError, TypeError) as err:
+    try:  # a field of RunConfig, or of one of its sections (rates.replan_dt=0.2)
+        cfg = with_overrides(RunConfig(scenario=spec, predictor=args.predictor, video=VideoConfig(enabled=False)),
+                             dict(parse_assignments(args.run_set)))
+    except ValueError as err:
         parser.error(f"--set: {err}")
     result = run(cfg)
     rec, m = result.records, result.metrics

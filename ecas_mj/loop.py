@@ -167,6 +167,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     low = LowLevelController()
     tracker = load_tracker(cfg.controller, config=_tracker_config(cfg), control_dt=rates.control_dt)
     predictor = make_predictor(cfg, setup)
+    second_hypothesis = None  # cv_hypothesis: constant velocity beside a predictor that is not constant velocity
+    if cfg.cv_hypothesis and predictor is not None and predictor.name != "cv":
+        from ecas_mj.prediction.constant_velocity import ConstantVelocity
+
+        second_hypothesis = ConstantVelocity()
     planner = make_planner(cfg.planner, _planner_config(cfg))
     distance = BodyDistance(world)
     kerb_events: list = []
@@ -244,11 +249,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
             if hasattr(tracker, "set_pedestrians"):  # a tracker that keeps clear itself between re-plans
                 tracker.set_pedestrians(obs, prediction, t, rates.perception_dt)
-            if cfg.cv_hypothesis and len(ids) and predictor is not None and predictor.name != "cv":
+            if second_hypothesis is not None and len(ids):
                 # a second hypothesis per pedestrian: the planner and the speed plan keep clear of both
-                from ecas_mj.prediction.constant_velocity import ConstantVelocity
-
-                prediction = np.concatenate([prediction, ConstantVelocity().predict(history)])
+                prediction = np.concatenate([prediction, second_hypothesis.predict(history)])
             plan_start = _plan_start(ego, setup)
             result = planner(plan_start, goal, prediction, setup.bounds, None, None, rng, speed=setup.speed)
             timings["plan_ms"].append(result.plan_time_ms)
