@@ -112,6 +112,8 @@ class RunConfig:
     # twice, the planner and the speed plan keep clear of both (the MPC's keep-clear term sees the predictor's
     # only). 200 tuning rides: SR-LSTM 174 -> 178 successes (6 won, 2 lost); held-out seeds 8-9: 94 -> 92 (0 won,
     # 2 lost); the speed plan and the planner cost 1.5-2x (BENCHMARKS "Closed loop", late evening)
+    spacetime_candidate: bool = False  # timed plans: one more candidate path from a joint search over where and
+    # when (planning.spacetime: dynamic programming over (s, l, v) in time in the corridor to the finish line)
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
     # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;

@@ -259,6 +259,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             if result.reached_goal and np.hypot(*(path[-1] - goal)) > 1e-6:
                 path = np.vstack([path, goal])
             speed_plan = None
+            chosen_kind = "planner"
             if len(path) >= 2:
                 t_ref = time.perf_counter()
                 if cfg.speed_mode == "timed":
@@ -267,12 +268,23 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                     # (choose_reference drops the ones that repeat another)
                     candidates = [path] + [_to_line(c, goal, axis) if cfg.goal_mode == "line" else _to_goal(c, goal)
                                            for c in result.info.get("candidates", [path])[:PLANNER_CANDIDATES]]
+                    kinds = ["planner"] * len(candidates)  # what each candidate is, for the log
                     if previous_path is not None:
                         candidates.append(_remaining(previous_path, plan_start))
+                        kinds.append("previous")
+                    if cfg.spacetime_candidate and cfg.goal_mode == "line":  # where and when searched at once
+                        from ecas_mj.planning.spacetime import plan_spacetime  # (numba: compiled on first use)
+
+                        joint = plan_spacetime(plan_start, (goal, axis), prediction, max(ego.speed, 0.0), setup.speed,
+                                               setup.bounds, speed_plan_cfg)
+                        candidates.append(joint.path)
+                        kinds.append("spacetime")
                     if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through
                         ramp = max(LANE_RAMP_MIN_M, LANE_RAMP_S * ego.speed)
-                        candidates += lane_shift_paths(plan_start, start, goal, LANE_OFFSETS_M, ramp, setup.bounds,
-                                                       margin_m=LANE_MARGIN_M)
+                        lanes = lane_shift_paths(plan_start, start, goal, LANE_OFFSETS_M, ramp, setup.bounds,
+                                                 margin_m=LANE_MARGIN_M)
+                        candidates += lanes
+                        kinds += ["lane"] * len(lanes)
                     if cfg.rideable:  # as the scooter would ride them, from its pose and present turn
                         candidates = rideable_paths(candidates, plan_start, ego.yaw, _present_curvature(ego),
                                                     rideable_cfg, speed=max(ego.speed, 0.0))
@@ -281,6 +293,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                     reference, speed_plan, chosen = choose_reference(candidates, setup.speed, prediction, ref_cfg,
                                                                      start_speed=max(ego.speed, 0.0), bounds=setup.bounds)
                     path = candidates[chosen]
+                    chosen_kind = kinds[chosen]
                     previous_path = path
                     timed_plan = (t, speed_plan)
                     if cfg.follow_clock:
@@ -295,7 +308,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         "path": path, "reached_goal": bool(result.reached_goal), "escapes": int(result.escapes),
                         "speed_plan_clearance_m": None if speed_plan is None else speed_plan.min_clearance_m,
                         "speed_plan_forbidden": None if speed_plan is None else speed_plan.forbidden,
-                        "speed_plan": speed_plan})
+                        "speed_plan": speed_plan, "candidate": chosen_kind})
             overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
         if k % every_ctrl == 0:
             ego = world.ego_state()
