@@ -45,10 +45,12 @@ step (V interpolated in s and v). Re-planned every perception step, only its sta
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ecas_mj.planning.base import SPEED_LIMIT
 
@@ -156,10 +158,29 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
     near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
     if not near.any():
         return np.full((times.size, grid_s.size), np.inf)
-    p = peds[near].transpose(1, 0, 2).reshape(-1, 2)  # (K+1 n, 2)
-    d2 = (p[:, None, 0] - foot[None, :, 0]) ** 2 + (p[:, None, 1] - foot[None, :, 1]) ** 2  # (K+1 n, S F)
-    d2 = d2.reshape(times.size, int(near.sum()), grid_s.size, -1).min(axis=(1, 3))
-    return np.sqrt(d2)
+    out = np.empty((times.size, grid_s.size))
+    _nearest(np.ascontiguousarray(peds[near]), foot.reshape(grid_s.size, -1, 2), out)
+    return out
+
+
+@njit(cache=True)
+def _nearest(peds: np.ndarray, foot: np.ndarray, out: np.ndarray) -> None:
+    """out[k, i] = the smallest distance between pedestrian n at stage k (peds (n, K+1, 2)) and
+    footprint point f of grid node i (foot (S, F, 2))."""
+    n, k1, _ = peds.shape
+    S, F, _ = foot.shape
+    for k in range(k1):
+        for i in range(S):
+            best = np.inf
+            for f in range(F):
+                fx, fy = foot[i, f, 0], foot[i, f, 1]
+                for j in range(n):
+                    dx = peds[j, k, 0] - fx
+                    dy = peds[j, k, 1] - fy
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+            out[k, i] = math.sqrt(best)
 
 
 def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np.ndarray | None,
@@ -229,17 +250,45 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
     impact = 1.0 + cfg.forbidden_speed_weight * grid_v  # (V,): a conflict ridden into is worse than one stood in
 
-    def state_cost(k: int) -> np.ndarray:
-        """(S, V): the stage cost of being at (s, v) at stage k, without the input's."""
-        short = np.maximum(cfg.soft_clearance_m - clear[k], 0.0)
-        inside = (clear[k] < d_hard[k]) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_hard[k], 0.0, 1.0))
-        c = dt * cfg.w_clear * short ** 2
-        # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
-        d_foot = d_hard[k] + cfg.foot_clearance_m
-        foot = ((clear[k] < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear[k] / d_foot, 0.0, 1.0)))[:, None] \
-            * foot_down
-        return static_cost + c[:, None] + forbid[k] * (inside[:, None] + foot) * impact[None, :]
+    # the stage costs of every (k, s, v), without the input's (K+1, S, V)
+    short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
+    dh = d_hard[:, None]
+    inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
+    # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
+    d_foot = dh + cfg.foot_clearance_m
+    foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
+        * foot_down[None]
+    stage = (static_cost[None] + (dt * cfg.w_clear * short ** 2)[:, :, None]
+             + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :])
 
+    flat0, w, input_cost = _transitions(cfg, S, V)
+    accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
+    value = np.empty((K + 1, S * V))
+    _bellman(np.ascontiguousarray(stage.reshape(K + 1, S * V)), flat0, w, input_cost, V, value)
+    value = value.reshape(K + 1, S, V)
+
+    ss_arr, vs_arr, a_arr = _rollout(value, float(v0), accel, dt, cfg.ds_m, cfg.dv_mps, cfg.w_accel, float(grid_v[-1]),
+                                     cfg.pushoff_speed_mps, cfg.pushoff_accel_mps2)
+    ts = np.arange(K + 1) * dt
+    at = np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)  # the roll-out's grid nodes
+    d_roll = clear[np.arange(at.size), at]
+    e_roll = edge[at]
+    too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
+    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
+    total = float(_interp2(value[0], 0.0, float(v0) / cfg.dv_mps))
+    return SpeedPlan(t=ts, s=ss_arr, v=vs_arr, a=a_arr,
+                     min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,
+                     forbidden=forbidden, cost=total)
+
+
+@functools.lru_cache(maxsize=64)
+def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where every (s, v, a) of an S x V grid lands, laid out (A, S V): the flat index of V_{k+1} at
+    or below it in s, the weight of the node above, and the input's cost (the same at every stage
+    and for every path of the same grid size, so built once: read-only)."""
+    dt = cfg.dt_s
+    grid_s = np.arange(S) * cfg.ds_m
+    grid_v = np.arange(V) * cfg.dv_mps
     unit = cfg.dv_mps / dt
     steps = [int(round(a / unit)) for a in cfg.accelerations_mps2]
     accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
@@ -248,60 +297,76 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     nxt_v = np.stack([np.clip(vi + st, 0, V - 1) for st in steps], axis=1)  # (V, A)
     over = ~_allowed(grid_v[:, None], accel[None, :], dt, grid_v[-1], cfg)  # (V, A)
     travel = 0.5 * (grid_v[:, None] + grid_v[nxt_v]) * dt  # (V, A) m
-
-    # where every (s, v, a) lands: the same at every stage, so the gather indices are built once
     f = np.minimum((grid_s[:, None, None] + travel[None]) / cfg.ds_m, S - 1 - 1e-9)  # (S, V, A) fractional s index
     i0 = f.astype(np.intp)
     w = f - i0
-    # laid out (A, S V): the minimum over the inputs is then a reduction over the first axis
     flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).transpose(2, 0, 1).reshape(accel.size, -1))
-    flat1 = flat0 + V  # into V_{k+1} flattened (S V)
     w = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(accel.size, -1))
     input_cost = np.ascontiguousarray(np.broadcast_to(
         dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None], (S, V, accel.size)
     ).transpose(2, 0, 1).reshape(accel.size, -1))
-    value = np.empty((K + 1, S, V))
-    value[K] = state_cost(K)
-    for k in range(K - 1, -1, -1):
-        nxt = value[k + 1].ravel()
-        lo = nxt[flat0]
-        q = lo + w * (nxt[flat1] - lo) + input_cost  # (A, S V)
-        value[k] = state_cost(k) + np.minimum.reduce(q, axis=0).reshape(S, V)
+    for a in (flat0, w, input_cost):
+        a.setflags(write=False)
+    return flat0, w, input_cost
 
-    def interp_value(k: int, s_q: float, v_q: float) -> float:
-        fs = min(max(s_q / cfg.ds_m, 0.0), S - 1 - 1e-9)
-        fv = min(max(v_q / cfg.dv_mps, 0.0), V - 1 - 1e-9)
-        i, j = int(fs), int(fv)
-        ws, wv = fs - i, fv - j
-        g = value[k]
-        return float((1 - ws) * ((1 - wv) * g[i, j] + wv * g[i, j + 1]) + ws * ((1 - wv) * g[i + 1, j] + wv * g[i + 1, j + 1]))
 
-    ts, ss, vs, aa = [0.0], [0.0], [float(v0)], []
+@njit(cache=True)
+def _bellman(stage: np.ndarray, flat0: np.ndarray, w: np.ndarray, input_cost: np.ndarray, V: int,
+             value: np.ndarray) -> None:
+    """V_K = stage[K]; V_k = stage[k] + min over the inputs a of (V_{k+1} linear in s between the nodes
+    flat0[a] and flat0[a] + V of V_{k+1} flattened (S V), weight w[a], + input_cost[a]), k = K-1 .. 0.
+    The arithmetic of the numpy expression ``lo + w (hi - lo) + cost`` and its minimum, node by node."""
+    K1, n = stage.shape
+    A = flat0.shape[0]
+    value[K1 - 1] = stage[K1 - 1]
+    for k in range(K1 - 2, -1, -1):
+        nxt = value[k + 1]
+        out = value[k]
+        st = stage[k]
+        for e in range(n):
+            best = np.inf
+            for a in range(A):
+                f = flat0[a, e]
+                lo = nxt[f]
+                q = lo + w[a, e] * (nxt[f + V] - lo) + input_cost[a, e]
+                if q < best:
+                    best = q
+            out[e] = st[e] + best
+
+
+@njit(cache=True)
+def _interp2(g: np.ndarray, fs: float, fv: float) -> float:
+    """g (S, V) bilinear at fractional indices, each clamped to the grid."""
+    S, V = g.shape
+    fs = min(max(fs, 0.0), S - 1 - 1e-9)
+    fv = min(max(fv, 0.0), V - 1 - 1e-9)
+    i, j = int(fs), int(fv)
+    ws, wv = fs - i, fv - j
+    return (1 - ws) * ((1 - wv) * g[i, j] + wv * g[i, j + 1]) + ws * ((1 - wv) * g[i + 1, j] + wv * g[i + 1, j + 1])
+
+
+@njit(cache=True)
+def _rollout(value: np.ndarray, v0: float, accel: np.ndarray, dt: float, ds: float, dv: float, w_accel: float,
+             v_top: float, pushoff_v: float, pushoff_a: float):
+    """The forward roll-out from (s = 0, v0) choosing at every stage the allowed input of least
+    input cost + V_{k+1} (bilinear): s, v (K+1,) and a (K,)."""
+    K = value.shape[0] - 1
+    ss, vs, aa = np.zeros(K + 1), np.zeros(K + 1), np.zeros(K)
+    vs[0] = v0
     for k in range(K):
-        best = None
+        found = False
+        best, ba, bs, bv = 0.0, 0.0, 0.0, 0.0
         for a in accel:
-            if not _allowed(vs[-1], a, dt, grid_v[-1], cfg):
+            if not (vs[k] + a * dt <= v_top + 1e-9) or (vs[k] < pushoff_v - 1e-9 and a > pushoff_a + 1e-9):
                 continue
-            v1 = max(vs[-1] + a * dt, 0.0)
-            s1 = ss[-1] + 0.5 * (vs[-1] + v1) * dt
-            q = dt * cfg.w_accel * a * a + interp_value(k + 1, s1, v1)
-            if best is None or q < best[0]:
-                best = (q, a, s1, v1)
-        _, a, s1, v1 = best
-        aa.append(float(a))
-        ss.append(s1)
-        vs.append(v1)
-        ts.append((k + 1) * dt)
-    ss_arr, vs_arr = np.array(ss), np.array(vs)
-    at = np.clip(np.rint(ss_arr / cfg.ds_m).astype(np.intp), 0, S - 1)  # the roll-out's grid nodes
-    d_roll = clear[np.arange(at.size), at]
-    e_roll = edge[at]
-    too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
-    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
-    total = float(interp_value(0, 0.0, float(v0)))
-    return SpeedPlan(t=np.array(ts), s=ss_arr, v=vs_arr, a=np.array(aa),
-                     min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,
-                     forbidden=forbidden, cost=total)
+            v1 = max(vs[k] + a * dt, 0.0)
+            s1 = ss[k] + 0.5 * (vs[k] + v1) * dt
+            q = dt * w_accel * a * a + _interp2(value[k + 1], s1 / ds, v1 / dv)
+            if not found or q < best:
+                found = True
+                best, ba, bs, bv = q, a, s1, v1
+        aa[k], ss[k + 1], vs[k + 1] = ba, bs, bv
+    return ss, vs, aa
 
 
 def _allowed(v, a, dt: float, v_top: float, cfg: SpeedPlanConfig):
