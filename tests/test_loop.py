@@ -307,3 +307,15 @@ def test_a_constant_velocity_hypothesis_is_planned_against_beside_the_predictor(
     assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
     plain = run(small_config(tmp_path, peds, predictor="sr-lstm", time_limit=6.0))
     assert all(e["prediction"].shape[0] == len(e["ids"]) for e in plain.perception)
+
+
+def test_the_space_time_candidate_is_offered_and_logged(tmp_path):
+    """With ``spacetime_candidate`` the joint (s, l, v) search adds a candidate; every re-plan logs the
+    kind of candidate it took, and without the option none is the joint search's."""
+    peds = [[[0.0, 9.0, 3.3], [6.0, 1.0, 3.3]], [[0.0, 8.0, 5.5], [6.0, 8.0, 0.5]]]
+    kinds = {"planner", "previous", "lane", "spacetime"}
+    result = run(small_config(tmp_path, peds, spacetime_candidate=True, time_limit=6.0))
+    assert result.perception and all(e["candidate"] in kinds for e in result.perception)
+    assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
+    plain = run(small_config(tmp_path, peds, time_limit=6.0))
+    assert all(e["candidate"] in kinds - {"spacetime"} for e in plain.perception)

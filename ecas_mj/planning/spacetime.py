@@ -18,7 +18,7 @@ its progress. The stage cost is the speed plan's (``SpeedPlanConfig``, the same 
 still owed along the axis to the finish line, keep-clear below the soft clearance, forbidden below
 the hard clearance d_hard(t) (+ the foot below walking pace), time-decayed and deepened as there,
 the kerbs, crawling; plus ``w_heading`` theta^2 per second (ride straight unless it pays) on the
-input. The footprint points lie along the axis (the heading is not a state). V is computed
+input. Past the finish line nothing costs (the ride is over there). The footprint points lie along the axis (the heading is not a state). V is computed
 backwards over the whole lattice (bilinear in s and l: the offsets of an input are the same from
 every node, so the weights are constants per (v, input)); the roll-out from (0, 0, v0) chooses the
 best input at every stage (trilinear in v as well), and its points, continued straight along the
@@ -246,6 +246,7 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     foot_down = grid_v < sp.foot_speed_mps  # (V,)
     stage = ((fixed[None] + short)[:, None] + crawl[None, :, None, None]
              + forbid[:, None, None, None] * (inside[:, None] + foot[:, None] * foot_down[None, :, None, None]))  # (K+1, V, S, J)
+    stage[:, :, grid_s >= ahead, :] = 0.0  # past the finish line the ride is over: nothing there costs
 
     # the inputs: every (acceleration, heading) from every speed index
     accel = np.asarray(cfg.accelerations_mps2, dtype=np.float64)
@@ -272,7 +273,8 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     i = np.clip(np.rint(s_r / ds).astype(np.intp), 0, S - 1)
     j = np.clip(np.rint((l_r - l_lo) / dl).astype(np.intp), 0, J - 1)
     k = np.arange(K + 1)
-    forbidden = bool((clear[k, i, j] < d_hard).any() or (edge[i, j] < sp.edge_hard_m).any())
+    riding = s_r < ahead  # stages before the finish line
+    forbidden = bool(((clear[k, i, j] < d_hard) & riding).any() or ((edge[i, j] < sp.edge_hard_m) & riding).any())
     cost = float(_interp3(value[0], 0.0, float(half), v0 / dv))
 
     # the candidate: the roll-out's points as far as the finish line (repeats dropped), then straight on to it
