@@ -43,7 +43,8 @@ def true_future(setup, horizon_s: float) -> np.ndarray:
     return np.stack(rows, axis=1)
 
 
-def feasibility(spec, contact_m: float, foot_m: float = 0.0) -> dict:
+def feasibility(spec, contact_m: float, foot_m: float = 0.0, headings_deg=(-30.0, -15.0, 0.0, 15.0, 30.0),
+                max_curvature: float = 0.0) -> dict:
     setup = build_setup(spec)
     start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
     length = float(np.hypot(*(goal - start)))
@@ -54,7 +55,8 @@ def feasibility(spec, contact_m: float, foot_m: float = 0.0) -> dict:
     reach = float(min(max(np.abs(corners @ across).max(), 1.0), 8.0))
     sp = SpeedPlanConfig(hard_clearance_m=contact_m, clearance_growth_mps=0.0, foot_clearance_m=foot_m, soft_clearance_m=contact_m + 0.01,
                          w_clear=0.0, w_crawl=0.0, forbidden_decay_s=1e9, forbidden_depth_weight=0.0, prediction_dt_s=DT)
-    cfg = SpaceTimeConfig(horizon_s=time_limit, dl_m=0.2, lateral_reach_m=reach, w_heading=0.0)
+    cfg = SpaceTimeConfig(horizon_s=time_limit, dl_m=0.2, lateral_reach_m=reach, w_heading=0.0, headings_deg=tuple(headings_deg),
+                          max_curvature=max_curvature)
     t0 = time.perf_counter()
     plan = plan_spacetime(start, (goal, axis), true_future(setup, time_limit), setup.speed, setup.speed, setup.bounds, sp, cfg)
     reached = bool(plan.s[-1] >= length - 1e-6)
@@ -70,6 +72,11 @@ def main() -> None:
     parser.add_argument("--contact-m", type=float, default=0.5,
                         help="m, forbidden footprint point - pedestrian centre distance (0.27 m body radius + "
                              "the rider's and handlebar's half-width)")
+    parser.add_argument("--headings", nargs="+", type=float, default=[-30.0, -15.0, 0.0, 15.0, 30.0],
+                        help="deg, the lattice's headings off the axis (fewer, smaller: a less agile scooter)")
+    parser.add_argument("--max-curvature", type=float, default=0.0,
+                        help="1/m; > 0: the heading is a state that turns at most this per metre (the scooter's "
+                             "0.38 = a 2.6 m radius), one heading step a stage; --headings then evenly spaced")
     parser.add_argument("--foot-m", type=float, default=0.0, help="m added below walking pace (a foot down)")
     parser.add_argument("--json", type=Path, default=None, help="a closed-loop benchmark's --json output")
     parser.add_argument("--out", type=Path, default=None)
@@ -84,7 +91,7 @@ def main() -> None:
     t0 = time.perf_counter()
     rows = []
     for i, w in enumerate(windows):
-        rows.append(feasibility(w, args.contact_m, args.foot_m))
+        rows.append(feasibility(w, args.contact_m, args.foot_m, args.headings, args.max_curvature))
         if (i + 1) % 20 == 0:
             print(f"  {i + 1}/{len(windows)} windows, {time.perf_counter() - t0:.0f} s", flush=True)
     feasible = {r["scenario"] for r in rows if r["feasible"]}

@@ -114,6 +114,9 @@ class RunConfig:
     # 2 lost); the speed plan and the planner cost 1.5-2x (BENCHMARKS "Closed loop", late evening)
     spacetime_candidate: bool = False  # timed plans: one more candidate path from a joint search over where and
     # when (planning.spacetime: dynamic programming over (s, l, v) in time in the corridor to the finish line)
+    spacetime_horizon_s: float = 6.0  # s, how far ahead that search plans
+    oracle_horizon_s: float = 4.8  # s, how far ahead the true future goes with predictor "oracle" (the
+    # prediction's 12 steps by default; longer: a clairvoyant upper bound for the planners' horizons)
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
     keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
     # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;
@@ -137,6 +140,11 @@ class RunConfig:
     time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
     moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (collision records)
     intrusion_distance: float = 0.5  # m, body-to-body distance that counts as an intrusion
+
+    def __post_init__(self) -> None:
+        for name in ("spacetime_horizon_s", "oracle_horizon_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RunConfig.{name} must be positive (seconds), got {getattr(self, name)}")
 
 
 def to_dict(cfg: Any) -> dict:

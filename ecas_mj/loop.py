@@ -243,7 +243,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
             if len(ids) == 0:
                 prediction = np.zeros((0, PRED_LEN, 2))
             elif predictor is None:  # oracle: the true future of what is perceived now
-                prediction = future_positions(setup.crowd, ids, t, PRED_LEN, rates.perception_dt)
+                steps = max(PRED_LEN, int(round(cfg.oracle_horizon_s / rates.perception_dt)))
+                prediction = future_positions(setup.crowd, ids, t, steps, rates.perception_dt)
             else:
                 prediction = predictor.predict(history)
             timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
@@ -273,10 +274,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         candidates.append(_remaining(previous_path, plan_start))
                         kinds.append("previous")
                     if cfg.spacetime_candidate and cfg.goal_mode == "line":  # where and when searched at once
-                        from ecas_mj.planning.spacetime import plan_spacetime  # (numba: compiled on first use)
+                        from ecas_mj.planning.spacetime import SpaceTimeConfig, plan_spacetime  # (numba: compiled on first use)
 
                         joint = plan_spacetime(plan_start, (goal, axis), prediction, max(ego.speed, 0.0), setup.speed,
-                                               setup.bounds, speed_plan_cfg)
+                                               setup.bounds, speed_plan_cfg,
+                                               SpaceTimeConfig(horizon_s=cfg.spacetime_horizon_s))
                         candidates.append(joint.path)
                         kinds.append("spacetime")
                     if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through

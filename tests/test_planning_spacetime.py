@@ -88,3 +88,22 @@ def test_bad_input_is_refused():
         SpaceTimeConfig(accelerations_mps2=(0.3,))
     with pytest.raises(ValueError, match="headings_deg"):
         SpaceTimeConfig(headings_deg=(95.0,))
+
+
+def test_a_turn_limited_scooter_turns_gradually_and_slows_for_it():
+    headings = tuple(np.arange(-30.0, 30.1, 7.5))
+    limited = SpaceTimeConfig(headings_deg=headings, max_curvature=0.38)
+    prediction = standing(6.0, 0.0)
+    plan = plan_spacetime(START, (GOAL, AXIS), prediction, 3.0, 3.0, BOUNDS, None, limited)
+    assert not plan.forbidden and clearance(plan, prediction) > SpeedPlanConfig().hard_clearance_m
+    step = np.hypot(np.diff(plan.s), np.diff(plan.l))
+    heading = np.arctan2(np.diff(plan.l), np.diff(plan.s))
+    moving = step > 0.05
+    # one lattice heading step (7.5 deg) at most from stage to stage, and no tighter than 1 / 0.38 m on average
+    turn = np.abs(np.diff(heading[moving]))
+    assert turn.max() <= math.radians(7.5) * 2 + 1e-6
+    assert np.all(turn <= 0.38 * step[moving][1:] + math.radians(7.5))
+    free = plan_spacetime(START, (GOAL, AXIS), prediction, 3.0, 3.0, BOUNDS)
+    assert np.abs(np.diff(np.arctan2(np.diff(free.l), np.diff(free.s)))).max() > math.radians(7.5)  # the free one jumps
+    with pytest.raises(ValueError, match="evenly"):
+        SpaceTimeConfig(headings_deg=(-30.0, 0.0, 10.0), max_curvature=0.38)

@@ -51,6 +51,9 @@ class SpaceTimeConfig:
     headings_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)  # deg from the axis, left positive
     accelerations_mps2: tuple[float, ...] = (-2.5, -1.25, 0.0, 0.625, 1.25)  # m/s^2
     w_heading: float = 2.0  # per rad^2 per s of heading off the axis
+    max_curvature: float = 0.0  # 1/m; > 0: the heading is a state (on headings_deg, which must then be evenly
+    # spaced) that changes by at most one step a stage and by at most this per metre ridden (a scooter that
+    # turns on a radius of 1 / this at the tightest; 0: any heading from any other, the loop's candidate)
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "horizon_s", "ds_m", "dl_m", "dv_mps", "lateral_reach_m"):
@@ -62,6 +65,13 @@ class SpaceTimeConfig:
                 raise ValueError(f"SpaceTimeConfig: acceleration {a} m/s^2 is not a multiple of dv/dt = {unit} m/s^2")
         if not self.headings_deg or any(abs(h) >= 90 for h in self.headings_deg):
             raise ValueError(f"SpaceTimeConfig.headings_deg must be non-empty, each within (-90, 90), got {self.headings_deg}")
+        if self.max_curvature < 0:
+            raise ValueError(f"SpaceTimeConfig.max_curvature must be >= 0, got {self.max_curvature}")
+        if self.max_curvature > 0:
+            steps = np.diff(np.asarray(self.headings_deg, dtype=np.float64))
+            if steps.size == 0 or not np.allclose(steps, steps[0]) or steps[0] <= 0:
+                raise ValueError("SpaceTimeConfig: with max_curvature > 0, headings_deg must be increasing and evenly "
+                                 f"spaced, got {self.headings_deg}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,10 +196,83 @@ def _rollout(value: np.ndarray, j_start: float, v0: float, dt: float, ds: float,
     return ss, ll, vv
 
 
+@njit(cache=True)
+def _bellman_heading(stage: np.ndarray, nxt_h: np.ndarray, nxt_v: np.ndarray, di: np.ndarray, dj: np.ndarray,
+                     icost: np.ndarray, value: np.ndarray) -> None:
+    """:func:`_bellman` with the heading as a state: value (K+1, H, V, S, J); per (h, v) and input u
+    (H, V, U) the next heading and speed indices, the node offsets and the input cost (inf: not
+    allowed); the stage cost (K+1, V, S, J) does not depend on the heading."""
+    K1, H, V, S, J = value.shape
+    U = nxt_v.shape[2]
+    for h in range(H):
+        value[K1 - 1, h] = stage[K1 - 1]
+    best = np.empty((S, J))
+    for k in range(K1 - 2, -1, -1):
+        for h in range(H):
+            for m in range(V):
+                best[:, :] = np.inf
+                for u in range(U):
+                    c = icost[h, m, u]
+                    if not np.isfinite(c):
+                        continue
+                    nv = value[k + 1, nxt_h[h, m, u], nxt_v[h, m, u]]
+                    oi = int(math.floor(di[h, m, u]))
+                    wi = di[h, m, u] - oi
+                    oj = int(math.floor(dj[h, m, u]))
+                    wj = dj[h, m, u] - oj
+                    step_j = 1 if wj > 1e-12 else 0
+                    j_lo = max(0, -oj)
+                    j_hi = min(J - 1, J - 1 - oj - step_j)
+                    w00, w01 = (1.0 - wi) * (1.0 - wj), (1.0 - wi) * wj
+                    w10, w11 = wi * (1.0 - wj), wi * wj
+                    for i in range(S):
+                        r0 = nv[min(i + oi, S - 1)]
+                        r1 = nv[min(i + oi + 1, S - 1)]
+                        b = best[i]
+                        for j in range(j_lo, j_hi + 1):
+                            j0 = j + oj
+                            j1 = j0 + step_j
+                            b[j] = min(b[j], w00 * r0[j0] + w01 * r0[j1] + w10 * r1[j0] + w11 * r1[j1] + c)
+                value[k, h, m] = stage[k, m] + best
+
+
+@njit(cache=True)
+def _rollout_heading(value: np.ndarray, h0: int, j_start: float, v0: float, dt: float, ds: float, dl: float, dv: float,
+                     accel: np.ndarray, head: np.ndarray, w_heading: float, w_accel: float, kappa: float,
+                     v_top: float, pushoff_v: float, pushoff_a: float):
+    """:func:`_rollout` with the heading as a state (index h0 to start): s, l (from the lattice's edge), v (K+1,)."""
+    K1, H, V, S, J = value.shape
+    ss, ll, vv = np.zeros(K1), np.zeros(K1), np.zeros(K1)
+    ll[0], vv[0] = j_start * dl, v0
+    h = h0
+    for k in range(K1 - 1):
+        best, bs, bl, bv, bh = np.inf, ss[k], ll[k], vv[k], h
+        for a in accel:
+            if vv[k] + a * dt > v_top + 1e-9 or (vv[k] < pushoff_v - 1e-9 and a > pushoff_a + 1e-9):
+                continue
+            v1 = max(vv[k] + a * dt, 0.0)
+            d = 0.5 * (vv[k] + v1) * dt
+            for dh in (-1, 0, 1):
+                h2 = h + dh
+                if h2 < 0 or h2 >= H or abs(head[h2] - head[h]) > kappa * d + 1e-12:
+                    continue
+                mean = 0.5 * (head[h] + head[h2])
+                s1, l1 = ss[k] + d * math.cos(mean), ll[k] + d * math.sin(mean)
+                if l1 < 0.0 or l1 > (J - 1) * dl:
+                    continue
+                q = dt * w_accel * a * a + dt * w_heading * head[h2] ** 2 + _interp3(value[k + 1, h2], s1 / ds, l1 / dl, v1 / dv)
+                if q < best:
+                    best, bs, bl, bv, bh = q, s1, l1, v1, h2
+        ss[k + 1], ll[k + 1], vv[k + 1] = bs, bl, bv
+        h = bh
+    return ss, ll, vv
+
+
 def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray], prediction: np.ndarray,
                    v0: float, v_ref: float, bounds: np.ndarray, speed_config: SpeedPlanConfig | None = None,
-                   config: SpaceTimeConfig | None = None) -> SpaceTimePlan:
-    """The joint plan from ``start`` (2,) m (the plan start: the rear axle) at speed ``v0`` m/s, at
+                   config: SpaceTimeConfig | None = None, heading0: float = 0.0) -> SpaceTimePlan:
+    """The joint plan from ``start`` (2,) m (the plan start: the rear axle) at speed ``v0`` m/s (and,
+    with ``max_curvature`` > 0, heading ``heading0`` rad off the axis, to the nearest lattice heading), at
     most ``v_ref`` m/s, towards the finish line through ``goal`` across ``axis``
     (``heading_goal = (goal, axis)``, axis a unit vector), among ``prediction`` (N, T, 2) m (step j
     at (j + 1) x the speed plan's prediction_dt_s), inside the convex polygon ``bounds`` (module docstring)."""
@@ -246,7 +329,7 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     foot_down = grid_v < sp.foot_speed_mps  # (V,)
     stage = ((fixed[None] + short)[:, None] + crawl[None, :, None, None]
              + forbid[:, None, None, None] * (inside[:, None] + foot[:, None] * foot_down[None, :, None, None]))  # (K+1, V, S, J)
-    stage[:, :, grid_s >= ahead, :] = 0.0  # past the finish line the ride is over: nothing there costs
+    stage[:, :, grid_s >= ahead - 1e-9, :] = 0.0  # past the finish line the ride is over: nothing there costs
 
     # the inputs: every (acceleration, heading) from every speed index
     accel = np.asarray(cfg.accelerations_mps2, dtype=np.float64)
@@ -261,21 +344,43 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     ok = (grid_v[m] + accel[None, :, None] * dt <= v_top + 1e-9) & ~(
         (grid_v[m] < sp.pushoff_speed_mps - 1e-9) & (accel[None, :, None] > pushoff_a + 1e-9))
     heading_cost = dt * cfg.w_heading * head ** 2
-    icost = np.where(ok, dt * sp.w_accel * accel[None, :, None] ** 2 + heading_cost[None, None, :], np.inf)
-    shape = (V, accel.size * head.size)
-    value = np.empty_like(stage)
-    _bellman(stage, m2.reshape(shape).astype(np.int64), (d * np.cos(head) / ds).reshape(shape),
-             (d * np.sin(head) / dl).reshape(shape), icost.reshape(shape), value)
-
-    s_r, l_r, v_r = _rollout(value, float(half), float(v0), dt, ds, dl, dv, accel, np.cos(head), np.sin(head),
-                             heading_cost, sp.w_accel, max(v_top, v0), sp.pushoff_speed_mps, pushoff_a)
+    if cfg.max_curvature > 0:  # the heading is a state: (h, v) -> (h + dh, v'), dh in -1, 0, 1
+        H = head.size
+        hh = np.arange(H)[:, None, None, None]  # (H, 1, 1, 1) against (., V, A, 3)
+        h2 = hh + np.array([-1, 0, 1])[None, None, None, :]
+        valid = (h2 >= 0) & (h2 < H)
+        h2c = np.clip(h2, 0, H - 1)
+        m2h = np.broadcast_to(np.clip(m[..., :1] + steps[None, :, None], 0, V - 1)[None], (H, V, accel.size, 3))
+        dd = 0.5 * (grid_v[np.arange(V)][None, :, None, None] + grid_v[m2h]) * dt  # (H, V, A, 3)
+        turn_ok = np.abs(head[h2c] - head[np.broadcast_to(hh, h2c.shape)]) <= cfg.max_curvature * dd + 1e-12
+        mean = 0.5 * (head[h2c] + head[np.broadcast_to(hh, h2c.shape)])
+        okh = valid & turn_ok & ok[..., :1][None]
+        ic = np.where(okh, dt * sp.w_accel * accel[None, None, :, None] ** 2 + heading_cost[h2c], np.inf)
+        shape = (H, V, accel.size * 3)
+        value = np.empty((K + 1, H, V, S, J))
+        _bellman_heading(stage, np.broadcast_to(h2c, (H, V, accel.size, 3)).reshape(shape).astype(np.int64),
+                         m2h.reshape(shape).astype(np.int64), (dd * np.cos(mean) / ds).reshape(shape),
+                         (dd * np.sin(mean) / dl).reshape(shape), ic.reshape(shape), value)
+        h0 = int(np.argmin(np.abs(head - heading0)))
+        s_r, l_r, v_r = _rollout_heading(value, h0, float(half), float(v0), dt, ds, dl, dv, accel, head, cfg.w_heading,
+                                         sp.w_accel, cfg.max_curvature, max(v_top, v0), sp.pushoff_speed_mps, pushoff_a)
+        value0 = value[0, h0]
+    else:
+        icost = np.where(ok, dt * sp.w_accel * accel[None, :, None] ** 2 + heading_cost[None, None, :], np.inf)
+        shape = (V, accel.size * head.size)
+        value = np.empty_like(stage)
+        _bellman(stage, m2.reshape(shape).astype(np.int64), (d * np.cos(head) / ds).reshape(shape),
+                 (d * np.sin(head) / dl).reshape(shape), icost.reshape(shape), value)
+        s_r, l_r, v_r = _rollout(value, float(half), float(v0), dt, ds, dl, dv, accel, np.cos(head), np.sin(head),
+                                 heading_cost, sp.w_accel, max(v_top, v0), sp.pushoff_speed_mps, pushoff_a)
+        value0 = value[0]
     l_r = l_r + l_lo
     i = np.clip(np.rint(s_r / ds).astype(np.intp), 0, S - 1)
     j = np.clip(np.rint((l_r - l_lo) / dl).astype(np.intp), 0, J - 1)
     k = np.arange(K + 1)
-    riding = s_r < ahead  # stages before the finish line
+    riding = (s_r < ahead - 1e-6) & (k > 0)  # stages after the present one (it is what it is) and before the finish line
     forbidden = bool(((clear[k, i, j] < d_hard) & riding).any() or ((edge[i, j] < sp.edge_hard_m) & riding).any())
-    cost = float(_interp3(value[0], 0.0, float(half), v0 / dv))
+    cost = float(_interp3(value0, 0.0, float(half), v0 / dv))
 
     # the candidate: the roll-out's points as far as the finish line (repeats dropped), then straight on to it
     pts = [np.zeros(2)]
