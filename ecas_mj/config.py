@@ -115,6 +115,8 @@ class RunConfig:
     spacetime_candidate: bool = False  # timed plans: one more candidate path from a joint search over where and
     # when (planning.spacetime: dynamic programming over (s, l, v) in time in the corridor to the finish line)
     spacetime_horizon_s: float = 6.0  # s, how far ahead that search plans
+    spacetime_max_curvature: float = 0.0  # 1/m; > 0: that search turns no tighter (the heading a state on a
+    # 7.5 deg grid, SpaceTimeConfig.max_curvature); 0: any heading from one 0.4 s stage to the next
     oracle_horizon_s: float = 4.8  # s, how far ahead the true future goes with predictor "oracle" (the
     # prediction's 12 steps by default; longer: a clairvoyant upper bound for the planners' horizons)
     tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
@@ -145,6 +147,8 @@ class RunConfig:
         for name in ("spacetime_horizon_s", "oracle_horizon_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RunConfig.{name} must be positive (seconds), got {getattr(self, name)}")
+        if self.spacetime_max_curvature < 0:
+            raise ValueError(f"RunConfig.spacetime_max_curvature must be >= 0 (1/m), got {self.spacetime_max_curvature}")
 
 
 def to_dict(cfg: Any) -> dict:

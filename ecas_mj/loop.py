@@ -274,11 +274,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         candidates.append(_remaining(previous_path, plan_start))
                         kinds.append("previous")
                     if cfg.spacetime_candidate and cfg.goal_mode == "line":  # where and when searched at once
-                        from ecas_mj.planning.spacetime import SpaceTimeConfig, plan_spacetime  # (numba: compiled on first use)
+                        from ecas_mj.planning.spacetime import plan_spacetime  # (numba: compiled on first use)
 
                         joint = plan_spacetime(plan_start, (goal, axis), prediction, max(ego.speed, 0.0), setup.speed,
                                                setup.bounds, speed_plan_cfg,
-                                               SpaceTimeConfig(horizon_s=cfg.spacetime_horizon_s))
+                                               _spacetime_config(cfg), heading0=_off_axis(ego.yaw, axis))
                         candidates.append(joint.path)
                         kinds.append("spacetime")
                     if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through
@@ -395,6 +395,21 @@ def _hold_stop(command: Command, ego: EgoState, timed_plan, t: float, below: flo
     if ego.speed >= below or tau > plan.t[-1] or float(np.interp(tau, plan.t, plan.v)) > 1e-6:
         return command
     return dataclasses.replace(command, accel=-HOLD_DECEL, speed=0.0)
+
+
+def _spacetime_config(cfg: RunConfig):
+    """The joint search's configuration for this run."""
+    from ecas_mj.planning.spacetime import SpaceTimeConfig
+
+    if cfg.spacetime_max_curvature > 0:
+        return SpaceTimeConfig(horizon_s=cfg.spacetime_horizon_s, headings_deg=tuple(np.arange(-30.0, 30.1, 7.5)),
+                               max_curvature=cfg.spacetime_max_curvature)
+    return SpaceTimeConfig(horizon_s=cfg.spacetime_horizon_s)
+
+
+def _off_axis(yaw: float, axis: np.ndarray) -> float:
+    """rad, the heading ``yaw`` relative to the direction ``axis``, in (-pi, pi]."""
+    return math.remainder(yaw - math.atan2(axis[1], axis[0]), 2 * math.pi)
 
 
 def _at_goal(ego: EgoState, goal: np.ndarray, axis: np.ndarray, cfg: RunConfig) -> bool:
