@@ -173,6 +173,11 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
 
         second_hypothesis = ConstantVelocity()
     planner = make_planner(cfg.planner, _planner_config(cfg))
+    joint_search = None  # spacetime_candidate: the joint (s, l, v) search and its configuration
+    if cfg.spacetime_candidate and cfg.speed_mode == "timed" and cfg.goal_mode == "line":
+        from ecas_mj.planning.spacetime import plan_spacetime  # (numba: compiled on first use)
+
+        joint_search = (plan_spacetime, _spacetime_config(cfg))
     distance = BodyDistance(world)
     kerb_events: list = []
     on_kerb = False
@@ -273,12 +278,10 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                     if previous_path is not None:
                         candidates.append(_remaining(previous_path, plan_start))
                         kinds.append("previous")
-                    if cfg.spacetime_candidate and cfg.goal_mode == "line":  # where and when searched at once
-                        from ecas_mj.planning.spacetime import plan_spacetime  # (numba: compiled on first use)
-
-                        joint = plan_spacetime(plan_start, (goal, axis), prediction, max(ego.speed, 0.0), setup.speed,
-                                               setup.bounds, speed_plan_cfg,
-                                               _spacetime_config(cfg), heading0=_off_axis(ego.yaw, axis))
+                    if joint_search is not None:  # where and when searched at once
+                        search, search_cfg = joint_search
+                        joint = search(plan_start, (goal, axis), prediction, max(ego.speed, 0.0), setup.speed,
+                                       setup.bounds, speed_plan_cfg, search_cfg, heading0=_off_axis(ego.yaw, axis))
                         candidates.append(joint.path)
                         kinds.append("spacetime")
                     if cfg.planner == "temporal":  # and smooth sideways moves the scooter can lean through

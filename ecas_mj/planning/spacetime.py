@@ -113,45 +113,6 @@ def _clearance(ps: np.ndarray, pl: np.ndarray, foot: np.ndarray, ds: float, dl: 
 
 
 @njit(cache=True)
-def _bellman(stage: np.ndarray, nxt_v: np.ndarray, di: np.ndarray, dj: np.ndarray, icost: np.ndarray,
-             value: np.ndarray) -> None:
-    """value[k] = stage[k] + min over the inputs of (icost + V_{k+1} at the node they lead to), k = K-1 .. 0;
-    value[K] = stage[K]; both laid out (K+1, V, S, J). nxt_v, di, dj, icost: (V, U) per speed index and
-    input (icost inf: not allowed). An input moves every node by the same (di, dj) nodes, so its
-    bilinear weights are constants; s beyond the lattice reads its last row, l beyond it is not allowed."""
-    K1, V, S, J = stage.shape
-    U = nxt_v.shape[1]
-    value[K1 - 1] = stage[K1 - 1]
-    best = np.empty((S, J))
-    for k in range(K1 - 2, -1, -1):
-        for m in range(V):
-            best[:, :] = np.inf
-            for u in range(U):
-                c = icost[m, u]
-                if not np.isfinite(c):
-                    continue
-                nv = value[k + 1, nxt_v[m, u]]
-                oi = int(math.floor(di[m, u]))
-                wi = di[m, u] - oi
-                oj = int(math.floor(dj[m, u]))
-                wj = dj[m, u] - oj
-                step_j = 1 if wj > 1e-12 else 0
-                j_lo = max(0, -oj)
-                j_hi = min(J - 1, J - 1 - oj - step_j)
-                w00, w01 = (1.0 - wi) * (1.0 - wj), (1.0 - wi) * wj
-                w10, w11 = wi * (1.0 - wj), wi * wj
-                for i in range(S):
-                    r0 = nv[min(i + oi, S - 1)]
-                    r1 = nv[min(i + oi + 1, S - 1)]
-                    b = best[i]
-                    for j in range(j_lo, j_hi + 1):
-                        j0 = j + oj
-                        j1 = j0 + step_j
-                        b[j] = min(b[j], w00 * r0[j0] + w01 * r0[j1] + w10 * r1[j0] + w11 * r1[j1] + c)
-            value[k, m] = stage[k, m] + best
-
-
-@njit(cache=True)
 def _interp3(g: np.ndarray, fi: float, fj: float, fv: float) -> float:
     """g (V, S, J) at fractional indices (s, l, v), each clamped to the lattice."""
     V, S, J = g.shape
@@ -197,11 +158,14 @@ def _rollout(value: np.ndarray, j_start: float, v0: float, dt: float, ds: float,
 
 
 @njit(cache=True)
-def _bellman_heading(stage: np.ndarray, nxt_h: np.ndarray, nxt_v: np.ndarray, di: np.ndarray, dj: np.ndarray,
-                     icost: np.ndarray, value: np.ndarray) -> None:
-    """:func:`_bellman` with the heading as a state: value (K+1, H, V, S, J); per (h, v) and input u
-    (H, V, U) the next heading and speed indices, the node offsets and the input cost (inf: not
-    allowed); the stage cost (K+1, V, S, J) does not depend on the heading."""
+def _bellman(stage: np.ndarray, nxt_h: np.ndarray, nxt_v: np.ndarray, di: np.ndarray, dj: np.ndarray,
+             icost: np.ndarray, value: np.ndarray) -> None:
+    """value[k, h, v] = stage[k, v] + min over the inputs u of (icost + V_{k+1} at the node u leads to),
+    k = K-1 .. 0, value[K, h] = stage[K]: value (K+1, H, V, S, J), stage (K+1, V, S, J) (it does not
+    depend on the heading); per (h, v) and input u (H, V, U) the next heading and speed indices, the
+    node offsets (di, dj) and the input cost (inf: not allowed). H = 1 where the heading is not a state
+    (then an input's heading is its own). An input moves every node by the same (di, dj), so its
+    bilinear weights are constants; s beyond the lattice reads its last row, l beyond it is not allowed."""
     K1, H, V, S, J = value.shape
     U = nxt_v.shape[2]
     for h in range(H):
@@ -346,31 +310,33 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     heading_cost = dt * cfg.w_heading * head ** 2
     if cfg.max_curvature > 0:  # the heading is a state: (h, v) -> (h + dh, v'), dh in -1, 0, 1
         H = head.size
-        hh = np.arange(H)[:, None, None, None]  # (H, 1, 1, 1) against (., V, A, 3)
+        hh = np.broadcast_to(np.arange(H)[:, None, None, None], (H, 1, 1, 3))  # the heading now, against (., V, A, 3)
         h2 = hh + np.array([-1, 0, 1])[None, None, None, :]
         valid = (h2 >= 0) & (h2 < H)
         h2c = np.clip(h2, 0, H - 1)
         m2h = np.broadcast_to(np.clip(m[..., :1] + steps[None, :, None], 0, V - 1)[None], (H, V, accel.size, 3))
         dd = 0.5 * (grid_v[np.arange(V)][None, :, None, None] + grid_v[m2h]) * dt  # (H, V, A, 3)
-        turn_ok = np.abs(head[h2c] - head[np.broadcast_to(hh, h2c.shape)]) <= cfg.max_curvature * dd + 1e-12
-        mean = 0.5 * (head[h2c] + head[np.broadcast_to(hh, h2c.shape)])
+        turn_ok = np.abs(head[h2c] - head[hh]) <= cfg.max_curvature * dd + 1e-12
+        mean = 0.5 * (head[h2c] + head[hh])
         okh = valid & turn_ok & ok[..., :1][None]
         ic = np.where(okh, dt * sp.w_accel * accel[None, None, :, None] ** 2 + heading_cost[h2c], np.inf)
         shape = (H, V, accel.size * 3)
         value = np.empty((K + 1, H, V, S, J))
-        _bellman_heading(stage, np.broadcast_to(h2c, (H, V, accel.size, 3)).reshape(shape).astype(np.int64),
-                         m2h.reshape(shape).astype(np.int64), (dd * np.cos(mean) / ds).reshape(shape),
-                         (dd * np.sin(mean) / dl).reshape(shape), ic.reshape(shape), value)
+        _bellman(stage, np.broadcast_to(h2c, (H, V, accel.size, 3)).reshape(shape).astype(np.int64),
+                 m2h.reshape(shape).astype(np.int64), (dd * np.cos(mean) / ds).reshape(shape),
+                 (dd * np.sin(mean) / dl).reshape(shape), ic.reshape(shape), value)
         h0 = int(np.argmin(np.abs(head - heading0)))
         s_r, l_r, v_r = _rollout_heading(value, h0, float(half), float(v0), dt, ds, dl, dv, accel, head, cfg.w_heading,
                                          sp.w_accel, cfg.max_curvature, max(v_top, v0), sp.pushoff_speed_mps, pushoff_a)
         value0 = value[0, h0]
     else:
         icost = np.where(ok, dt * sp.w_accel * accel[None, :, None] ** 2 + heading_cost[None, None, :], np.inf)
-        shape = (V, accel.size * head.size)
-        value = np.empty_like(stage)
-        _bellman(stage, m2.reshape(shape).astype(np.int64), (d * np.cos(head) / ds).reshape(shape),
-                 (d * np.sin(head) / dl).reshape(shape), icost.reshape(shape), value)
+        shape = (1, V, accel.size * head.size)  # one heading state: an input's heading is its own
+        value = np.empty((K + 1, 1, V, S, J))
+        _bellman(stage, np.zeros(shape, dtype=np.int64), m2.reshape(shape).astype(np.int64),
+                 (d * np.cos(head) / ds).reshape(shape), (d * np.sin(head) / dl).reshape(shape), icost.reshape(shape),
+                 value)
+        value = value[:, 0]
         s_r, l_r, v_r = _rollout(value, float(half), float(v0), dt, ds, dl, dv, accel, np.cos(head), np.sin(head),
                                  heading_cost, sp.w_accel, max(v_top, v0), sp.pushoff_speed_mps, pushoff_a)
         value0 = value[0]
