@@ -238,6 +238,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
         if k % every_ped == 0:
             xy, yaw, visible = setup.crowd.poses(t)
             world.set_pedestrians(xy, yaw, visible)
+            if k == 0:  # pose their geoms now: the first distance sample comes before the first step
+                mujoco.mj_kinematics(world.model, world.data)
         if k % every_perc == 0:
             ego = world.ego_state()
             # perceive -> predict -> plan -> reference

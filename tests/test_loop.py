@@ -12,6 +12,7 @@ import pytest
 from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, from_dict, to_dict, with_overrides
 from ecas_mj.loop import Perception, run
 from ecas_mj.replay_scenarios import build_setup
+from ecas_mj.sim.constants import WHEELBASE
 
 
 def write_scenario(tmp_path, pedestrians, start=(1.0, 3.0), goal=(11.0, 3.0), speed=2.5):
@@ -67,6 +68,19 @@ def test_metrics_agree_with_the_trajectory(tmp_path):
     assert from_dict(saved) == result.config
     assert m["predict_ms"]["median"] is not None and m["plan_ms"]["median"] is not None
     assert m["realtime_factor"] > 0
+
+
+def test_the_first_distance_sample_sees_the_pedestrians_where_they_stand(tmp_path):
+    # the pedestrians are posed before the first sample is taken (not where the reset parked them)
+    peds = [[[0.0, 4.0, 4.0], [5.0, 4.0, 4.1]]]  # standing 3.16 m from the scooter's start at (1, 3)
+    result = run(small_config(tmp_path, peds, planner="straight", time_limit=0.2))
+    r = result.records
+    half = 0.5 * WHEELBASE  # the distance is measured from the middle of the wheelbase
+    start_centre = np.array([r["x"][0], r["y"][0]]) + half * np.array([np.cos(r["yaw"][0]), np.sin(r["yaw"][0])])
+    ped0 = np.array([4.0, 4.0])
+    assert r["nearest_centre"][0] == pytest.approx(float(np.hypot(*(ped0 - start_centre))), abs=0.05)
+    d = r["min_distance"]  # body to body: in line with the samples after it (the scooter rides on at 2.5 m/s)
+    assert d[0] == pytest.approx(2 * d[1] - d[2], abs=0.02)
 
 
 def test_bad_starts_are_refused(tmp_path):
