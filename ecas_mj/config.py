@@ -77,6 +77,42 @@ class PerceptionConfig:
 
 
 @dataclass(frozen=True)
+class YieldConfig:
+    """Pedestrians that do not walk into the scooter (sim.yielding.YieldingCrowd; off: a pure replay).
+
+    Each pedestrian keeps to their recorded walk, but where it would take them within ``gap_m`` (body to
+    body) of where the scooter is now they step aside (across their path, up to ``max_sidestep_m``) and,
+    where that does not clear it, wait (their clock slows to a stop at ``clock_rate_per_s``); once past,
+    or once the way is clear, they go back onto their path and on at the recording's pace."""
+
+    enabled: bool = False
+    look_ahead_s: float = 0.6  # s of their own path ahead that a pedestrian checks against the scooter: walking
+    # at 1.25 m/s at a standing scooter they come to rest 0.72 m from it (1.0 s: 1.22 m; 0.5 s: 0.60 m)
+    gap_m: float = 0.3  # m, body-to-body distance to the scooter that a pedestrian will not walk into
+    clock_rate_per_s: float = 2.0  # 1/s, how fast a clock goes from walking (1) to standing (0) and back:
+    # 0.5 s to a stop, about 2.6 m/s^2 from 1.3 m/s
+    sidestep_look_ahead_s: float = 2.0  # s of their path ahead that a pedestrian checks to step aside in time
+    max_sidestep_m: float = 1.5  # m, how far off their path a pedestrian steps to pass the scooter (0: they only wait)
+    sidestep_speed_mps: float = 0.6  # m/s, how fast they move across their path doing so (and back)
+    scooter_radius_m: float = 0.35  # m, the scooter and rider as a capsule of this radius ...
+    scooter_extent_m: tuple[float, float] = (-0.1, 1.0)  # m ... along the heading from the rear axle
+    pedestrian_radius_m: float = 0.27  # m, a pedestrian's body (the mocap capsule)
+    extra_slots: int = 24  # mocap bodies kept for pedestrians whose clock has fallen behind the replay's
+
+    def __post_init__(self) -> None:
+        for name in ("look_ahead_s", "sidestep_look_ahead_s", "sidestep_speed_mps", "clock_rate_per_s",
+                     "scooter_radius_m", "pedestrian_radius_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"YieldConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.gap_m < 0 or self.extra_slots < 0 or self.max_sidestep_m < 0:
+            raise ValueError(f"YieldConfig: gap_m, max_sidestep_m and extra_slots must be >= 0, got {self.gap_m}, "
+                             f"{self.max_sidestep_m}, {self.extra_slots}")
+        if len(self.scooter_extent_m) != 2 or not self.scooter_extent_m[0] < self.scooter_extent_m[1]:
+            raise ValueError(f"YieldConfig.scooter_extent_m must be (rear, front) with rear < front, "
+                             f"got {self.scooter_extent_m}")
+
+
+@dataclass(frozen=True)
 class VideoConfig:
     """The run's video."""
 
@@ -133,6 +169,8 @@ class RunConfig:
     rates: RatesConfig = field(default_factory=RatesConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
+    yielding: YieldConfig = field(default_factory=YieldConfig)  # pedestrians that do not walk into the
+    # scooter (--set yielding.enabled=True); off: they replay their tracks as if it were not there
     goal_mode: str = "line"  # "line": the goal is reached when the rear axle crosses the finish line
     # through the goal, across the start -> goal direction (the far end of a sidewalk); "point": within
     # goal_radius of the goal
@@ -166,7 +204,7 @@ def _build(cls, values: dict, where: str):
     for name, value in values.items():
         ftype = fields[name].type
         sub = {"ScenarioSpec": ScenarioSpec, "RatesConfig": RatesConfig, "PerceptionConfig": PerceptionConfig,
-               "VideoConfig": VideoConfig}.get(str(ftype))
+               "VideoConfig": VideoConfig, "YieldConfig": YieldConfig}.get(str(ftype))
         if sub is not None:
             value = _build(sub, value, f"{where}.{name}")
         elif isinstance(value, list):

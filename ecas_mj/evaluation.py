@@ -54,6 +54,8 @@ def compute_metrics(result) -> dict:
     body = np.asarray(r["min_distance"], float)
     finite_body = body[np.isfinite(body)]
     collisions = result.contacts
+    crowd = result.setup.crowd
+    yielding = hasattr(crowd, "delay_s")
     collided = len(collisions) > 0
     reached = result.outcome == "goal"
     ct = np.asarray(r["cross_track"], float)
@@ -72,6 +74,12 @@ def compute_metrics(result) -> dict:
         "n_collisions_moving": int(sum(c["moving"] for c in collisions)),
         "n_collisions_standing": int(sum(not c["moving"] for c in collisions)),
         "n_centre_overlaps": int(len(onsets)),
+        # pedestrians who do not walk into the scooter (RunConfig.yielding): how many stepped off their path
+        # for it, how many waited for it, and the time they lost together (None: a pure replay, in which
+        # nobody reacts)
+        "pedestrians_stepped_aside": len(crowd.stepped_aside) if yielding else None,
+        "pedestrians_waited": len(crowd.waited) if yielding else None,
+        "pedestrian_delay_s": crowd.delay_s() if yielding else None,
         "n_kerb_contacts": len(getattr(result, "kerb_contacts", [])),  # the scooter touched the area's edge
         "kerb_contacts": list(getattr(result, "kerb_contacts", [])),
         "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),

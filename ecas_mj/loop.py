@@ -162,6 +162,16 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
 
     setup = build_setup(cfg.scenario)
     rates = cfg.rates
+    start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
+    straight_time = float(np.hypot(*(goal - start))) / setup.speed
+    time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
+    if cfg.yielding.enabled:  # pedestrians who wait rather than walk into the scooter
+        from ecas_mj.sim.yielding import YieldingCrowd
+
+        crowd = YieldingCrowd(setup.crowd, cfg.yielding, t_begin=-(OBS_LEN + 1) * rates.perception_dt,
+                              t_end=time_limit + max(cfg.oracle_horizon_s, PRED_LEN * rates.perception_dt) + 2.0)
+        setup = dataclasses.replace(setup, crowd=crowd)
+    reacting = hasattr(setup.crowd, "react")
     rng = np.random.default_rng(cfg.seed)
     world = build_world(setup.bounds, setup.crowd.n_slots)
     low = LowLevelController()
@@ -182,7 +192,6 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     kerb_events: list = []
     on_kerb = False
 
-    start, goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
     heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
     axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)  # start -> goal: the finish line's normal
     v_start = setup.speed if cfg.scenario.start_speed is None else float(cfg.scenario.start_speed)
@@ -194,8 +203,6 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     ref_cfg = ReferenceConfig(speed_mode=cfg.speed_mode, extend_m=cfg.ride_through_m, speed_plan=speed_plan_cfg,
                               stop_at_goal=cfg.ride_through_m <= 0, prediction_dt_s=rates.perception_dt)
     rideable_cfg = RideableConfig(**{str(k): v for k, v in cfg.rideable_overrides})
-    straight_time = float(np.hypot(*(goal - start))) / setup.speed
-    time_limit = cfg.time_limit if cfg.time_limit is not None else 2.5 * straight_time + 10.0
 
     n_phys = int(round(time_limit / rates.physics_dt))
     every_ctrl = max(1, int(round(rates.control_dt / rates.physics_dt)))
@@ -235,6 +242,9 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     video_cpu = 0.0
     for k in range(n_phys):
         t = k * rates.physics_dt
+        if reacting and k % every_ctrl == 0:  # the pedestrians look where the scooter is
+            ego = world.ego_state()
+            setup.crowd.react(t, ego.x, ego.y, ego.yaw)
         if k % every_ped == 0:
             xy, yaw, visible = setup.crowd.poses(t)
             world.set_pedestrians(xy, yaw, visible)

@@ -83,6 +83,24 @@ def test_the_first_distance_sample_sees_the_pedestrians_where_they_stand(tmp_pat
     assert d[0] == pytest.approx(2 * d[1] - d[2], abs=0.02)
 
 
+def test_pedestrians_who_do_not_walk_into_the_scooter_wait_and_are_counted(tmp_path):
+    # someone walking head-on at 1.25 m/s at a scooter that starts from rest and cannot leave the line
+    peds = [[[0.0, 9.0, 3.0], [6.0, 1.5, 3.0]]]
+    cfg = small_config(tmp_path, peds, time_limit=3.4, start_speed=0.0, planner="straight")
+    replay = run(cfg).metrics
+    assert replay["pedestrians_waited"] is None and replay["pedestrian_delay_s"] is None
+    assert replay["pedestrians_stepped_aside"] is None
+    cfg = with_overrides(cfg, {"yielding.enabled": True, "yielding.gap_m": 0.6})
+    assert from_dict(to_dict(cfg)) == cfg and cfg.yielding.gap_m == 0.6
+    result = run(cfg)
+    m = result.metrics
+    assert m["pedestrians_stepped_aside"] == 1 and m["pedestrians_waited"] <= 1 and m["pedestrian_delay_s"] >= 0.0
+    assert m["n_collisions"] == 0 and m["min_distance_m"] > 0.5
+    # they have stepped off their line (y = 3) and are no further on than the recording (x = 9 - 1.25 t)
+    _, xy = result.setup.crowd.observe(3.4)
+    assert abs(xy[0, 1] - 3.0) > 0.3 and xy[0, 0] >= 9.0 - 1.25 * 3.4 - 1e-9
+
+
 def test_bad_starts_are_refused(tmp_path):
     peds = [[[0.0, 1.2, 3.0], [4.0, 1.2, 3.1]]]
     with pytest.raises(ValueError, match="from pedestrian 0 at t0"):

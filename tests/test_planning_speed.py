@@ -106,6 +106,22 @@ def test_a_conflict_is_stood_in_rather_than_ridden_into_with_a_speed_weight():
         SpeedPlanConfig(forbidden_speed_weight=-1.0)
 
 
+def test_with_pedestrians_who_do_not_walk_into_it_the_plan_stops_and_is_clear():
+    """The same head-on walker: with ``standing_is_safe`` (pedestrians who wait rather than walk into a
+    scooter at rest, RunConfig.yielding) the plan comes to rest before they arrive and stays, and a
+    plan at rest is not forbidden; from rest it stays there."""
+    xy, s = straight()
+    cap = np.full(s.size, 3.0)
+    cfg = SpeedPlanConfig(standing_is_safe=True)
+    for x0 in (3.0, 4.0):
+        pred = np.stack([np.column_stack([x0 - 1.3 * STEPS, np.zeros(12)])])
+        for v0 in (0.0, 0.5, 1.0):
+            plan = plan_speed(xy, s, cap, pred, v0, 3.0, cfg)
+            assert not plan.forbidden and plan.v[4:12].max() == 0.0  # at rest within 1 s, and stays
+            assert plan.min_clearance_m >= cfg.hard_clearance_m  # what it passes while moving
+            assert plan_speed(xy, s, cap, pred, v0, 3.0).forbidden  # as a pure replay sees it
+
+
 def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
     """A pedestrian walking head-on 0.3 m or 0.8 m beside the path: every plan meets them closer than
     the forbidden 0.95 m. Counting only whether a stage is forbidden, the close pass costs a little more (for a few

@@ -93,6 +93,10 @@ class SpeedPlanConfig:
     # (where no plan keeps clear, ride into the conflict slowly or stand: the time spent inside is shorter
     # at speed, which without this favours riding through a pedestrian fast). Measured on 200 tuning rides
     # (SR-LSTM 174 successes at 0): 1 -> 172, 3 -> 171 (more contacts while standing, more falls)
+    standing_is_safe: bool = False  # at rest the pedestrians' clearance does not forbid (nor cost): they do
+    # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
+    # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
+    # into the least bad conflict
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
@@ -258,8 +262,13 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     d_foot = dh + cfg.foot_clearance_m
     foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
         * foot_down[None]
-    stage = (static_cost[None] + (dt * cfg.w_clear * short ** 2)[:, :, None]
-             + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :])
+    if cfg.standing_is_safe:  # the clearance binds only the moving nodes
+        moving = (grid_v > 1e-9)[None, None, :]
+        stage = (static_cost[None] + ((dt * cfg.w_clear * short ** 2)[:, :, None]
+                 + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :]) * moving)
+    else:
+        stage = (static_cost[None] + (dt * cfg.w_clear * short ** 2)[:, :, None]
+                 + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :])
 
     flat0, w, input_cost = _transitions(cfg, S, V)
     accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
@@ -274,6 +283,8 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     d_roll = clear[np.arange(at.size), at]
     e_roll = edge[at]
     too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
+    at_rest = (vs_arr <= 1e-9) if cfg.standing_is_safe else np.zeros(vs_arr.size, dtype=bool)
+    d_roll = np.where(at_rest, np.inf, d_roll)
     forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
     total = float(_interp2(value[0], 0.0, float(v0) / cfg.dv_mps))
     return SpeedPlan(t=ts, s=ss_arr, v=vs_arr, a=a_arr,

@@ -28,6 +28,10 @@ class Crowd(Protocol):
         """ids (n,) int and true positions (n, 2) [m] of the pedestrians present at t."""
         ...
 
+    def slot_ids(self, t: float) -> np.ndarray:
+        """(S,) int: the pedestrian id in each mocap slot at run time t, -1 where the slot is empty."""
+        ...
+
 
 class ScenarioCrowd:
     """The tracks of a Scenario; each walks on at its last velocity for ``walk_on`` s after its last row.
@@ -94,6 +98,9 @@ class ScenarioCrowd:
         xy = self._positions(t)
         ids = np.nonzero(~np.isnan(xy[:, 0]))[0]
         return ids, xy[ids]
+
+    def slot_ids(self, t: float) -> np.ndarray:
+        return np.where(np.isnan(self._positions(t)[:, 0]), -1, self._rows)
 
 
 class ReplayCrowd:
@@ -178,6 +185,14 @@ class ReplayCrowd:
             return xy, yaw, visible
         wxy, wyaw, wvis, _ = self._walk_in_poses(t + self.lead)
         return np.vstack([xy, wxy]), np.concatenate([yaw, wyaw]), np.concatenate([visible, wvis])
+
+    def slot_ids(self, t: float) -> np.ndarray:
+        _, _, visible = self.replay.poses(t + self.lead)
+        ids = np.where(visible, self.replay.ped_ids(t + self.lead), -1)
+        if not self.n_walk_in_slots:
+            return ids
+        _, _, wvis, wids = self._walk_in_poses(t + self.lead)
+        return np.concatenate([ids, np.where(wvis, wids, -1)])
 
     def observe(self, t: float):
         xy, _, visible = self.replay.poses(t + self.lead)

@@ -1,0 +1,300 @@
+"""Pedestrians who do not walk into the scooter: a replay in which everyone may step aside or wait.
+
+A replayed pedestrian walks the recorded track as if the scooter were not there; a person on a
+sidewalk walks round a scooter in their way, or waits for it. ``YieldingCrowd`` wraps any ``Crowd``:
+each pedestrian keeps to their recorded walk, but at run time t stands where the recording had them
+at their own time t - lag, shifted by an offset across their path. Every control step (``react``),
+each pedestrian near the scooter looks along their own path as they would walk it from where they
+are:
+
+- ``sidestep_look_ahead_s`` ahead: if it comes within ``gap_m`` (body to body) of where the scooter is
+  *now*, and nearer than they are, they head for the smallest shift across their walking direction
+  (0.25 m steps, up to ``max_sidestep_m``) that keeps off it, at ``sidestep_speed_mps``; once their own
+  path is clear of it, back onto it;
+- ``look_ahead_s`` ahead, as far aside as they are: if it still comes within ``gap_m``, their clock slows
+  to a stop (at ``clock_rate_per_s``, 0.5 s from walking), and speeds up again once the way is clear.
+
+Their lag only grows (the time they lost waiting): the crowd's cost of a ride is the sum of lags.
+
+What it does not model: pedestrians reacting to each other anew (someone stepping aside may walk
+through a companion who did not), walls and kerbs (they step where the data's people never did), or
+reacting to a scooter coming at them from behind. A scooter that rides into someone still touches
+them: with this crowd a contact is the scooter's doing, whether the person was walking or waiting.
+
+Times: lag and offset are piecewise linear in time, set at each react. ``poses`` (the mocap bodies,
+the present) follows them; ``observe`` at a time after the last react (the true future, for the
+oracle predictor) holds both where they are now: the recording's future, at its pace, as far aside as
+they are. A pedestrian off the recording is drawn in one of ``extra_slots`` extra mocap bodies (their
+replay slot may be somebody else's by then), freed when they leave; with none free, a pedestrian
+walks on as recorded (counted in ``overflow``).
+
+Where everyone stands at their own time comes from a table of the recording made once, every
+``TABLE_DT`` s over [``t_begin``, ``t_end``] (linear in between: millimetres from the replay's spline),
+so that a clock of one's own costs no more than a look-up.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import numpy as np
+
+from ecas_mj.config import YieldConfig
+
+_MAX_WALK_MPS = 2.5  # m/s, faster than anyone in ETH/UCY walks: bounds who can reach the scooter in the look-ahead
+_SAMPLES_SIDE = 10  # points along the longer of the two look-aheads at which the path is checked
+SIDESTEP_STEP = 0.25  # m, the shifts across their path a pedestrian considers
+TABLE_DT = 0.02  # s, step of the table of the recording
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(…,) m: distance of points p (…, 2) to the segment a-b."""
+    ab = b - a
+    u = np.clip(((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - a - u[..., None] * ab, axis=-1)
+
+
+class YieldingCrowd:
+    """A ``Crowd`` whose pedestrians wait rather than walk into the scooter (see the module's text).
+
+    ``t_begin`` / ``t_end`` [s of run time]: the span anyone's own clock may be asked about (the
+    perception's history before the start; the run's time limit plus the longest look ahead after it).
+    """
+
+    def __init__(self, base, config: YieldConfig = YieldConfig(), t_begin: float = -4.0, t_end: float = 60.0):
+        if not t_end > t_begin:
+            raise ValueError(f"YieldingCrowd: t_end must be after t_begin, got [{t_begin}, {t_end}]")
+        self.base = base
+        self.config = config
+        self.n_slots = base.n_slots + config.extra_slots
+        self._t: list[float] = []  # react times with someone off the recording (behind it or aside)
+        self._state: list[dict] = []  # at each: {id: (lag [s], clock rate, offset x, y [m], its rate x, y [m/s])}
+        self._t_last: float | None = None
+        self._extra: dict[int, int] = {}  # id -> extra slot (index from 0)
+        self.waited: set[int] = set()  # every pedestrian whose clock has slowed for the scooter
+        self.stepped_aside: set[int] = set()  # every pedestrian who has stepped off their path for it
+        self.overflow: set[int] = set()  # pedestrians who would have reacted, with no extra slot free
+        self._build_table(float(t_begin), float(t_end))
+
+    def _build_table(self, t_begin: float, t_end: float) -> None:
+        times = np.arange(t_begin, t_end + TABLE_DT / 2, TABLE_DT)
+        frames = []
+        for t in times:
+            xy, yaw, visible = self.base.poses(float(t))
+            ids = self.base.slot_ids(float(t))
+            on = visible & (ids >= 0)
+            frames.append((ids[on], xy[on], yaw[on]))
+        pids = sorted({int(i) for ids, _, _ in frames for i in ids})
+        self._row = {pid: r for r, pid in enumerate(pids)}
+        self._tab_t0 = t_begin
+        self._tab_xy = np.zeros((len(pids), times.size, 2))
+        self._tab_yaw = np.zeros((len(pids), times.size))
+        self._tab_on = np.zeros((len(pids), times.size), dtype=bool)
+        for g, (ids, xy, yaw) in enumerate(frames):
+            rows = np.fromiter((self._row[int(i)] for i in ids), dtype=np.int64, count=ids.size)
+            self._tab_xy[rows, g], self._tab_yaw[rows, g], self._tab_on[rows, g] = xy, yaw, True
+
+    def _own(self, pids, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the recording has each of ``pids`` (n,) at their own times ``tau`` (n, …) [s]:
+        xy (n, …, 2), yaw (n, …), present (n, …) bool."""
+        rows = np.array([self._row.get(int(p), -1) for p in pids], dtype=np.int64)
+        tau = np.asarray(tau, dtype=float)
+        rows_b = rows.reshape((-1,) + (1,) * (tau.ndim - 1))
+        G = self._tab_on.shape[1]
+        u = (tau - self._tab_t0) / TABLE_DT
+        i = np.clip(np.floor(u).astype(np.int64), 0, G - 2)
+        f = np.clip(u - i, 0.0, 1.0)[..., None]
+        ok = (rows_b >= 0) & (u >= -1e-9) & (u <= G - 1 + 1e-9)
+        r = np.maximum(rows_b, 0)
+        on = ok & self._tab_on[r, i] & self._tab_on[r, i + 1]
+        xy = self._tab_xy[r, i] * (1.0 - f) + self._tab_xy[r, i + 1] * f
+        yaw = np.where(f[..., 0] < 0.5, self._tab_yaw[r, i], self._tab_yaw[r, i + 1])
+        return xy, yaw, on
+
+    # --- clocks and offsets ---------------------------------------------------------------------
+    def _entry(self, t: float) -> tuple[float, dict]:
+        if not self._t or t < self._t[0] - 1e-12:
+            return t, {}
+        i = bisect.bisect_right(self._t, t + 1e-12) - 1
+        return self._t[i], self._state[i]
+
+    def deviations(self, t: float, hold_future: bool = True) -> dict[int, tuple[float, np.ndarray]]:
+        """{id: (lag [s], offset (2,) [m])} of every pedestrian off the recording at run time t (the
+        others: none). ``hold_future``: past the last react, both as they are then (the pedestrian
+        walks on at the recording's pace, as far aside as they are)."""
+        t_k, state = self._entry(t)
+        if hold_future and self._t_last is not None and t > self._t_last:
+            t = self._t_last
+        h = max(t - t_k, 0.0)
+        return {pid: (lag + (1.0 - rate) * h, np.array([ox + vx * h, oy + vy * h]))
+                for pid, (lag, rate, ox, oy, vx, vy) in state.items()}
+
+    def lags(self, t: float, hold_future: bool = True) -> dict[int, float]:
+        """{id: lag [s]}: how far behind the recording each pedestrian off it is at run time t."""
+        return {pid: lag for pid, (lag, _) in self.deviations(t, hold_future).items()}
+
+    def delay_s(self) -> float:
+        """s: the time everyone together has lost waiting for the scooter, so far."""
+        return float(sum(self.lags(np.inf if self._t_last is None else self._t_last).values()))
+
+    def _where(self, pids: list, t: float, dev: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """xy (n, 2), yaw (n,), present (n,) of ``pids`` off the recording, at run time t."""
+        lag = np.array([dev[p][0] for p in pids])
+        off = np.array([dev[p][1] for p in pids]).reshape(-1, 2)
+        xy, yaw, on = self._own(pids, t - lag)
+        return xy + off, yaw, on
+
+    # --- the Crowd protocol ------------------------------------------------------------------------
+    def observe(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        return self._observe(t, self.deviations(t))
+
+    def _observe(self, t: float, dev: dict) -> tuple[np.ndarray, np.ndarray]:
+        ids, xy = self.base.observe(t)
+        if not dev:
+            return ids, xy
+        off = np.fromiter(dev, dtype=np.int64, count=len(dev))
+        keep = ~np.isin(ids, off)
+        d_xy, _, on = self._where(list(dev), t, dev)
+        return (np.concatenate([ids[keep].astype(np.int64), off[on]]),
+                np.vstack([xy[keep].reshape(-1, 2), d_xy[on]]))
+
+    def slot_ids(self, t: float) -> np.ndarray:
+        dev = self.deviations(t, hold_future=False)
+        ids = self.base.slot_ids(t)
+        out = np.concatenate([np.where(np.isin(ids, list(dev)), -1, ids), np.full(self.config.extra_slots, -1)])
+        if dev:
+            _, _, on = self._where(list(dev), t, dev)
+            for pid, present in zip(dev, on):
+                e = self._extra.get(pid)
+                if e is not None and present:
+                    out[self.base.n_slots + e] = pid
+        return out
+
+    def poses(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        S, E = self.base.n_slots, self.config.extra_slots
+        xy, yaw, visible = self.base.poses(t)
+        xy, yaw = np.vstack([xy, np.zeros((E, 2))]), np.concatenate([yaw, np.zeros(E)])
+        visible = np.concatenate([visible, np.zeros(E, dtype=bool)])
+        dev = self.deviations(t, hold_future=False)
+        if not dev:
+            return xy, yaw, visible
+        pids = list(dev)
+        visible[:S] &= ~np.isin(self.base.slot_ids(t), pids)  # drawn where their own clock and offset have them
+        d_xy, d_yaw, on = self._where(pids, t, dev)
+        for j, pid in enumerate(pids):
+            e = self._extra.get(pid)
+            if e is not None and on[j]:
+                xy[S + e], yaw[S + e], visible[S + e] = d_xy[j], d_yaw[j], True
+        return xy, yaw, visible
+
+    # --- reacting to the scooter ------------------------------------------------------------------
+    def react(self, t: float, x: float, y: float, yaw: float) -> None:
+        """Every control step, with the scooter's rear axle (x, y) [m] and heading yaw [rad] at run time t [s]."""
+        cfg = self.config
+        dt = 0.0 if self._t_last is None else max(t - self._t_last, 0.0)
+        dev = self.deviations(t, hold_future=False)  # accrued at the old rates up to now
+        _, state = self._entry(t)
+        self._t_last = t
+        ids, xy = self._observe(t, dev)
+        u = np.array([np.cos(yaw), np.sin(yaw)])
+        rear = np.array([x, y], dtype=float)
+        a, b = rear + cfg.scooter_extent_m[0] * u, rear + cfg.scooter_extent_m[1] * u
+        keep_off = cfg.pedestrian_radius_m + cfg.scooter_radius_m + cfg.gap_m  # centre to the scooter's axis
+        reach = max(cfg.look_ahead_s, cfg.sidestep_look_ahead_s)
+        blocked: set[int] = set()
+        aside: dict[int, np.ndarray] = {}  # the offset each pedestrian near the scooter heads for
+        if ids.size:
+            d_now = _segment_distance(xy, a, b)
+            near = d_now < keep_off + _MAX_WALK_MPS * reach + cfg.max_sidestep_m
+            if near.any():
+                n_ids, n_xy = ids[near], xy[near]
+                lag = np.array([dev[int(p)][0] if int(p) in dev else 0.0 for p in n_ids])
+                off = np.array([dev[int(p)][1] if int(p) in dev else np.zeros(2) for p in n_ids]).reshape(-1, 2)
+                # their own path ahead (the recording from where their clock stands), where they are aside
+                deltas = np.linspace(reach / _SAMPLES_SIDE, reach, _SAMPLES_SIDE)
+                ahead, _, on = self._own(n_ids, (t - lag)[:, None] + deltas[None, :])  # (n, J, 2)
+                ahead = ahead + off[:, None, :]
+                short = deltas <= cfg.look_ahead_s + 1e-9
+                d_ahead = np.where(on, _segment_distance(ahead, a, b), np.inf)  # (n, J)
+                d_near = np.where(short[None, :], d_ahead, np.inf).min(axis=1)
+                d_now_n = d_now[near]
+                blocked = {int(pid) for pid, da, dn in zip(n_ids, d_near, d_now_n) if da < keep_off and da < dn - 1e-3}
+                if cfg.max_sidestep_m > 0:
+                    aside = self._sidesteps(n_ids, n_xy, off, ahead, on, a, b, keep_off)
+        present = set(int(i) for i in ids)
+        new_state: dict[int, tuple] = {}
+        for pid in present | set(dev):
+            lag, offset = dev.get(pid, (0.0, np.zeros(2)))
+            rate = state[pid][1] if pid in state else 1.0
+            target = 0.0 if pid in blocked else 1.0
+            goal = aside.get(pid, np.zeros(2) if pid not in present else None)  # None: stay as far aside as now
+            if goal is None:
+                goal = offset if pid in state else np.zeros(2)
+            reacting = target < rate or lag > 0.0 or rate < 1.0 or np.any(goal != 0.0) or np.any(offset != 0.0)
+            if pid not in present:  # gone (their track ended, or a gap): lag and offset stay, the body is freed
+                self._extra.pop(pid, None)
+                target, goal = 1.0, offset
+            elif pid not in self._extra and reacting:
+                free = sorted(set(range(cfg.extra_slots)) - set(self._extra.values()))
+                if not free:  # nobody to draw them with: they walk on as recorded
+                    self.overflow.add(pid)
+                    if lag <= 0.0 and rate >= 1.0 and not np.any(offset != 0.0):
+                        continue
+                    target, goal = 1.0, offset
+                else:
+                    self._extra[pid] = free[0]
+            step = cfg.clock_rate_per_s * dt if dt > 0 else 1.0
+            rate = float(np.clip(rate + np.clip(target - rate, -step, step), 0.0, 1.0))
+            # the offset moves towards its goal at the sidestep speed, reaching it within the next control period
+            gap = goal - offset
+            dist = float(np.hypot(*gap))
+            period = dt if dt > 0 else 0.05
+            vel = gap / max(dist / cfg.sidestep_speed_mps, period) if dist > 1e-9 else np.zeros(2)
+            if target < 1.0:
+                self.waited.add(pid)
+            if np.any(goal != 0.0):
+                self.stepped_aside.add(pid)
+            if lag > 0.0 or rate < 1.0 or dist > 1e-9 or np.any(offset != 0.0):
+                new_state[pid] = (lag, rate, float(offset[0]), float(offset[1]), float(vel[0]), float(vel[1]))
+        if new_state or self._state:
+            self._t.append(t)
+            self._state.append(new_state)
+
+    def _sidesteps(self, ids, xy, off, ahead, on, a, b, keep_off) -> dict[int, np.ndarray]:
+        """For each pedestrian near the scooter, the offset off their path they head for: the smallest
+        shift across their walking direction (in steps of ``SIDESTEP_STEP``, up to ``max_sidestep_m``,
+        nearest where they are now) at which their path ahead no longer comes within ``keep_off`` of the
+        scooter, and nearer than they are; none where their path is clear of it unshifted (back onto it)
+        and where no shift clears it (they stay as far aside as they are, and wait)."""
+        cfg = self.config
+        out: dict[int, np.ndarray] = {}
+        shifts = np.arange(-cfg.max_sidestep_m, cfg.max_sidestep_m + 1e-9, SIDESTEP_STEP)  # (C,)
+        base = ahead - off[:, None, :]  # the recording ahead, unshifted (n, J, 2)
+        here = xy - off  # where the recording has them now (n, 2)
+        for j, pid in enumerate(ids):
+            valid = on[j]
+            if valid.sum() < 2:
+                continue
+            last = base[j][valid][-1]
+            walk = last - here[j]
+            length = float(np.hypot(*walk))
+            if length < 0.2:  # (nearly) standing: nowhere to step to
+                continue
+            normal = np.array([-walk[1], walk[0]]) / length
+            cand = shifts[:, None] * normal[None, :]  # (C, 2)
+            pts = base[j][valid][None, :, :] + cand[:, None, :]  # (C, J', 2)
+            d = _segment_distance(pts, a, b).min(axis=1)  # (C,)
+            d0 = _segment_distance(here[j][None, :] + cand, a, b)  # (C,)
+            now = float(off[j] @ normal)
+            # clear: the shifted path, from here on, keeps off the scooter; or, as far aside as they are now,
+            # it leads away from it
+            clear = (np.minimum(d, d0) >= keep_off) | ((np.abs(shifts - now) < SIDESTEP_STEP / 2) & (d >= d0 - 1e-3))
+            zero = int(np.argmin(np.abs(shifts)))
+            if clear[zero]:
+                out[int(pid)] = np.zeros(2)
+                continue
+            if not clear.any():
+                continue
+            cost = np.abs(shifts) + np.abs(shifts - now)
+            out[int(pid)] = cand[int(np.argmin(np.where(clear, cost, np.inf)))]
+        return out
