@@ -187,12 +187,17 @@ class ReplayCrowd:
         return np.vstack([xy, wxy]), np.concatenate([yaw, wyaw]), np.concatenate([visible, wvis])
 
     def slot_ids(self, t: float) -> np.ndarray:
-        _, _, visible = self.replay.poses(t + self.lead)
+        return self.poses_and_ids(t)[3]
+
+    def poses_and_ids(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``poses`` and ``slot_ids`` at once (one pass over the slots)."""
+        xy, yaw, visible = self.replay.poses(t + self.lead)
         ids = np.where(visible, self.replay.ped_ids(t + self.lead), -1)
         if not self.n_walk_in_slots:
-            return ids
-        _, _, wvis, wids = self._walk_in_poses(t + self.lead)
-        return np.concatenate([ids, np.where(wvis, wids, -1)])
+            return xy, yaw, visible, ids
+        wxy, wyaw, wvis, wids = self._walk_in_poses(t + self.lead)
+        return (np.vstack([xy, wxy]), np.concatenate([yaw, wyaw]), np.concatenate([visible, wvis]),
+                np.concatenate([ids, np.where(wvis, wids, -1)]))
 
     def observe(self, t: float):
         xy, _, visible = self.replay.poses(t + self.lead)

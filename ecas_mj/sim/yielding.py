@@ -28,23 +28,24 @@ they are. A pedestrian off the recording is drawn in one of ``extra_slots`` extr
 replay slot may be somebody else's by then), freed when they leave; with none free, a pedestrian
 walks on as recorded (counted in ``overflow``).
 
-Where everyone stands at their own time comes from a table of the recording made once, every
-``TABLE_DT`` s over [``t_begin``, ``t_end``] (linear in between: millimetres from the replay's spline),
-so that a clock of one's own costs no more than a look-up.
+Where everyone stands at their own time comes from a table of the recording, every ``TABLE_DT`` s
+over [``t_begin``, ``t_end``] (linear in between), filled as the run reaches it, so that a clock of
+one's own costs no more than a look-up.
 """
 
 from __future__ import annotations
 
 import bisect
+import math
 
 import numpy as np
 
 from ecas_mj.config import YieldConfig
 
-_MAX_WALK_MPS = 2.5  # m/s, faster than anyone in ETH/UCY walks: bounds who can reach the scooter in the look-ahead
 _SAMPLES_SIDE = 10  # points along the longer of the two look-aheads at which the path is checked
 SIDESTEP_STEP = 0.25  # m, the shifts across their path a pedestrian considers
-TABLE_DT = 0.02  # s, step of the table of the recording
+TABLE_DT = 0.05  # s, step of the table of the recording (linear in between: under a millimetre off the spline)
+TABLE_CHUNK_S = 2.0  # s of the table filled at a time, as the run comes to it
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -77,30 +78,58 @@ class YieldingCrowd:
         self._build_table(float(t_begin), float(t_end))
 
     def _build_table(self, t_begin: float, t_end: float) -> None:
-        times = np.arange(t_begin, t_end + TABLE_DT / 2, TABLE_DT)
-        frames = []
-        for t in times:
-            xy, yaw, visible = self.base.poses(float(t))
-            ids = self.base.slot_ids(float(t))
-            on = visible & (ids >= 0)
-            frames.append((ids[on], xy[on], yaw[on]))
-        pids = sorted({int(i) for ids, _, _ in frames for i in ids})
-        self._row = {pid: r for r, pid in enumerate(pids)}
+        """The table's grid; its columns are filled as the run comes to them (``_fill``)."""
         self._tab_t0 = t_begin
-        self._tab_xy = np.zeros((len(pids), times.size, 2))
-        self._tab_yaw = np.zeros((len(pids), times.size))
-        self._tab_on = np.zeros((len(pids), times.size), dtype=bool)
-        for g, (ids, xy, yaw) in enumerate(frames):
-            rows = np.fromiter((self._row[int(i)] for i in ids), dtype=np.int64, count=ids.size)
-            self._tab_xy[rows, g], self._tab_yaw[rows, g], self._tab_on[rows, g] = xy, yaw, True
+        self._tab_g = int(round((t_end - t_begin) / TABLE_DT)) + 1  # grid points
+        self._tab_done = 0  # columns filled
+        self._row_of = np.full(64, -1, dtype=np.int64)  # pedestrian id -> table row
+        self._tab_xy = np.zeros((0, self._tab_g, 2))
+        self._tab_yaw = np.zeros((0, self._tab_g))
+        self._tab_on = np.zeros((0, self._tab_g), dtype=bool)
+
+    def _fill(self, tau_max: float) -> None:
+        """Fill the table's columns up to run time ``tau_max`` (and TABLE_CHUNK_S beyond, at a time)."""
+        need = min(self._tab_g, int(math.ceil((tau_max - self._tab_t0) / TABLE_DT)) + 2)
+        if need <= self._tab_done:
+            return
+        upto = min(self._tab_g, max(need, self._tab_done + int(round(TABLE_CHUNK_S / TABLE_DT))))
+        for g in range(self._tab_done, upto):
+            xy, yaw, visible, ids = self._poses_and_ids(self._tab_t0 + g * TABLE_DT)
+            on = visible & (ids >= 0)
+            ids = ids[on].astype(np.int64)
+            if ids.size and ids.max() >= self._row_of.size:
+                grown = np.full(max(2 * self._row_of.size, int(ids.max()) + 1), -1, dtype=np.int64)
+                grown[: self._row_of.size] = self._row_of
+                self._row_of = grown
+            new = np.unique(ids[self._row_of[ids] < 0])
+            if new.size:  # pedestrians not seen before: rows of their own
+                n0 = self._tab_on.shape[0]
+                self._row_of[new] = n0 + np.arange(new.size)
+                self._tab_xy = np.concatenate([self._tab_xy, np.zeros((new.size, self._tab_g, 2))])
+                self._tab_yaw = np.concatenate([self._tab_yaw, np.zeros((new.size, self._tab_g))])
+                self._tab_on = np.concatenate([self._tab_on, np.zeros((new.size, self._tab_g), dtype=bool)])
+            rows = self._row_of[ids]
+            self._tab_xy[rows, g], self._tab_yaw[rows, g], self._tab_on[rows, g] = xy[on], yaw[on], True
+        self._tab_done = upto
+
+    def _poses_and_ids(self, t: float):
+        if hasattr(self.base, "poses_and_ids"):
+            return self.base.poses_and_ids(t)
+        return (*self.base.poses(t), self.base.slot_ids(t))
 
     def _own(self, pids, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where the recording has each of ``pids`` (n,) at their own times ``tau`` (n, …) [s]:
         xy (n, …, 2), yaw (n, …), present (n, …) bool."""
-        rows = np.array([self._row.get(int(p), -1) for p in pids], dtype=np.int64)
         tau = np.asarray(tau, dtype=float)
+        if tau.size:
+            self._fill(float(tau.max()))
+        pids = np.asarray(pids, dtype=np.int64).reshape(-1)
+        known = (pids >= 0) & (pids < self._row_of.size)
+        rows = np.where(known, self._row_of[np.where(known, pids, 0)], -1)
         rows_b = rows.reshape((-1,) + (1,) * (tau.ndim - 1))
-        G = self._tab_on.shape[1]
+        G = self._tab_done
+        if G < 2 or rows.size == 0:
+            return np.zeros(tau.shape + (2,)), np.zeros(tau.shape), np.zeros(tau.shape, dtype=bool)
         u = (tau - self._tab_t0) / TABLE_DT
         i = np.clip(np.floor(u).astype(np.int64), 0, G - 2)
         f = np.clip(u - i, 0.0, 1.0)[..., None]
@@ -172,14 +201,16 @@ class YieldingCrowd:
 
     def poses(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         S, E = self.base.n_slots, self.config.extra_slots
-        xy, yaw, visible = self.base.poses(t)
-        xy, yaw = np.vstack([xy, np.zeros((E, 2))]), np.concatenate([yaw, np.zeros(E)])
-        visible = np.concatenate([visible, np.zeros(E, dtype=bool)])
         dev = self.deviations(t, hold_future=False)
         if not dev:
-            return xy, yaw, visible
+            xy, yaw, visible = self.base.poses(t)
+            return (np.vstack([xy, np.zeros((E, 2))]), np.concatenate([yaw, np.zeros(E)]),
+                    np.concatenate([visible, np.zeros(E, dtype=bool)]))
+        xy, yaw, visible, ids = self._poses_and_ids(t)
+        xy, yaw = np.vstack([xy, np.zeros((E, 2))]), np.concatenate([yaw, np.zeros(E)])
+        visible = np.concatenate([visible, np.zeros(E, dtype=bool)])
         pids = list(dev)
-        visible[:S] &= ~np.isin(self.base.slot_ids(t), pids)  # drawn where their own clock and offset have them
+        visible[:S] &= ~np.isin(ids, pids)  # drawn where their own clock and offset have them
         d_xy, d_yaw, on = self._where(pids, t, dev)
         for j, pid in enumerate(pids):
             e = self._extra.get(pid)
@@ -203,33 +234,43 @@ class YieldingCrowd:
         reach = max(cfg.look_ahead_s, cfg.sidestep_look_ahead_s)
         blocked: set[int] = set()
         aside: dict[int, np.ndarray] = {}  # the offset each pedestrian near the scooter heads for
+        near_ids: set[int] = set()
         if ids.size:
-            d_now = _segment_distance(xy, a, b)
-            near = d_now < keep_off + _MAX_WALK_MPS * reach + cfg.max_sidestep_m
+            lag, off = np.zeros(ids.size), np.zeros((ids.size, 2))
+            if dev:
+                row = {int(pid): k for k, pid in enumerate(ids)}
+                for pid, (l_pid, o_pid) in dev.items():
+                    k = row.get(pid)
+                    if k is not None:
+                        lag[k], off[k] = l_pid, o_pid
+            # everyone's own path ahead (the recording from where their clock stands), as far aside as they are
+            deltas = np.linspace(reach / _SAMPLES_SIDE, reach, _SAMPLES_SIDE)
+            ahead, _, on = self._own(ids, (t - lag)[:, None] + deltas[None, :])  # (n, J, 2)
+            ahead = ahead + off[:, None, :]
+            d_ahead = np.where(on, _segment_distance(ahead, a, b), np.inf)  # (n, J)
+            # those whose path comes near enough the scooter that they might step aside or wait
+            near = d_ahead.min(axis=1) < keep_off + cfg.max_sidestep_m
             if near.any():
-                n_ids, n_xy = ids[near], xy[near]
-                lag = np.array([dev[int(p)][0] if int(p) in dev else 0.0 for p in n_ids])
-                off = np.array([dev[int(p)][1] if int(p) in dev else np.zeros(2) for p in n_ids]).reshape(-1, 2)
-                # their own path ahead (the recording from where their clock stands), where they are aside
-                deltas = np.linspace(reach / _SAMPLES_SIDE, reach, _SAMPLES_SIDE)
-                ahead, _, on = self._own(n_ids, (t - lag)[:, None] + deltas[None, :])  # (n, J, 2)
-                ahead = ahead + off[:, None, :]
+                n_ids = ids[near]
+                near_ids = {int(p) for p in n_ids}
                 short = deltas <= cfg.look_ahead_s + 1e-9
-                d_ahead = np.where(on, _segment_distance(ahead, a, b), np.inf)  # (n, J)
-                d_near = np.where(short[None, :], d_ahead, np.inf).min(axis=1)
-                d_now_n = d_now[near]
-                blocked = {int(pid) for pid, da, dn in zip(n_ids, d_near, d_now_n) if da < keep_off and da < dn - 1e-3}
+                d_near = np.where(short[None, :], d_ahead[near], np.inf).min(axis=1)
+                d_now = _segment_distance(xy[near], a, b)
+                blocked = {int(pid) for pid, da, dn in zip(n_ids, d_near, d_now) if da < keep_off and da < dn - 1e-3}
                 if cfg.max_sidestep_m > 0:
-                    aside = self._sidesteps(n_ids, n_xy, off, ahead, on, a, b, keep_off)
+                    aside = self._sidesteps(n_ids, xy[near], off[near], ahead[near], on[near], a, b, keep_off)
         present = set(int(i) for i in ids)
         new_state: dict[int, tuple] = {}
-        for pid in present | set(dev):
+        for pid in near_ids | set(dev):  # (the others walk on as recorded)
             lag, offset = dev.get(pid, (0.0, np.zeros(2)))
             rate = state[pid][1] if pid in state else 1.0
             target = 0.0 if pid in blocked else 1.0
-            goal = aside.get(pid, np.zeros(2) if pid not in present else None)  # None: stay as far aside as now
-            if goal is None:
-                goal = offset if pid in state else np.zeros(2)
+            if pid in aside:
+                goal = aside[pid]
+            elif pid in near_ids:  # no step clears their path, or they stand: as far aside as they are
+                goal = offset
+            else:  # far from the scooter: back onto their path
+                goal = np.zeros(2)
             reacting = target < rate or lag > 0.0 or rate < 1.0 or np.any(goal != 0.0) or np.any(offset != 0.0)
             if pid not in present:  # gone (their track ended, or a gap): lag and offset stay, the body is freed
                 self._extra.pop(pid, None)
@@ -264,37 +305,30 @@ class YieldingCrowd:
         """For each pedestrian near the scooter, the offset off their path they head for: the smallest
         shift across their walking direction (in steps of ``SIDESTEP_STEP``, up to ``max_sidestep_m``,
         nearest where they are now) at which their path ahead no longer comes within ``keep_off`` of the
-        scooter, and nearer than they are; none where their path is clear of it unshifted (back onto it)
-        and where no shift clears it (they stay as far aside as they are, and wait)."""
+        scooter, and nearer than they are; none (back onto it) where their path is clear unshifted. Left
+        out: those who (nearly) stand, and those whom no shift clears (they stay as far aside as they
+        are, and wait)."""
         cfg = self.config
-        out: dict[int, np.ndarray] = {}
+        n, J = on.shape
         shifts = np.arange(-cfg.max_sidestep_m, cfg.max_sidestep_m + 1e-9, SIDESTEP_STEP)  # (C,)
         base = ahead - off[:, None, :]  # the recording ahead, unshifted (n, J, 2)
         here = xy - off  # where the recording has them now (n, 2)
-        for j, pid in enumerate(ids):
-            valid = on[j]
-            if valid.sum() < 2:
-                continue
-            last = base[j][valid][-1]
-            walk = last - here[j]
-            length = float(np.hypot(*walk))
-            if length < 0.2:  # (nearly) standing: nowhere to step to
-                continue
-            normal = np.array([-walk[1], walk[0]]) / length
-            cand = shifts[:, None] * normal[None, :]  # (C, 2)
-            pts = base[j][valid][None, :, :] + cand[:, None, :]  # (C, J', 2)
-            d = _segment_distance(pts, a, b).min(axis=1)  # (C,)
-            d0 = _segment_distance(here[j][None, :] + cand, a, b)  # (C,)
-            now = float(off[j] @ normal)
-            # clear: the shifted path, from here on, keeps off the scooter; or, as far aside as they are now,
-            # it leads away from it
-            clear = (np.minimum(d, d0) >= keep_off) | ((np.abs(shifts - now) < SIDESTEP_STEP / 2) & (d >= d0 - 1e-3))
-            zero = int(np.argmin(np.abs(shifts)))
-            if clear[zero]:
-                out[int(pid)] = np.zeros(2)
-                continue
-            if not clear.any():
-                continue
-            cost = np.abs(shifts) + np.abs(shifts - now)
-            out[int(pid)] = cand[int(np.argmin(np.where(clear, cost, np.inf)))]
+        last = J - 1 - np.argmax(on[:, ::-1], axis=1)  # the last point of their path in the look-ahead
+        walk = base[np.arange(n), last] - here  # (n, 2)
+        length = np.hypot(walk[:, 0], walk[:, 1])
+        moving = (on.sum(axis=1) >= 2) & (length >= 0.2)
+        normal = np.stack([-walk[:, 1], walk[:, 0]], axis=1) / np.maximum(length, 1e-9)[:, None]  # (n, 2)
+        cand = shifts[None, :, None] * normal[:, None, :]  # (n, C, 2)
+        d = np.where(on[:, None, :], _segment_distance(base[:, None] + cand[:, :, None], a, b), np.inf).min(axis=2)
+        d0 = _segment_distance(here[:, None] + cand, a, b)  # (n, C)
+        now = np.sum(off * normal, axis=1)  # (n,) m, how far aside they are
+        # clear: the shifted path, from here on, keeps off the scooter; or, as far aside as they are now,
+        # it leads away from it
+        clear = (np.minimum(d, d0) >= keep_off) | ((np.abs(shifts[None] - now[:, None]) < SIDESTEP_STEP / 2)
+                                                   & (d >= d0 - 1e-3))
+        zero = int(np.argmin(np.abs(shifts)))
+        best = np.argmin(np.where(clear, np.abs(shifts)[None] + np.abs(shifts[None] - now[:, None]), np.inf), axis=1)
+        out: dict[int, np.ndarray] = {}
+        for j in np.nonzero(moving & clear.any(axis=1))[0]:
+            out[int(ids[j])] = np.zeros(2) if clear[j, zero] else cand[j, best[j]]
         return out
