@@ -120,14 +120,15 @@ def main() -> None:
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
     print("| configuration (planner+predictor+controller+speed) | runs | success | success, contacts while standing forgiven | collision | collisions moving/standing "
           "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
-          "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
+          "| time limit | pedestrians' lost time mean [s] |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     table = {}
     for combo in args.configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | | | | | |")
+            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | | | | | | | |")
             continue
         print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
               f"{100 * s['success_rate']:.0f}% | {100 * s['success_moving_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
@@ -136,7 +137,8 @@ def main() -> None:
               f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "
               f"{s['realtime_factor_cpu_median']:.1f} / {s['realtime_factor_cpu_min']:.1f} | "
-              f"{s['solves_over_deadline_cpu']} of {s['solves']} |")
+              f"{s['solves_over_deadline_cpu']} of {s['solves']} | {100 * s['time_limit_rate']:.0f}% | "
+              f"{'-' if s['pedestrian_delay_mean_s'] is None else format(s['pedestrian_delay_mean_s'], '.1f')} |")
     print()
     print(per_scene_table(metrics, keys, list(args.configs)))
     if args.json:

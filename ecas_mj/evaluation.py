@@ -280,6 +280,11 @@ def summarise(metrics: list[dict]) -> dict:
         "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
         "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),
         "fall_rate": float(np.mean([m["outcome"] == "fallen" for m in ok])),
+        "time_limit_rate": float(np.mean([m["outcome"] == "time limit" for m in ok])),
+        # pedestrians who react (RunConfig.yielding): the time they lost waiting, a run's sum, mean over runs
+        "pedestrian_delay_mean_s": (float(np.mean(delay)) if (delay := [m["pedestrian_delay_s"] for m in ok
+                                                                        if m.get("pedestrian_delay_s") is not None])
+                                    else None),
         "min_distance_mean_m": float(np.nanmean(dmin)),
         "min_distance_p5_m": float(np.nanpercentile(dmin, 5)),
         "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else math.nan,

@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--predictor", default="sr-lstm", choices=["sr-lstm", "lstm", "cv", "cv-avg2", "oracle"])
     p.add_argument("--planner", default="temporal", choices=["temporal", "paper", "straight"])
     p.add_argument("--controller", default="mpc", choices=["mpc", "pure-pursuit", "stanley"])
+    p.add_argument("--pedestrians", default="replay", choices=["replay", "yielding"],
+                   help="replay: they walk their recorded tracks as if the scooter were not there (default); "
+                        "yielding: they step aside or wait rather than walk into it (RunConfig.yielding)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", type=float, default=0.0, help="perception noise std [m]")
     p.add_argument("--miss", type=float, default=0.0, help="probability of a missed detection per pedestrian and step")
@@ -61,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from ecas_mj.config import PerceptionConfig, RunConfig, ScenarioSpec, VideoConfig
+    from ecas_mj.config import PerceptionConfig, RunConfig, ScenarioSpec, VideoConfig, YieldConfig
     from ecas_mj.loop import run
 
     if args.scene is not None:
@@ -76,7 +79,7 @@ def _run(args: argparse.Namespace) -> int:
     cfg = RunConfig(scenario=spec, predictor=args.predictor, planner=args.planner, controller=args.controller,
                     speed_mode=args.speed_mode,
                     seed=args.seed, perception=PerceptionConfig(noise_std=args.noise, miss_prob=args.miss),
-                    video=VideoConfig(enabled=not args.no_video))
+                    video=VideoConfig(enabled=not args.no_video), yielding=YieldConfig(enabled=args.pedestrians == "yielding"))
     if args.run_set:
         cfg = _with_set(cfg, args.run_set)
     out = args.out or Path("runs") / f"{spec.label().replace('@', '-')}-{args.predictor}-{args.planner}-{args.controller}"
@@ -98,7 +101,10 @@ def _run(args: argparse.Namespace) -> int:
 
     for key in ("outcome", "success", "n_collisions", "n_centre_overlaps", "min_distance_m", "intrusion_s",
                 "time_to_goal_s", "path_length_ratio", "cross_track_rms_m", "max_decel_mps2", "jerk_rms",
-                "predict_ms", "plan_ms", "solve_ms", "realtime_factor"):
+                "predict_ms", "plan_ms", "solve_ms", "realtime_factor", "pedestrians_stepped_aside",
+                "pedestrians_waited", "pedestrian_delay_s"):
+        if m[key] is None and key.startswith("pedestrian"):
+            continue  # a pure replay: nobody reacts
         label = key + (" (median / p95)" if key.endswith("_ms") else "")
         table.add_row(label, fmt(m[key]))
     console.print(table)

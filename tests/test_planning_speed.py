@@ -122,6 +122,25 @@ def test_with_pedestrians_who_do_not_walk_into_it_the_plan_stops_and_is_clear():
             assert plan_speed(xy, s, cap, pred, v0, 3.0).forbidden  # as a pure replay sees it
 
 
+def test_at_a_crawl_only_the_pedestrians_who_stand_bind_with_walkers_stepping_aside():
+    """A stream of walkers crossing 3 m ahead, one every 0.8 s: a plan that may stand among them
+    (``standing_is_safe``) waits short of the stream for its whole horizon; with walkers who step round a
+    crawling scooter (``walkers_step_aside_below_mps``) it crawls into and through it at 0.75 m/s at most.
+    Someone standing on the path beyond still binds: the crawl stops short of them."""
+    xy, s = straight()
+    cap = np.full(s.size, 3.0)
+    stream = np.stack([np.column_stack([np.full(12, 3.0), 1.3 * (STEPS - 0.8 * k)]) for k in range(-3, 10)])
+    standing = np.stack([np.column_stack([np.full(12, 4.5), np.zeros(12)])])
+    waits = SpeedPlanConfig(standing_is_safe=True, hard_clearance_m=0.7, foot_clearance_m=0.0, w_crawl=0.5)
+    crawls = dataclasses.replace(waits, walkers_step_aside_below_mps=0.75)
+    plan = plan_speed(xy, s, cap, stream, 0.0, 3.0, waits)
+    assert not plan.forbidden and plan.s[-1] + 0.67 < 3.0 - 0.7  # short of the stream
+    plan = plan_speed(xy, s, cap, stream, 0.0, 3.0, crawls)
+    assert not plan.forbidden and plan.s[-1] > 3.0 and plan.v.max() <= 0.75 + 1e-9  # through it, at a crawl
+    plan = plan_speed(xy, s, cap, np.concatenate([stream, standing]), 0.0, 3.0, crawls)
+    assert not plan.forbidden and 1.0 < plan.s[-1] and plan.s[-1] + 0.67 <= 4.5 - 0.7  # short of the one standing
+
+
 def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
     """A pedestrian walking head-on 0.3 m or 0.8 m beside the path: every plan meets them closer than
     the forbidden 0.95 m. Counting only whether a stage is forbidden, the close pass costs a little more (for a few

@@ -97,6 +97,9 @@ class SpeedPlanConfig:
     # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
     # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
     # into the least bad conflict
+    walkers_step_aside_below_mps: float = 0.0  # > 0, with standing_is_safe: up to this speed only the pedestrians
+    # predicted to stand (slower than 0.3 m/s at that stage) bind the clearance; walking ones step round a
+    # crawling scooter as they do round one at rest (RunConfig.yielding). Against the frozen scooter in a flow
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
@@ -148,15 +151,22 @@ def path_points(xy: np.ndarray, s: np.ndarray, s_query: np.ndarray) -> np.ndarra
     return np.stack([x, y], axis=-1)
 
 
+STANDING_SPEED_MPS = 0.3  # m/s, a predicted pedestrian slower than this at a stage stands there
+
+
 def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np.ndarray,
-                    prediction: np.ndarray, cfg: SpeedPlanConfig) -> np.ndarray:
-    """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)."""
+                    prediction: np.ndarray, cfg: SpeedPlanConfig, standing_only: bool = False) -> np.ndarray:
+    """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)
+    (``standing_only``: counting each pedestrian only at the stages they are predicted to stand)."""
     from ecas_mj.planning.temporal import predicted_positions
 
     if prediction.shape[0] == 0:
         return np.full((times.size, grid_s.size), np.inf)
     foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
     peds = predicted_positions(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
+    if standing_only and times.size > 1:  # a walking pedestrian counts nowhere at the stages they walk
+        speed = np.hypot(*np.gradient(peds, times, axis=1).transpose(2, 0, 1))  # (N, K+1) m/s
+        peds = np.where((speed > STANDING_SPEED_MPS)[..., None], 1e6, peds)
     # only pedestrians that come within the soft clearance of the path's reach matter
     lo, hi = foot.min(axis=0) - cfg.soft_clearance_m, foot.max(axis=0) + cfg.soft_clearance_m
     near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
@@ -255,20 +265,29 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     impact = 1.0 + cfg.forbidden_speed_weight * grid_v  # (V,): a conflict ridden into is worse than one stood in
 
     # the stage costs of every (k, s, v), without the input's (K+1, S, V)
-    short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
     dh = d_hard[:, None]
-    inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
-    # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
     d_foot = dh + cfg.foot_clearance_m
-    foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
-        * foot_down[None]
-    if cfg.standing_is_safe:  # the clearance binds only the moving nodes
-        moving = (grid_v > 1e-9)[None, None, :]
-        stage = (static_cost[None] + ((dt * cfg.w_clear * short ** 2)[:, :, None]
-                 + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :]) * moving)
+
+    def clearance_cost(clear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # soft (K+1, S, 1), hard (K+1, S, V)
+        short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
+        inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
+        # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
+        foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
+            * foot_down[None]
+        return (dt * cfg.w_clear * short ** 2)[:, :, None], forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :]
+
+    crawl_v = cfg.walkers_step_aside_below_mps if cfg.standing_is_safe else 0.0
+    if cfg.standing_is_safe:  # the clearance binds only the moving nodes (and at a crawl, standing pedestrians)
+        moving = grid_v > 1e-9
+        terms = sum(clearance_cost(clear)) * moving[None, None, :]
+        if crawl_v > 0:
+            clear_standing = clearance_table(xy, s, grid_s, times, prediction, cfg, standing_only=True)
+            slow = moving & (grid_v <= crawl_v + 1e-9)
+            terms = np.where(slow[None, None, :], sum(clearance_cost(clear_standing)), terms)
+        stage = static_cost[None] + terms
     else:
-        stage = (static_cost[None] + (dt * cfg.w_clear * short ** 2)[:, :, None]
-                 + forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :])
+        soft, hard = clearance_cost(clear)
+        stage = static_cost[None] + soft + hard  # (in this order: the plans as they were, bit for bit)
 
     flat0, w, input_cost = _transitions(cfg, S, V)
     accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
@@ -283,8 +302,10 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     d_roll = clear[np.arange(at.size), at]
     e_roll = edge[at]
     too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
-    at_rest = (vs_arr <= 1e-9) if cfg.standing_is_safe else np.zeros(vs_arr.size, dtype=bool)
-    d_roll = np.where(at_rest, np.inf, d_roll)
+    if cfg.standing_is_safe:  # at rest nobody binds; at a crawl, the pedestrians who stand
+        d_roll = np.where(vs_arr <= 1e-9, np.inf, d_roll)
+        if crawl_v > 0:
+            d_roll = np.where((vs_arr > 1e-9) & (vs_arr <= crawl_v + 1e-9), clear_standing[np.arange(at.size), at], d_roll)
     forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
     total = float(_interp2(value[0], 0.0, float(v0) / cfg.dv_mps))
     return SpeedPlan(t=ts, s=ss_arr, v=vs_arr, a=a_arr,
