@@ -96,10 +96,12 @@ class SpeedPlanConfig:
     standing_is_safe: bool = False  # at rest the pedestrians' clearance does not forbid (nor cost): they do
     # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
     # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
-    # into the least bad conflict
+    # into the least bad conflict. With those pedestrians (and 0.7 m, no foot margin, stops held): no contact
+    # in 154 rides, 10% of them out of time in dense flows (BENCHMARKS.md, Closed loop, "late night")
     walkers_step_aside_below_mps: float = 0.0  # > 0, with standing_is_safe: up to this speed only the pedestrians
     # predicted to stand (slower than 0.3 m/s at that stage) bind the clearance; walking ones step round a
-    # crawling scooter as they do round one at rest (RunConfig.yielding). Against the frozen scooter in a flow
+    # crawling scooter as they do round one at rest (RunConfig.yielding). Against the frozen scooter in a flow:
+    # 0.75 (w_crawl 0.5) on 20 dense windows took 15 -> 16 successes, no time limits, but 4 contacts where none
     prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
