@@ -248,6 +248,8 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
         if k % every_ped == 0:
             xy, yaw, visible = setup.crowd.poses(t)
             world.set_pedestrians(xy, yaw, visible)
+            if reacting and frames_every is not None:  # (in the video) everyone keeps their colour
+                world.set_pedestrian_colours(setup.crowd.slot_colours())
             if k == 0:  # pose their geoms now: the first distance sample comes before the first step
                 mujoco.mj_kinematics(world.model, world.data)
         if k % every_perc == 0:

@@ -192,3 +192,18 @@ def test_kerb_contact_when_riding_into_the_kerb():
     world.reset_scooter(3.0, 2.0, 0.0, speed=0.0)
     mujoco.mj_forward(world.model, world.data)
     assert not world.kerb_contact()  # standing in the middle (a foot down on the floor, not a kerb)
+
+
+def test_a_pedestrian_slot_can_take_another_slots_colour(world):
+    from ecas_mj.sim.world import PEDESTRIAN_PALETTE
+
+    n = world.n_pedestrians
+    body = [world.model.geom(f"ped_{i}_body").id for i in range(n)]
+    colour = np.arange(n)
+    colour[-1] = 0  # the last slot drawn like the first
+    world.set_pedestrian_colours(colour)
+    np.testing.assert_allclose(world.model.geom_rgba[body[-1], :3], PEDESTRIAN_PALETTE[0])
+    np.testing.assert_allclose(world.model.geom_rgba[body[0], :3], world.model.geom_rgba[body[-1], :3])
+    with pytest.raises(ValueError, match="colour must be"):
+        world.set_pedestrian_colours(np.zeros(n + 1, dtype=int))
+    world.set_pedestrian_colours(np.arange(n))  # as built

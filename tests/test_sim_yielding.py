@@ -135,6 +135,7 @@ def test_the_true_future_holds_their_lag_and_the_bodies_follow_their_clock():
     assert extra >= base.n_slots and visible[extra] and not visible[0]
     np.testing.assert_allclose(xy[extra], crowd.observe(t)[1][crowd.observe(t)[0] == 0][0], atol=1e-12)
     np.testing.assert_allclose(xy[1], base.poses(t)[0][1], atol=1e-12)  # the other walks on as recorded
+    assert crowd.slot_colours()[extra] == 0  # drawn in the colour of the replay slot they left
 
 
 def test_with_no_body_to_draw_them_a_pedestrian_walks_on_as_recorded():

@@ -88,11 +88,13 @@ def _yaw_quat(yaw: float) -> list[float]:
     return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
 
 
+PEDESTRIAN_PALETTE = np.array([(0.80, 0.33, 0.10), (0.20, 0.55, 0.30), (0.55, 0.25, 0.60), (0.85, 0.70, 0.15),
+                               (0.25, 0.45, 0.75), (0.65, 0.15, 0.20), (0.35, 0.35, 0.35), (0.10, 0.60, 0.65)])
+
+
 def _pedestrian_rgba(i: int) -> list[float]:
-    palette = [(0.80, 0.33, 0.10), (0.20, 0.55, 0.30), (0.55, 0.25, 0.60), (0.85, 0.70, 0.15),
-               (0.25, 0.45, 0.75), (0.65, 0.15, 0.20), (0.35, 0.35, 0.35), (0.10, 0.60, 0.65)]
-    r, g, b = palette[i % len(palette)]
-    return [r, g, b, 1.0]
+    r, g, b = PEDESTRIAN_PALETTE[i % len(PEDESTRIAN_PALETTE)]
+    return [float(r), float(g), float(b), 1.0]
 
 
 def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), top_view=None) -> mjcf.RootElement:
@@ -263,6 +265,7 @@ class World:
                 self._ped_of_geom[g] = i
         self._ped_of_geom.flags.writeable = False
         self._ped_geom_ids = [np.nonzero(self._ped_of_geom == i)[0] for i in range(n_pedestrians)]
+        self._ped_body_geoms = np.array([self.model.geom(f"ped_{i}_body").id for i in range(n_pedestrians)], dtype=int)
         for ids in self._ped_geom_ids:
             ids.flags.writeable = False
         # mocap rows of the pedestrians: one slice when contiguous (as build_mjcf makes them), so that
@@ -434,6 +437,14 @@ class World:
         return False
 
     # --- pedestrians -------------------------------------------------------------------------------
+    def set_pedestrian_colours(self, colour: np.ndarray) -> None:
+        """Colour each pedestrian slot's body with ``PEDESTRIAN_PALETTE[colour[i] % 8]`` (N,) (the video's
+        look only: a pedestrian drawn in another slot keeps their colour)."""
+        colour = np.asarray(colour, dtype=int)
+        if colour.shape != (self.n_pedestrians,):
+            raise ValueError(f"set_pedestrian_colours: colour must be ({self.n_pedestrians},), got {colour.shape}")
+        self.model.geom_rgba[self._ped_body_geoms, :3] = PEDESTRIAN_PALETTE[colour % len(PEDESTRIAN_PALETTE)]
+
     def set_pedestrians(self, xy: np.ndarray, yaw: np.ndarray, visible: np.ndarray) -> None:
         """Pose every pedestrian slot: xy (N, 2) [m], yaw (N,) [rad] facing, visible (N,) bool (False: parked below the floor)."""
         n = self.n_pedestrians

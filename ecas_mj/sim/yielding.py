@@ -72,6 +72,7 @@ class YieldingCrowd:
         self._state: list[dict] = []  # at each: {id: (lag [s], clock rate, offset x, y [m], its rate x, y [m/s])}
         self._t_last: float | None = None
         self._extra: dict[int, int] = {}  # id -> extra slot (index from 0)
+        self._colour = np.arange(self.n_slots)  # each mocap slot's colour (an extra slot: that of its pedestrian's own)
         self.waited: set[int] = set()  # every pedestrian whose clock has slowed for the scooter
         self.stepped_aside: set[int] = set()  # every pedestrian who has stepped off their path for it
         self.overflow: set[int] = set()  # pedestrians who would have reacted, with no extra slot free
@@ -172,6 +173,11 @@ class YieldingCrowd:
         off = np.array([dev[p][1] for p in pids]).reshape(-1, 2)
         xy, yaw, on = self._own(pids, t - lag)
         return xy + off, yaw, on
+
+    def slot_colours(self) -> np.ndarray:
+        """(n_slots,) int: the colour each mocap slot is drawn in (World.set_pedestrian_colours), so that a
+        pedestrian drawn in an extra slot keeps the colour of their replay slot."""
+        return self._colour
 
     # --- the Crowd protocol ------------------------------------------------------------------------
     def observe(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -284,6 +290,8 @@ class YieldingCrowd:
                     target, goal = 1.0, offset
                 else:
                     self._extra[pid] = free[0]
+                    was = np.nonzero(self.base.slot_ids(t) == pid)[0]  # drawn in the colour of the slot they leave
+                    self._colour[self.base.n_slots + free[0]] = int(was[0]) if was.size else self.base.n_slots + free[0]
             step = cfg.clock_rate_per_s * dt if dt > 0 else 1.0
             rate = float(np.clip(rate + np.clip(target - rate, -step, step), 0.0, 1.0))
             # the offset moves towards its goal at the sidestep speed, reaching it within the next control period
