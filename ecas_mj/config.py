@@ -173,7 +173,8 @@ class RunConfig:
     # scooter (--set yielding.enabled=True); off: they replay their tracks as if it were not there. On the
     # benchmark's 52 rides the default then succeeds in 94% (92% replayed); with the speed plan trusting them
     # at rest (SpeedPlanConfig.standing_is_safe, hard_clearance_m 0.7, foot_clearance_m 0, hold_stops_below
-    # 1.5): no contact in 52 + 102 held-out rides, 88% / 91% success, the rest time limits (BENCHMARKS.md)
+    # 1.5): no contact in 52 + 102 held-out rides, 88% / 91% success, the rest time limits; 200 tuning rides:
+    # 93% either way, 14 rides with a contact as planned, 4 trusting them (replayed: 87%, 26) (BENCHMARKS.md)
     goal_mode: str = "line"  # "line": the goal is reached when the rear axle crosses the finish line
     # through the goal, across the start -> goal direction (the far end of a sidewalk); "point": within
     # goal_radius of the goal

@@ -97,7 +97,8 @@ class SpeedPlanConfig:
     # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
     # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
     # into the least bad conflict. With those pedestrians (and 0.7 m, no foot margin, stops held): no contact
-    # in 154 rides, 10% of them out of time in dense flows (BENCHMARKS.md, Closed loop, "late night")
+    # in 154 rides (4 rides in 200 on the tuning set), 5-10% of them out of time in dense flows (BENCHMARKS.md,
+    # Closed loop, "late night")
     walkers_step_aside_below_mps: float = 0.0  # > 0, with standing_is_safe: up to this speed only the pedestrians
     # predicted to stand (slower than 0.3 m/s at that stage) bind the clearance; walking ones step round a
     # crawling scooter as they do round one at rest (RunConfig.yielding). Against the frozen scooter in a flow:
