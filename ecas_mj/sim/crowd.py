@@ -200,14 +200,9 @@ class ReplayCrowd:
                 np.concatenate([ids, np.where(wvis, wids, -1)]))
 
     def observe(self, t: float):
-        xy, _, visible = self.replay.poses(t + self.lead)
-        ids = self.replay.ped_ids(t + self.lead)
+        xy, _, visible, ids = self.poses_and_ids(t)
         keep = visible & (ids >= 0)
-        ids, xy = ids[keep].astype(np.int64), xy[keep]
-        if self.n_walk_in_slots:
-            wxy, _, wvis, wids = self._walk_in_poses(t + self.lead)
-            ids, xy = np.concatenate([ids, wids[wvis].astype(np.int64)]), np.vstack([xy, wxy[wvis]])
-        return ids, xy
+        return ids[keep].astype(np.int64), xy[keep]
 
 
 def future_positions(crowd: Crowd, ids: np.ndarray, t: float, steps: int, dt: float) -> np.ndarray:
