@@ -104,6 +104,10 @@ def main() -> None:
     for scene, f in by_scene.items():
         print(f"| {scene} | {sum(f)}/{len(f)} |")
     print("\ninfeasible:", ", ".join(r["scenario"] for r in rows if not r["feasible"]) or "none")
+    # the search prefers any clean ride (a forbidden stage costs far more than progress): forbidden means
+    # that no ride in the lattice, arriving or not, standing included, keeps the distance from everyone
+    print("no clean ride at all (arriving or not, standing included):",
+          ", ".join(r["scenario"] for r in rows if r["forbidden"]) or "none")
     if args.json:
         runs = json.loads(args.json.read_text())["runs"]
         labels = {r["scenario"] for r in rows}

@@ -44,6 +44,8 @@ from ecas_mj.control.low_level import LowLevelController  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
 from ecas_mj.types import Command  # noqa: E402
 
+from _table import fmt as _fmt  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+
 DT = 0.002  # s, physics step
 CONTROL_EVERY = 25  # physics steps per 20 Hz command
 DEFAULT_BASELINE = "886150e"  # the last revision with the one-foot balance (before the two-foot stop and go)
@@ -232,16 +234,6 @@ def run_baseline(rev: str, seeds: int) -> dict:
     if res.get("_module", "").startswith(str(ROOT)):
         raise RuntimeError(f"baseline run imported {res['_module']}, not revision {rev}")
     return res
-
-
-def _fmt(v, nd=2):
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
 
 
 def _start_summary(res: dict) -> dict:

@@ -39,6 +39,8 @@ from ecas_mj.sim.drive import pure_pursuit_curvature  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
 from ecas_mj.types import Command  # noqa: E402
 
+from _table import fmt as _fmt  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+
 DT = 0.002  # s
 CONTROL_EVERY = 25  # physics steps per 20 Hz control update
 G = 9.81
@@ -505,16 +507,6 @@ def render_speed(world_peds, replay, frames: int) -> list[dict]:
                     out.add(r.render(world_peds.data, "chase"))
             rows.append({"case": "render 640x480 + H.264 encode (chase)", "fps": frames / (time.perf_counter() - t)})
     return rows
-
-
-def _fmt(v, nd=2):
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{nd}f}"
-    return str(v)
 
 
 def main(argv=None) -> int:

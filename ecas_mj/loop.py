@@ -242,8 +242,10 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     video_cpu = 0.0
     for k in range(n_phys):
         t = k * rates.physics_dt
-        if reacting and k % every_ctrl == 0:  # the pedestrians look where the scooter is
+        control_step, perception_step = k % every_ctrl == 0, k % every_perc == 0
+        if control_step or perception_step:  # the scooter's state, read once: nothing moves it before mj_step
             ego = world.ego_state()
+        if reacting and control_step:  # the pedestrians look where the scooter is
             setup.crowd.react(t, ego.x, ego.y, ego.yaw)
         if k % every_ped == 0:
             xy, yaw, visible = setup.crowd.poses(t)
@@ -252,8 +254,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 world.set_pedestrian_colours(setup.crowd.slot_colours())
             if k == 0:  # pose their geoms now: the first distance sample comes before the first step
                 mujoco.mj_kinematics(world.model, world.data)
-        if k % every_perc == 0:
-            ego = world.ego_state()
+        if perception_step:
             # perceive -> predict -> plan -> reference
             ids, obs = _perceive(setup, cfg, t, ego.position(), rng)
             perception.add(ids, obs)
@@ -329,8 +330,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                         "speed_plan_forbidden": None if speed_plan is None else speed_plan.forbidden,
                         "speed_plan": speed_plan, "candidate": chosen_kind})
             overlay_state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
-        if k % every_ctrl == 0:
-            ego = world.ego_state()
+        if control_step:
             t_ctl = time.perf_counter()
             command = tracker.step(ego, reference)
             if timed_plan is not None and cfg.hold_stops_below > 0:

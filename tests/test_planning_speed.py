@@ -205,11 +205,33 @@ def test_blend_heading_leaves_along_the_heading_and_rejoins():
     assert np.abs(out[out[:, 0] > 3.0, 1]).max() < 1e-9  # the path itself after the blend
 
 
+def test_a_forbidden_distance_that_grows_with_the_time_ahead_stops_at_its_cap():
+    """Someone stands 1.1 m beside the path at x = 6 m, which the scooter reaches about 1.9 s ahead at
+    3 m/s. A forbidden distance of 0.6 m growing 0.3 m/s is 1.17 m by then: the plan does not pass
+    them at speed. Capped at 1.0 m it rides past at the reference speed."""
+    xy, s = straight()
+    pred = np.tile(np.array([6.0, 1.1]), (1, 12, 1))
+    growing = SpeedPlanConfig(hard_clearance_m=0.6, clearance_growth_mps=0.3)
+    capped = dataclasses.replace(growing, clearance_cap_m=1.0)
+    np.testing.assert_allclose(growing.forbidden_distance(np.array([0.0, 1.0, 4.0])), [0.6, 0.9, 1.8])
+    np.testing.assert_allclose(capped.forbidden_distance(np.array([0.0, 1.0, 4.0])), [0.6, 0.9, 1.0])
+    slow = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, growing)
+    fast = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, capped)
+    assert slow.v.min() < 2.0
+    np.testing.assert_allclose(fast.v, 3.0)
+    assert not fast.forbidden and 1.0 <= fast.min_clearance_m < 1.17
+    # the default (no cap) is the line itself, bit for bit
+    times = np.arange(25) * 0.25
+    assert np.array_equal(SpeedPlanConfig().forbidden_distance(times), 0.95 + 0.05 * times)
+
+
 def test_bad_config_is_refused():
     with pytest.raises(ValueError, match="multiple of dv/dt"):
         SpeedPlanConfig(accelerations_mps2=(-1.3, 0.0, 1.0))
     with pytest.raises(ValueError, match="speed_mode"):
         ReferenceConfig(speed_mode="fast")
+    with pytest.raises(ValueError, match="clearance_cap_m"):
+        SpeedPlanConfig(clearance_cap_m=0.5)
 
 
 def test_a_short_stop_is_held_in_the_reference():

@@ -280,7 +280,7 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
               + grid_l[None, :, None, None] * across)  # (S, J, E, 2)
     edge = potential.edge_distances(wheels, normals, offsets).min(axis=(-1, -2))  # (S, J)
 
-    d_hard = sp.hard_clearance_m + sp.clearance_growth_mps * times  # (K+1,)
+    d_hard = sp.forbidden_distance(times)  # (K+1,)
     forbid = sp.collision_cost * np.exp(-times / sp.forbidden_decay_s)
     crawl = dt * sp.w_crawl * ((grid_v > 1e-9) & (grid_v < sp.crawl_speed_mps - 1e-9))  # (V,)
     fixed = ((dt * sp.w_progress * np.maximum(ahead - grid_s, 0.0))[:, None]

@@ -24,8 +24,8 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
 
 with d(s, t) the smallest centre distance between the scooter's footprint points (the path points
 ``footprint_m`` ahead of the rear axle at s) and any pedestrian where the prediction puts them at t
-(linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
-clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
+(linear between predicted steps, constant velocity past the last), d_hard(t) = min(hard_clearance_m +
+clearance_growth_mps t, clearance_cap_m) (the prediction is less certain further ahead), and v_cap the caller's
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
 C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead,
 which the prediction is less sure of and a later re-plan can still avoid), D(d, h) = 1 + w_depth
@@ -68,7 +68,9 @@ class SpeedPlanConfig:
     pushoff_accel_mps2: float = 0.5  # m/s^2 ... speeds up at most this much (measured: 0.16 m/s after 0.5 s
     # from rest, 0.5 m/s after 1 s, then about 0.9 m/s^2)
     hard_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian that is forbidden
-    clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead
+    clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead ...
+    clearance_cap_m: float = math.inf  # m ... up to this (inf: no cap; the prediction's error grows about 0.3 m/s
+    # at its 90th percentile, benchmarks/prediction_horizon.py)
     soft_clearance_m: float = 1.8  # m, below this centre distance the clearance term costs
     footprint_m: tuple[float, ...] = (0.2, 0.67)  # m, points along the path ahead of the rear axle: with
     # hard_clearance_m round each, they cover the scooter from 0.6 m behind the rear axle to 0.5 m
@@ -125,6 +127,13 @@ class SpeedPlanConfig:
             raise ValueError(f"SpeedPlanConfig.forbidden_speed_weight must be >= 0, got {self.forbidden_speed_weight}")
         if not (0 <= self.hard_clearance_m < self.soft_clearance_m):
             raise ValueError("SpeedPlanConfig: 0 <= hard_clearance_m < soft_clearance_m required")
+        if not self.clearance_cap_m >= self.hard_clearance_m:
+            raise ValueError(f"SpeedPlanConfig.clearance_cap_m must be >= hard_clearance_m = {self.hard_clearance_m} m, "
+                             f"got {self.clearance_cap_m}")
+
+    def forbidden_distance(self, times: np.ndarray) -> np.ndarray:
+        """m, d_hard(t) at ``times`` s ahead: hard_clearance_m + clearance_growth_mps t, at most clearance_cap_m."""
+        return np.minimum(self.hard_clearance_m + self.clearance_growth_mps * times, self.clearance_cap_m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -248,7 +257,7 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     S, V = grid_s.size, grid_v.size
 
     clear = clearance_table(xy, s, grid_s, times, prediction, cfg)  # (K+1, S)
-    d_hard = cfg.hard_clearance_m + cfg.clearance_growth_mps * times  # (K+1,)
+    d_hard = cfg.forbidden_distance(times)  # (K+1,)
     v_cap = np.minimum(v_top, np.interp(grid_s, s, np.asarray(cap, dtype=np.float64)))
     v_cap = np.maximum(v_cap, cfg.dv_mps)  # never forbid crawling
 
