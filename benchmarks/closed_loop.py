@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, parse_assignments, with_overrides
-from ecas_mj.evaluation import run_many, summarise
+from ecas_mj.evaluation import format_pairing, pair_runs, run_many, summarise
 from ecas_mj.replay_scenarios import benchmark_windows
 
 DEFAULT_CONFIGS = (
@@ -57,8 +57,14 @@ def main() -> None:
                              "defaults were not tuned on)")
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--against", type=Path, default=None, metavar="BASE.json",
+                        help="an earlier run's --json: pair the rides and list what this run won and lost")
     args = parser.parse_args()
 
+    if args.against is not None:  # read it now: a bad file should not wait for the whole benchmark
+        from compare_runs import load_runs  # (benchmarks/compare_runs.py)
+
+        against = load_runs(args.against)
     tracker_ov = _overrides(parser, args.tracker_override)
     speed_ov = _overrides(parser, args.speed_plan_override)
     run_set = dict(_overrides(parser, args.run_set))
@@ -141,6 +147,9 @@ def main() -> None:
               f"{'-' if s['pedestrian_delay_mean_s'] is None else format(s['pedestrian_delay_mean_s'], '.1f')} |")
     print()
     print(per_scene_table(metrics, keys, list(args.configs)))
+    if args.against is not None:
+        print(f"\nRide by ride against {args.against}:\n")
+        print(format_pairing(pair_runs(against, metrics), args.against.stem, "this run"))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"summary": table, "runs": metrics,

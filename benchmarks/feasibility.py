@@ -105,8 +105,9 @@ def main() -> None:
         print(f"| {scene} | {sum(f)}/{len(f)} |")
     print("\ninfeasible:", ", ".join(r["scenario"] for r in rows if not r["feasible"]) or "none")
     # the search prefers any clean ride (a forbidden stage costs far more than progress): forbidden means
-    # that no ride in the lattice, arriving or not, standing included, keeps the distance from everyone
-    print("no clean ride at all (arriving or not, standing included):",
+    # that no ride on the lattice, arriving or not, standing included, keeps the distance from everyone and
+    # the kerbs. The lattice's rounding makes this pessimistic (a closed loop may ride such a window cleanly)
+    print("no clean ride on the lattice at all (arriving or not, standing included):",
           ", ".join(r["scenario"] for r in rows if r["forbidden"]) or "none")
     if args.json:
         runs = json.loads(args.json.read_text())["runs"]

@@ -300,3 +300,63 @@ def summarise(metrics: list[dict]) -> dict:
         "predict_p95_ms_max": float(max((m.get("predict_ms") or {}).get("p95") or 0.0 for m in ok)),
         "plan_speed_p95_ms_max": float(max((m.get("speed_plan_ms") or {}).get("p95") or 0.0 for m in ok)),
     }
+
+
+# --- two benchmark runs, ride by ride ------------------------------------------------------------
+def config_key(m: dict) -> str:
+    """A run's configuration as the benchmark names it: planner+predictor+controller[+speed mode]."""
+    key = f"{m['planner']}+{m['predictor']}+{m['controller']}"
+    return key if m.get("speed_mode", "timed") == "timed" else f"{key}+{m['speed_mode']}"
+
+
+def pair_runs(base: list[dict], new: list[dict]) -> dict[str, dict]:
+    """Per configuration, the rides both lists of run metrics have (same configuration, scenario and
+    seed; a run that raised is left out of the pairs): how many, the successes, rides with a contact and
+    falls in each, and which scenarios ``new`` won (success where ``base`` failed) and lost. Small
+    changes flip outcomes both ways in a dense crowd, so a difference in the success count alone says
+    less than the two lists."""
+
+    def index(runs: list[dict]) -> dict:
+        return {(config_key(m), m["scenario"], m.get("seed")): m for m in runs if "error" not in m}
+
+    a, b = index(base), index(new)
+    out: dict[str, dict] = {}
+    for key in sorted(set(a) & set(b), key=lambda k: (k[0], str(k[1]), str(k[2]))):
+        x, y = a[key], b[key]
+        p = out.setdefault(key[0], _empty_pair())
+        p["paired"] += 1
+        p["base_successes"] += bool(x["success"])
+        p["new_successes"] += bool(y["success"])
+        p["base_collisions"] += bool(x["collision"])
+        p["new_collisions"] += bool(y["collision"])
+        p["base_falls"] += x["outcome"] == "fallen"
+        p["new_falls"] += y["outcome"] == "fallen"
+        if y["success"] and not x["success"]:
+            p["won"].append(key[1])
+        elif x["success"] and not y["success"]:
+            p["lost"].append(key[1])
+    for config in {k[0] for k in a} | {k[0] for k in b}:  # what only one side has
+        p = out.setdefault(config, _empty_pair())
+        p["only_base"] = sum(k[0] == config and k not in b for k in a)
+        p["only_new"] = sum(k[0] == config and k not in a for k in b)
+    return out
+
+
+def _empty_pair() -> dict:
+    return {"paired": 0, "base_successes": 0, "new_successes": 0, "won": [], "lost": [],
+            "base_collisions": 0, "new_collisions": 0, "base_falls": 0, "new_falls": 0}
+
+
+def format_pairing(pairs: dict[str, dict], base_name: str = "base", new_name: str = "new") -> str:
+    """The pairing as a markdown table, then the scenarios won and lost per configuration."""
+    lines = [f"| configuration | rides paired | successes {base_name} -> {new_name} | won | lost "
+             f"| rides with a contact | falls | unpaired ({base_name} / {new_name}) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for config, p in pairs.items():
+        lines.append(f"| {config} | {p['paired']} | {p['base_successes']} -> {p['new_successes']} | {len(p['won'])} | "
+                     f"{len(p['lost'])} | {p['base_collisions']} -> {p['new_collisions']} | "
+                     f"{p['base_falls']} -> {p['new_falls']} | {p.get('only_base', 0)} / {p.get('only_new', 0)} |")
+    for config, p in pairs.items():
+        if p["won"] or p["lost"]:
+            lines.append(f"\n{config}: won {', '.join(p['won']) or '-'}; lost {', '.join(p['lost']) or '-'}")
+    return "\n".join(lines)
