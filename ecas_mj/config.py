@@ -74,6 +74,17 @@ class PerceptionConfig:
     noise_std: float = 0.0  # m, Gaussian noise on each observed coordinate
     miss_prob: float = 0.0  # probability that a pedestrian is not detected at one perception step
     range_m: float = 20.0  # m, pedestrians farther than this from the scooter are not perceived
+    track: bool = False  # filter the detections per pedestrian (ecas_mj.perception.PedestrianTracker: a
+    # constant-velocity Kalman filter) and keep a missed pedestrian, coasted, for up to track_coast_s; off:
+    # the predictor reads the raw detections and forgets whoever was missed at that step
+    track_coast_s: float = 1.2  # s
+    track_accel_std: float = 0.5  # m/s^2, the filter's white-noise acceleration (its measurement noise is
+    # noise_std, at least 0.03 m)
+
+    def __post_init__(self) -> None:
+        if not (self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):
+            raise ValueError(f"PerceptionConfig: noise_std >= 0, 0 <= miss_prob < 1 and range_m > 0 required, got "
+                             f"{self.noise_std}, {self.miss_prob}, {self.range_m}")
 
 
 @dataclass(frozen=True)

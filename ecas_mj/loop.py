@@ -5,7 +5,7 @@ Reads top to bottom as the pipeline does (DESIGN.md "The flow of one run"):
     every physics step (2 ms)       the low-level layer drives the actuators; mj_step
     every pedestrian step (10 ms)   the crowd's mocap bodies are re-posed; contacts are checked
     every control step (50 ms)      EgoState -> tracker.step(ego, reference) -> Command; a record
-    every perception step (0.4 s)   observe -> history (N, 8, 2) -> predictor -> (N, 12, 2)
+    every perception step (0.4 s)   observe [-> tracks] -> history (N, 8, 2) -> predictor -> (N, 12, 2)
       (or every replan_dt, shorter: the history still steps 0.4 s back from now)
                                     -> planner (from the scooter's position) -> candidate paths,
                                     each ridden (planning.rideable) -> speed plans -> Reference
@@ -212,8 +212,15 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     # the perception has been watching for OBS_LEN - 1 steps before the run starts (where the
     # crowd has data then: a replay does, an embedded scenario starts at 0)
     perception = Perception(every=rates.replans_per_step)
+    ped_tracks = None  # perception.track: detections filtered per pedestrian, missed ones coasted
+    if cfg.perception.track:
+        from ecas_mj.perception import PedestrianTracker, TrackerConfig
+
+        ped_tracks = PedestrianTracker(TrackerConfig(measurement_std=max(cfg.perception.noise_std, 0.03),
+                                                  accel_std=cfg.perception.track_accel_std,
+                                                  coast_s=cfg.perception.track_coast_s))
     for k in range((OBS_LEN - 1) * rates.replans_per_step, 0, -1):
-        ids, xy = _perceive(setup, cfg, -k * rates.replan_period, start, rng)
+        ids, xy = _perceive(setup, cfg, -k * rates.replan_period, start, rng, ped_tracks)
         perception.add(ids, xy)
 
     renderer = video = None
@@ -256,7 +263,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
                 mujoco.mj_kinematics(world.model, world.data)
         if perception_step:
             # perceive -> predict -> plan -> reference
-            ids, obs = _perceive(setup, cfg, t, ego.position(), rng)
+            ids, obs = _perceive(setup, cfg, t, ego.position(), rng, ped_tracks)
             perception.add(ids, obs)
             history = perception.history(ids)
             t_pred = time.perf_counter()
@@ -385,18 +392,21 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     return result
 
 
-def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng: np.random.Generator):
-    """ids and observed positions at t: within range, with the configured noise and misses."""
+def _perceive(setup: Setup, cfg: RunConfig, t: float, position: np.ndarray, rng: np.random.Generator,
+              tracks=None):
+    """ids and observed positions at t: within range, with the configured noise and misses (with
+    ``tracks``, a PedestrianTracker: its tracks, filtered, and coasted where missed)."""
     ids, xy = setup.crowd.observe(t)
-    if len(ids) == 0:
-        return ids, xy
-    p = cfg.perception
-    keep = np.hypot(*(xy - position).T) <= p.range_m
-    if p.miss_prob > 0:
-        keep &= rng.random(len(ids)) >= p.miss_prob
-    ids, xy = ids[keep], xy[keep]
-    if p.noise_std > 0:
-        xy = xy + rng.normal(0.0, p.noise_std, size=xy.shape)
+    if len(ids):
+        p = cfg.perception
+        keep = np.hypot(*(xy - position).T) <= p.range_m
+        if p.miss_prob > 0:
+            keep &= rng.random(len(ids)) >= p.miss_prob
+        ids, xy = ids[keep], xy[keep]
+        if p.noise_std > 0:
+            xy = xy + rng.normal(0.0, p.noise_std, size=xy.shape)
+    if tracks is not None:
+        return tracks.update(t, ids, xy)
     return ids, xy
 
 

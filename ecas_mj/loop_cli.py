@@ -40,6 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", type=float, default=0.0, help="perception noise std [m]")
     p.add_argument("--miss", type=float, default=0.0, help="probability of a missed detection per pedestrian and step")
+    p.add_argument("--track", action="store_true",
+                   help="filter the detections per pedestrian (Kalman) and coast missed ones for up to 1.2 s")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/<scenario>-<predictor>-<planner>-<controller>)")
     p.add_argument("--no-video", action="store_true", help="skip video.mp4 (the loop runs faster)")
     p.add_argument("--json", type=Path, default=None, help="also write the metrics here")
@@ -78,7 +80,7 @@ def _run(args: argparse.Namespace) -> int:
                             start_speed=args.start_speed)
     cfg = RunConfig(scenario=spec, predictor=args.predictor, planner=args.planner, controller=args.controller,
                     speed_mode=args.speed_mode,
-                    seed=args.seed, perception=PerceptionConfig(noise_std=args.noise, miss_prob=args.miss),
+                    seed=args.seed, perception=PerceptionConfig(noise_std=args.noise, miss_prob=args.miss, track=args.track),
                     video=VideoConfig(enabled=not args.no_video), yielding=YieldConfig(enabled=args.pedestrians == "yielding"))
     if args.run_set:
         cfg = _with_set(cfg, args.run_set)

@@ -351,3 +351,19 @@ def test_the_space_time_candidate_is_offered_and_logged(tmp_path):
     assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
     plain = run(small_config(tmp_path, peds, time_limit=6.0))
     assert all(e["candidate"] in kinds - {"spacetime"} for e in plain.perception)
+
+
+def test_with_tracking_a_missed_pedestrian_stays_in_the_plan(tmp_path):
+    """Detections missed half the time: raw, the planner forgets a pedestrian at the re-plans that missed
+    them; tracked (perception.track), everyone seen once is handed on, coasted, at every later re-plan."""
+    from ecas_mj.config import PerceptionConfig
+
+    peds = [[[0.0, 6.0, 5.2], [10.0, 6.5, 5.2]], [[0.0, 8.0, 0.8], [10.0, 8.5, 0.8]]]
+    logs = {}
+    for track in (False, True):
+        perception = PerceptionConfig(miss_prob=0.5, noise_std=0.05, track=track, track_coast_s=30.0)
+        result = run(small_config(tmp_path, peds, planner="straight", perception=perception, time_limit=4.0))
+        logs[track] = [set(entry["ids"]) for entry in result.perception]
+    seen_both = [i for i, ids in enumerate(logs[True]) if len(ids) == 2]
+    assert seen_both and all(len(ids) == 2 for ids in logs[True][seen_both[0]:])
+    assert any(len(ids) < 2 for ids in logs[False][seen_both[0]:])

@@ -1,0 +1,70 @@
+"""Pedestrian tracks from noisy, gappy detections (ecas_mj.perception) and the loop's use of them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ecas_mj.config import PerceptionConfig
+from ecas_mj.perception import PedestrianTracker, TrackerConfig
+
+DT = 0.4
+
+
+def walker(t):
+    """Two pedestrians: one walking +x at 1.2 m/s, one standing."""
+    return np.array([[1.2 * t, 0.0], [5.0, 2.0]])
+
+
+def test_filtered_tracks_are_closer_to_the_truth_than_the_noisy_detections():
+    rng = np.random.default_rng(0)
+    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.1))
+    raw, filtered, raw_v, filtered_v = [], [], [], []
+    before = None
+    for k in range(60):
+        t = k * DT
+        truth = walker(t)
+        z = truth + rng.normal(0.0, 0.1, truth.shape)
+        ids, xy = tracker.update(t, np.array([4, 9]), z)
+        assert ids.tolist() == [4, 9]
+        if k >= 10:  # once the filter has settled
+            raw.append(np.hypot(*(z - truth).T))
+            filtered.append(np.hypot(*(xy - truth).T))
+            # the velocity a predictor reads off the history: one step's difference
+            true_v = (truth - walker(t - DT)) / DT
+            raw_v.append(np.hypot(*((z - before[0]) / DT - true_v).T))
+            filtered_v.append(np.hypot(*((xy - before[1]) / DT - true_v).T))
+        before = (z, xy)
+    assert np.mean(filtered) < 0.9 * np.mean(raw)
+    assert np.mean(filtered_v) < 0.7 * np.mean(raw_v)  # raw: about 0.45 m/s of velocity error
+
+
+def test_a_missed_pedestrian_is_coasted_then_dropped():
+    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.03, coast_s=1.2))
+    for k in range(10):
+        tracker.update(k * DT, np.array([1, 2]), walker(k * DT))
+    t_last = 9 * DT
+    for j in range(1, 4):  # pedestrian 1 missed for 0.4, 0.8 and 1.2 s: still there, where they would be
+        t = t_last + j * DT
+        ids, xy = tracker.update(t, np.array([2]), walker(t)[1:])
+        assert ids.tolist() == [1, 2]
+        assert np.hypot(*(xy[0] - walker(t)[0])) < 0.1
+    ids, _ = tracker.update(t_last + 4 * DT, np.array([2]), walker(t_last + 4 * DT)[1:])
+    assert ids.tolist() == [2]  # missed for 1.6 s > coast_s: dropped
+    ids, xy = tracker.update(t_last + 5 * DT, np.array([1, 2]), walker(t_last + 5 * DT))
+    assert ids.tolist() == [1, 2] and np.allclose(xy[0], walker(t_last + 5 * DT)[0])  # a new track, where detected
+
+
+def test_bad_input_is_refused():
+    tracker = PedestrianTracker()
+    with pytest.raises(ValueError, match="2 ids for 1 positions"):
+        tracker.update(0.0, np.array([1, 2]), np.zeros((1, 2)))
+    tracker.update(1.0, np.array([1]), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="time runs backwards"):
+        tracker.update(0.5, np.array([1]), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="measurement_std"):
+        TrackerConfig(measurement_std=0.0)
+    with pytest.raises(ValueError, match="miss_prob"):
+        PerceptionConfig(miss_prob=1.0)
+    ids, xy = PedestrianTracker().update(0.0, np.zeros(0, int), np.zeros((0, 2)))
+    assert ids.shape == (0,) and xy.shape == (0, 2)
