@@ -79,7 +79,7 @@ class PerceptionConfig:
     # the predictor reads the raw detections and forgets whoever was missed at that step
     track_coast_s: float = 1.2  # s
     track_accel_std: float = 0.5  # m/s^2, the filter's white-noise acceleration (its measurement noise is
-    # noise_std, at least 0.03 m)
+    # noise_std: without noise a detection is taken as it is)
 
     def __post_init__(self) -> None:
         if not (self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):

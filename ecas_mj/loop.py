@@ -216,7 +216,7 @@ def run(cfg: RunConfig, out_dir: str | Path | None = None, progress: bool = Fals
     if cfg.perception.track:
         from ecas_mj.perception import PedestrianTracker, TrackerConfig
 
-        ped_tracks = PedestrianTracker(TrackerConfig(measurement_std=max(cfg.perception.noise_std, 0.03),
+        ped_tracks = PedestrianTracker(TrackerConfig(measurement_std=cfg.perception.noise_std,
                                                   accel_std=cfg.perception.track_accel_std,
                                                   coast_s=cfg.perception.track_coast_s))
     for k in range((OBS_LEN - 1) * rates.replans_per_step, 0, -1):

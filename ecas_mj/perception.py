@@ -26,15 +26,18 @@ import numpy as np
 class TrackerConfig:
     """The filter's noise model and how long a missed pedestrian is kept (SI units)."""
 
-    measurement_std: float = 0.1  # m, std of a detected coordinate (the detector's noise)
+    measurement_std: float = 0.1  # m, std of a detected coordinate (the detector's noise; 0: a detection is
+    # taken as it is, and the filter only estimates the velocity a missed pedestrian is coasted on)
     accel_std: float = 0.5  # m/s^2, std of the white-noise acceleration (how fast walkers change velocity)
     initial_speed_std: float = 1.0  # m/s, velocity uncertainty of a new track (it starts at rest)
     coast_s: float = 1.2  # s, a pedestrian missed for longer than this is dropped
 
     def __post_init__(self) -> None:
-        for name in ("measurement_std", "accel_std", "initial_speed_std"):
+        for name in ("accel_std", "initial_speed_std"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"TrackerConfig.{name} must be positive, got {getattr(self, name)}")
+        if not self.measurement_std >= 0:
+            raise ValueError(f"TrackerConfig.measurement_std must be >= 0 m, got {self.measurement_std}")
         if not self.coast_s >= 0:
             raise ValueError(f"TrackerConfig.coast_s must be >= 0 s, got {self.coast_s}")
 
@@ -75,7 +78,7 @@ class PedestrianTracker:
         rows = rows_of[known]
         if rows.size:
             P = self._P[rows]
-            s = P[:, 0, 0] + cfg.measurement_std ** 2
+            s = np.maximum(P[:, 0, 0] + cfg.measurement_std ** 2, 1e-12)
             gain = P[:, :, 0] / s[:, None]  # (n, 2): position and velocity gains
             innovation = xy[known] - self._x[rows, :, 0]  # (n, 2 axes)
             self._x[rows] += gain[:, None, :] * innovation[:, :, None]

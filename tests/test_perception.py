@@ -40,7 +40,7 @@ def test_filtered_tracks_are_closer_to_the_truth_than_the_noisy_detections():
 
 
 def test_a_missed_pedestrian_is_coasted_then_dropped():
-    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.03, coast_s=1.2))
+    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0, coast_s=1.2))
     for k in range(10):
         tracker.update(k * DT, np.array([1, 2]), walker(k * DT))
     t_last = 9 * DT
@@ -63,8 +63,18 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="time runs backwards"):
         tracker.update(0.5, np.array([1]), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="measurement_std"):
-        TrackerConfig(measurement_std=0.0)
+        TrackerConfig(measurement_std=-0.1)
     with pytest.raises(ValueError, match="miss_prob"):
         PerceptionConfig(miss_prob=1.0)
     ids, xy = PedestrianTracker().update(0.0, np.zeros(0, int), np.zeros((0, 2)))
     assert ids.shape == (0,) and xy.shape == (0, 2)
+
+
+def test_without_noise_a_detection_is_taken_as_it_is():
+    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0))
+    for k in range(6):
+        t = k * DT
+        ids, xy = tracker.update(t, np.array([1, 2]), walker(t))
+        np.testing.assert_allclose(xy, walker(t), rtol=0, atol=1e-12)
+    ids, xy = tracker.update(6 * DT, np.array([2]), walker(6 * DT)[1:])  # 1 missed: coasted at 1.2 m/s
+    assert np.hypot(*(xy[0] - walker(6 * DT)[0])) < 0.05
