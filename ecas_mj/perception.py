@@ -11,8 +11,9 @@ stack puts between the detector and the predictor:
         update    K = P' H^T (H P' H^T + r^2)^-1, on a detection of std ``measurement_std``
 
 A pedestrian detected now is reported at the filtered position; one missed now but seen within
-``coast_s`` is reported where the filter predicts them (coasted); older tracks are dropped. A new
-track starts at its first detection at rest with a velocity uncertainty of ``initial_speed_std``.
+``coast_s`` is reported where the filter predicts them (coasted), once detected ``confirm_hits``
+times; older (or unconfirmed) tracks are dropped. A new track starts at its first detection at rest
+with a velocity uncertainty of ``initial_speed_std``.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ class TrackerConfig:
     accel_std: float = 0.5  # m/s^2, std of the white-noise acceleration (how fast walkers change velocity)
     initial_speed_std: float = 1.0  # m/s, velocity uncertainty of a new track (it starts at rest)
     coast_s: float = 1.2  # s, a pedestrian missed for longer than this is dropped
+    confirm_hits: int = 2  # detections before a missed pedestrian is coasted (with fewer, the filter's
+    # velocity is its prior, rest: a walker seen once would be coasted standing still)
 
     def __post_init__(self) -> None:
         for name in ("accel_std", "initial_speed_std"):
@@ -40,6 +43,8 @@ class TrackerConfig:
             raise ValueError(f"TrackerConfig.measurement_std must be >= 0 m, got {self.measurement_std}")
         if not self.coast_s >= 0:
             raise ValueError(f"TrackerConfig.coast_s must be >= 0 s, got {self.coast_s}")
+        if self.confirm_hits < 1:
+            raise ValueError(f"TrackerConfig.confirm_hits must be >= 1, got {self.confirm_hits}")
 
 
 class PedestrianTracker:
@@ -51,6 +56,7 @@ class PedestrianTracker:
         self._x = np.zeros((0, 2, 2))  # (tracks, axis, [position, velocity])
         self._P = np.zeros((0, 2, 2))  # (tracks, 2, 2) covariance of [position, velocity], the same for both axes
         self._seen = np.zeros(0)  # s, time of the last detection
+        self._hits = np.zeros(0, np.int64)  # detections so far
         self._t: float | None = None
 
     def update(self, t: float, ids: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -84,6 +90,7 @@ class PedestrianTracker:
             self._x[rows] += gain[:, None, :] * innovation[:, :, None]
             self._P[rows] = P - gain[:, :, None] * P[:, 0, None, :]
             self._seen[rows] = t
+            self._hits[rows] += 1
         # new tracks, at rest with a wide velocity prior
         new = ~known
         if new.any():
@@ -95,7 +102,10 @@ class PedestrianTracker:
             self._x = np.concatenate([self._x, x])
             self._P = np.concatenate([self._P, P])
             self._seen = np.concatenate([self._seen, np.full(n, t)])
-        alive = t - self._seen <= cfg.coast_s + 1e-9
-        self._ids, self._x, self._P, self._seen = self._ids[alive], self._x[alive], self._P[alive], self._seen[alive]
+            self._hits = np.concatenate([self._hits, np.ones(n, np.int64)])
+        # a track lives coast_s past its last detection, once confirmed; a tentative one only while detected
+        alive = (t - self._seen <= cfg.coast_s + 1e-9) & ((self._hits >= cfg.confirm_hits) | (self._seen == t))
+        self._ids, self._x, self._P = self._ids[alive], self._x[alive], self._P[alive]
+        self._seen, self._hits = self._seen[alive], self._hits[alive]
         out = np.argsort(self._ids)
         return self._ids[out].copy(), self._x[out, :, 0].copy()

@@ -78,3 +78,16 @@ def test_without_noise_a_detection_is_taken_as_it_is():
         np.testing.assert_allclose(xy, walker(t), rtol=0, atol=1e-12)
     ids, xy = tracker.update(6 * DT, np.array([2]), walker(6 * DT)[1:])  # 1 missed: coasted at 1.2 m/s
     assert np.hypot(*(xy[0] - walker(6 * DT)[0])) < 0.05
+
+
+def test_a_pedestrian_seen_once_is_not_coasted():
+    """One detection gives no velocity: a walker missed next would be coasted standing still. Until
+    confirmed (confirm_hits detections) a missed track is dropped; after, it is coasted."""
+    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0, confirm_hits=2))
+    tracker.update(0.0, np.array([1]), walker(0.0)[:1])
+    ids, _ = tracker.update(DT, np.zeros(0, int), np.zeros((0, 2)))
+    assert ids.tolist() == []
+    tracker.update(2 * DT, np.array([1]), walker(2 * DT)[:1])
+    tracker.update(3 * DT, np.array([1]), walker(3 * DT)[:1])
+    ids, xy = tracker.update(4 * DT, np.zeros(0, int), np.zeros((0, 2)))
+    assert ids.tolist() == [1] and np.hypot(*(xy[0] - walker(4 * DT)[0])) < 0.05
