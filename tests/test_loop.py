@@ -364,6 +364,14 @@ def test_with_tracking_a_missed_pedestrian_stays_in_the_plan(tmp_path):
         perception = PerceptionConfig(miss_prob=0.5, noise_std=0.05, track=track, track_coast_s=30.0)
         result = run(small_config(tmp_path, peds, planner="straight", perception=perception, time_limit=4.0))
         logs[track] = [set(entry["ids"]) for entry in result.perception]
-    seen_both = [i for i, ids in enumerate(logs[True]) if len(ids) == 2]
-    assert seen_both and all(len(ids) == 2 for ids in logs[True][seen_both[0]:])
-    assert any(len(ids) < 2 for ids in logs[False][seen_both[0]:])
+    # a track is coasted once confirmed (detected twice; unconfirmed, it is there only when detected)
+    counts, confirmed = {}, None
+    for i, ids in enumerate(logs[True]):
+        for pid in ids:
+            counts[pid] = counts.get(pid, 0) + 1
+        if len(counts) == 2 and min(counts.values()) >= 2:
+            confirmed = i
+            break
+    assert confirmed is not None and confirmed + 3 < len(logs[True])
+    assert all(len(ids) == 2 for ids in logs[True][confirmed:])
+    assert any(len(ids) < 2 for ids in logs[False][confirmed:])
