@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ecas_mj.perception import TrackerConfig
+
 
 @dataclass(frozen=True)
 class ScenarioSpec:
@@ -77,9 +79,9 @@ class PerceptionConfig:
     track: bool = False  # filter the detections per pedestrian (ecas_mj.perception.PedestrianTracker: a
     # constant-velocity Kalman filter) and keep a missed pedestrian, coasted, for up to track_coast_s; off:
     # the predictor reads the raw detections and forgets whoever was missed at that step
-    track_coast_s: float = 1.2  # s
-    track_accel_std: float = 0.5  # m/s^2, the filter's white-noise acceleration (its measurement noise is
-    # noise_std: without noise a detection is taken as it is)
+    track_coast_s: float = TrackerConfig.coast_s  # s
+    track_accel_std: float = TrackerConfig.accel_std  # m/s^2, the filter's white-noise acceleration (its
+    # measurement noise is noise_std: without noise a detection is taken as it is)
 
     def __post_init__(self) -> None:
         if not (self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):
