@@ -2,7 +2,7 @@
 two scenarios, for several predictor / planner / controller configurations; one table.
 
     ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/closed_loop.py [--per-scene 10] [--workers 2]
-        [--configs straight+cv+mpc paper+cv+mpc ...] [--json runs/closed_loop.json]
+        [--configs straight+cv+mpc paper+cv+mpc ...] [--set section.field=value ...] [--json runs/closed_loop.json]
 
 Windows are those in which the straight ride from start to goal passes within 1 m of a pedestrian
 (``ecas_mj.replay_scenarios.benchmark_windows``, seeded); every configuration rides the same ones.
@@ -12,14 +12,13 @@ Runs go through ``ecas_mj.evaluation.run_many`` (a process pool; swap in a distr
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, parse_assignments, with_overrides
+from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import format_pairing, pair_runs, run_many, summarise
-from ecas_mj.replay_scenarios import benchmark_windows
+from ecas_mj.replay_scenarios import ScenarioSpec, benchmark_windows
 
 DEFAULT_CONFIGS = (
     "straight+cv+mpc+constant",  # no avoidance at all: what is avoided
@@ -40,13 +39,9 @@ def main() -> None:
     parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS),
                         help="planner+predictor+controller[+speed mode: timed (default), proximity, constant]")
     parser.add_argument("--verbose", action="store_true", help="print every run's outcome")
-    parser.add_argument("--tracker-override", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="set a field of the tracker's config in every run, e.g. w_speed=20")
-    parser.add_argument("--speed-plan-override", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="set a field of planning.speed.SpeedPlanConfig, e.g. 'accelerations_mps2=(-2.0,-1.0,0.0,1.0)'")
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
-                        help="set a field of RunConfig in every run, e.g. follow_clock=False or ride_through_m=1.0; "
-                             "a dotted name sets a section's field, e.g. rates.replan_dt=0.2")
+    parser.add_argument("--set", nargs="*", default=[], metavar="SECTION.FIELD=VALUE", dest="overrides",
+                        help="set a field of every run's configuration (docs/config.md), e.g. "
+                             "planning.reference.speed_plan.hard_clearance_m=0.8 control.mpc.w_speed=20 world.crowd=yielding")
     parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")
@@ -65,19 +60,11 @@ def main() -> None:
         from compare_runs import load_runs  # (benchmarks/compare_runs.py)
 
         against = load_runs(args.against)
-    tracker_ov = _overrides(parser, args.tracker_override)
-    speed_ov = _overrides(parser, args.speed_plan_override)
-    run_set = dict(_overrides(parser, args.run_set))
-    dotted = {k: v for k, v in run_set.items() if "." in k}  # a section's field, e.g. rates.replan_dt
-    run_set = {k: v for k, v in run_set.items() if "." not in k}
-    known_fields = {f.name for f in dataclasses.fields(RunConfig)}
-    bad = sorted(set(run_set) - known_fields)
-    if bad:
-        parser.error(f"--set: RunConfig has no field {bad}; fields: {sorted(known_fields)}")
     try:
-        with_overrides(RunConfig(), dotted)
+        overrides = parse_assignments(args.overrides)
+        with_overrides(RunConfig(), overrides)  # a bad one is refused now, not in every run
     except ValueError as err:
-        parser.error(f"--set: {err}")
+        parser.error(f"--set {err}")
     windows, seen = [], set()
     for window_seed in args.window_seeds or [args.seed]:  # several draws: a larger set (duplicates dropped)
         for w in benchmark_windows(per_scene=args.per_scene, seed=window_seed, data_dir=args.data_dir):
@@ -100,11 +87,9 @@ def main() -> None:
         planner, predictor, controller = parts[:3]
         speed_mode = parts[3] if len(parts) == 4 else "timed"
         for spec in scenarios:
-            configs.append(RunConfig(scenario=spec, predictor=predictor, planner=planner, controller=controller,
-                                     speed_mode=speed_mode, seed=args.seed, video=VideoConfig(enabled=False),
-                                     tracker_overrides=tracker_ov, speed_plan_overrides=speed_ov, **run_set))
-            if dotted:
-                configs[-1] = with_overrides(configs[-1], dotted)
+            configs.append(with_overrides(RunConfig(scenario=spec, seed=args.seed), {
+                "planning.planner": planner, "prediction.model": predictor, "control.tracker": controller,
+                "planning.reference.speed_mode": speed_mode, "video.enabled": False, **overrides}))
             keys.append(combo)
     n_paper = len(scenarios) - len(windows)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "
@@ -171,13 +156,6 @@ def per_scene_table(metrics: list[dict], keys: list[str], configs: list[str]) ->
             cells.append(f"{sum(bool(m.get('success')) for m in mine)}/{len(mine)}")
         lines.append(f"| {combo} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def _overrides(parser, items: list[str]) -> tuple:
-    try:
-        return parse_assignments(items)
-    except ValueError as err:
-        parser.error(f"override {err}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """One closed-loop ride, re-plan by re-plan: does the scooter ride the plan it was given?
 
     ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/replan_trace.py crowds_zara02@274.7s
-        [--window-seeds 0 1 2 3] [--predictor oracle] [--from 2.0] [--to 5.2] [--set hold_stops_below=1.5]
+        [--window-seeds 0 1 2 3] [--predictor oracle] [--from 2.0] [--to 5.2] [--set rates.replan_dt=0.2 ...]
 
 The window is named as in the closed-loop benchmark's tables (scene@t0), drawn with the same window
 seeds. At every re-plan between ``--from`` and ``--to`` seconds it prints the pedestrians perceived
@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from ecas_mj.config import RunConfig, VideoConfig, parse_assignments, with_overrides
+from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.replay_scenarios import benchmark_windows
 
@@ -31,8 +31,8 @@ def main() -> None:
     parser.add_argument("--predictor", default="sr-lstm")
     parser.add_argument("--from", dest="t_from", type=float, default=0.0, help="s, first re-plan printed")
     parser.add_argument("--to", dest="t_to", type=float, default=None, help="s, last re-plan printed (default: the end)")
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="run_set",
-                        help="set a field of RunConfig, e.g. hold_stops_below=1.5 or rates.replan_dt=0.2")
+    parser.add_argument("--set", nargs="*", default=[], metavar="SECTION.FIELD=VALUE", dest="overrides",
+                        help="set a field of the run's configuration (docs/config.md), e.g. rates.replan_dt=0.2")
     parser.add_argument("--data-dir", default=None)
     args = parser.parse_args()
 
@@ -47,9 +47,9 @@ def main() -> None:
     if spec is None:
         parser.error(f"no window {args.window!r} among the windows of seeds {args.window_seeds} "
                      f"({args.per_scene} per scene); names look like crowds_zara02@274.7s")
-    try:  # a field of RunConfig, or of one of its sections (rates.replan_dt=0.2)
-        cfg = with_overrides(RunConfig(scenario=spec, predictor=args.predictor, video=VideoConfig(enabled=False)),
-                             dict(parse_assignments(args.run_set)))
+    try:
+        cfg = with_overrides(RunConfig(scenario=spec), {"prediction.model": args.predictor, "video.enabled": False,
+                                                        **parse_assignments(args.overrides)})
     except ValueError as err:
         parser.error(f"--set: {err}")
     result = run(cfg)

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 import ecas_mj.planning.reference as reference
-from ecas_mj.config import RunConfig, VideoConfig
+from ecas_mj.config import RunConfig, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.replay_scenarios import benchmark_windows
 
@@ -45,7 +45,7 @@ def main() -> None:
 
     reference.plan_speed = recording
     try:
-        result = run(RunConfig(scenario=spec, predictor=args.predictor, video=VideoConfig(enabled=False)))
+        result = run(with_overrides(RunConfig(scenario=spec), {"prediction.model": args.predictor, "video.enabled": False}))
     finally:
         reference.plan_speed = original
     replans = [e for e in result.perception if e.get("speed_plan") is not None]

@@ -1,61 +1,64 @@
-"""The configuration of one closed-loop run: frozen dataclasses under RunConfig, with overrides and JSON."""
+"""The configuration of one closed-loop run: ``RunConfig``, whose sections are the stages' own frozen
+dataclasses; one override syntax (``section.field=value``); JSON that round-trips.
+
+Each stage's configuration lives beside the code that reads it (``planning.speed.SpeedPlanConfig``,
+``control.mpc.MPCConfig``, ...); this module only composes them, adds the few settings that belong to
+the episode itself, and reads and writes them. ``docs/config.md`` lists every field with its unit and
+meaning (``python scripts/config_doc.py`` writes it; a test fails when it is stale).
+
+Fields whose value a run derives from another section (the prediction's time step is
+``rates.perception_dt``, MuJoCo's timestep is ``rates.physics_dt``) are listed in ``DERIVED``: an
+override of one of them is refused with the field to set instead.
+"""
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import json
+import types as _pytypes
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ecas_mj.perception import TrackerConfig
+from ecas_mj.control.mpc import MPCConfig
+from ecas_mj.control.pure_pursuit import PurePursuitConfig
+from ecas_mj.control.stanley import StanleyConfig
+from ecas_mj.control.low_level import LowLevelConfig
+from ecas_mj.perception import PerceptionConfig
+from ecas_mj.planning.candidates import PlanningConfig
+from ecas_mj.prediction.data import DT as DATA_DT
+from ecas_mj.replay_scenarios import ScenarioSpec
+from ecas_mj.sim.render import RenderConfig
+from ecas_mj.sim.world import WorldConfig
+from ecas_mj.sim.yielding import YieldConfig
 
-
-@dataclass(frozen=True)
-class ScenarioSpec:
-    """Which scene the scooter rides through: an embedded scenario, a scenario file, or an ETH/UCY window."""
-
-    name: str | None = "crossing"  # embedded scenario ("parallel", "crossing"); None with file or scene
-    file: str | None = None  # a scenario JSON file (README "Scenario files")
-    scene: str | None = None  # ETH/UCY scene file name or split alias (replayed pedestrians)
-    t0: float = 0.0  # s of real time after the scene file's first frame (replay only)
-    start: tuple[float, float] | None = None  # m, world frame; replay: required; else overrides the scenario's
-    goal: tuple[float, float] | None = None  # m, world frame; as start
-    speed: float | None = None  # m/s, reference speed; None = the scenario's (replay: 3.0)
-    start_speed: float | None = None  # m/s, the scooter rides in at this speed; None = the reference
-    # speed (a rolling start, as a rider entering the scene); 0 = from rest, a foot on the ground
-    data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
-    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in at least this
-    # long beforehand at their first velocity, and from at least 20 m away (sim.crowd.ReplayCrowd: standing
-    # ones are there from the start), instead of appearing out of nothing; 0: they appear
-
-    def label(self) -> str:
-        if self.scene is not None:
-            return f"{self.scene}@{self.t0:g}s"
-        if self.file is not None:
-            return Path(self.file).stem
-        return str(self.name)
+PREDICTORS = ("sr-lstm", "lstm", "cv", "cv-avg2", "oracle")
+TRACKERS = ("mpc", "pure-pursuit", "stanley")
+CROWDS = ("replay", "yielding")
 
 
 @dataclass(frozen=True)
 class RatesConfig:
     """Rates of the loop's stages, all in seconds (DESIGN.md "Rates and units")."""
 
-    physics_dt: float = 0.002  # s, MuJoCo step
-    control_dt: float = 0.05  # s, tracker period (20 Hz)
-    perception_dt: float = 0.4  # s, the data's rate: the step of the observed history and the prediction
+    physics_dt: float = 0.002  # s, MuJoCo's timestep
+    control_dt: float = 0.05  # s, the tracker's period (20 Hz)
+    perception_dt: float = DATA_DT  # s, the data's rate: the step of the observed history and of the prediction
     replan_dt: float | None = None  # s, observe + predict + re-plan period; None = perception_dt. Shorter
     # (a divisor of perception_dt): the history is still sampled every perception_dt back from now
+    pedestrian_dt: float = 0.01  # s, the mocap pedestrians are re-posed and contacts checked this often
 
     def __post_init__(self) -> None:
         for name in ("physics_dt", "control_dt", "perception_dt", "pedestrian_dt"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RatesConfig.{name} must be positive, got {getattr(self, name)}")
+            if not _number(getattr(self, name)) or not getattr(self, name) > 0:
+                raise ValueError(f"rates.{name} must be a positive number of seconds, got {getattr(self, name)!r}")
         if self.replan_dt is not None:
-            ratio = self.perception_dt / self.replan_dt if self.replan_dt > 0 else 0.0
+            ratio = self.perception_dt / self.replan_dt if _number(self.replan_dt) and self.replan_dt > 0 else 0.0
             if not (ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
-                raise ValueError(f"RatesConfig.replan_dt must divide perception_dt = {self.perception_dt} s "
-                                 f"(e.g. {self.perception_dt / 2:g}), got {self.replan_dt}")
+                raise ValueError(f"rates.replan_dt must divide perception_dt = {self.perception_dt} s "
+                                 f"(e.g. {self.perception_dt / 2:g}), got {self.replan_dt!r}")
 
     @property
     def replan_period(self) -> float:
@@ -66,74 +69,95 @@ class RatesConfig:
     def replans_per_step(self) -> int:
         """Re-plans per data step (1 unless replan_dt is shorter)."""
         return max(1, int(round(self.perception_dt / self.replan_period)))
-    pedestrian_dt: float = 0.01  # s, mocap pedestrians are re-posed this often (100 Hz)
+
+    def every(self, period_s: float) -> int:
+        """Physics steps per ``period_s`` (at least 1)."""
+        return max(1, int(round(period_s / self.physics_dt)))
 
 
 @dataclass(frozen=True)
-class PerceptionConfig:
-    """How the scooter perceives the pedestrians (perfect by default, as in the paper)."""
+class PredictionConfig:
+    """Which predictor forecasts the perceived pedestrians."""
 
-    noise_std: float = 0.0  # m, Gaussian noise on each observed coordinate
-    miss_prob: float = 0.0  # probability that a pedestrian is not detected at one perception step
-    range_m: float = 20.0  # m, pedestrians farther than this from the scooter are not perceived
-    track: bool = False  # filter the detections per pedestrian (ecas_mj.perception.PedestrianTracker: a
-    # constant-velocity Kalman filter) and keep a missed pedestrian, coasted, for up to track_coast_s; off:
-    # the predictor reads the raw detections and forgets whoever was missed at that step
-    track_coast_s: float = TrackerConfig.coast_s  # s
-    track_accel_std: float = TrackerConfig.accel_std  # m/s^2, the filter's white-noise acceleration (its
-    # measurement noise is noise_std: without noise a detection is taken as it is)
+    model: str = "sr-lstm"  # "sr-lstm", "lstm", "cv", "cv-avg2", or "oracle" (the true future of the replay)
+    split: str | None = None  # weights trained on this split; None: the split whose test scene a replayed
+    # scene is (it never saw those pedestrians), or zara1 for embedded scenarios
+    oracle_horizon_s: float = 4.8  # s, how far ahead "oracle" sees (the prediction's 12 steps by default;
+    # longer: a clairvoyant bound for planners with a longer horizon)
 
     def __post_init__(self) -> None:
-        if not (self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):
-            raise ValueError(f"PerceptionConfig: noise_std >= 0, 0 <= miss_prob < 1 and range_m > 0 required, got "
-                             f"{self.noise_std}, {self.miss_prob}, {self.range_m}")
+        if self.model not in PREDICTORS:
+            raise ValueError(f"prediction.model must be one of {PREDICTORS}, got {self.model!r}")
+        if not _number(self.oracle_horizon_s) or not self.oracle_horizon_s > 0:
+            raise ValueError(f"prediction.oracle_horizon_s must be a positive number of seconds, "
+                             f"got {self.oracle_horizon_s!r}")
 
 
 @dataclass(frozen=True)
-class YieldConfig:
-    """Pedestrians that do not walk into the scooter (sim.yielding.YieldingCrowd; off: a pure replay).
+class ControlConfig:
+    """The tracker that follows the plan, and each tracker's settings."""
 
-    Each pedestrian keeps to their recorded walk, but where it would take them within ``gap_m`` (body to
-    body) of where the scooter is now they step aside (across their path, up to ``max_sidestep_m``) and,
-    where that does not clear it, wait (their clock slows to a stop at ``clock_rate_per_s``); once past,
-    or once the way is clear, they go back onto their path and on at the recording's pace."""
-
-    enabled: bool = False
-    look_ahead_s: float = 0.6  # s of their own path ahead that a pedestrian checks against the scooter: walking
-    # at 1.25 m/s at a standing scooter they come to rest 0.72 m from it (1.0 s: 1.22 m; 0.5 s: 0.60 m)
-    gap_m: float = 0.3  # m, body-to-body distance to the scooter that a pedestrian will not walk into
-    clock_rate_per_s: float = 2.0  # 1/s, how fast a clock goes from walking (1) to standing (0) and back:
-    # 0.5 s to a stop, about 2.6 m/s^2 from 1.3 m/s
-    sidestep_look_ahead_s: float = 2.0  # s of their path ahead that a pedestrian checks to step aside in time
-    max_sidestep_m: float = 1.5  # m, how far off their path a pedestrian steps to pass the scooter (0: they only wait)
-    sidestep_speed_mps: float = 0.6  # m/s, how fast they move across their path doing so (and back)
-    scooter_radius_m: float = 0.35  # m, the scooter and rider as a capsule of this radius ...
-    scooter_extent_m: tuple[float, float] = (-0.1, 1.0)  # m ... along the heading from the rear axle
-    pedestrian_radius_m: float = 0.27  # m, a pedestrian's body (the mocap capsule)
-    extra_slots: int = 24  # mocap bodies kept for pedestrians whose clock has fallen behind the replay's
+    tracker: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    pure_pursuit: PurePursuitConfig = field(default_factory=PurePursuitConfig)
+    stanley: StanleyConfig = field(default_factory=StanleyConfig)
 
     def __post_init__(self) -> None:
-        for name in ("look_ahead_s", "sidestep_look_ahead_s", "sidestep_speed_mps", "clock_rate_per_s",
-                     "scooter_radius_m", "pedestrian_radius_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"YieldConfig.{name} must be positive, got {getattr(self, name)}")
-        if self.gap_m < 0 or self.extra_slots < 0 or self.max_sidestep_m < 0:
-            raise ValueError(f"YieldConfig: gap_m, max_sidestep_m and extra_slots must be >= 0, got {self.gap_m}, "
-                             f"{self.max_sidestep_m}, {self.extra_slots}")
-        if len(self.scooter_extent_m) != 2 or not self.scooter_extent_m[0] < self.scooter_extent_m[1]:
-            raise ValueError(f"YieldConfig.scooter_extent_m must be (rear, front) with rear < front, "
-                             f"got {self.scooter_extent_m}")
+        if self.tracker not in TRACKERS:
+            raise ValueError(f"control.tracker must be one of {TRACKERS}, got {self.tracker!r}")
+
+    def tracker_config(self):
+        """The chosen tracker's own section."""
+        return {"mpc": self.mpc, "pure-pursuit": self.pure_pursuit, "stanley": self.stanley}[self.tracker]
+
+
+@dataclass(frozen=True)
+class WorldSectionConfig:
+    """The plant: the MuJoCo sidewalk world, the rider's low-level control, and how the pedestrians move."""
+
+    crowd: str = "replay"  # "replay": they walk their recorded tracks as if the scooter were not there;
+    # "yielding": they step aside or wait rather than walk into it (``yielding`` below)
+    yielding: YieldConfig = field(default_factory=YieldConfig)
+    model: WorldConfig = field(default_factory=WorldConfig)  # (its physics_dt is rates.physics_dt)
+    rider: LowLevelConfig = field(default_factory=LowLevelConfig)
+
+    def __post_init__(self) -> None:
+        if self.crowd not in CROWDS:
+            raise ValueError(f"world.crowd must be one of {CROWDS}, got {self.crowd!r}")
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """When a run ends, and what counts in its records."""
+
+    goal_mode: str = "line"  # "line": the goal is reached when the rear axle crosses the finish line through the
+    # goal, across the start -> goal direction (the far end of a sidewalk); "point": within goal_radius of it
+    goal_radius: float = 1.0  # m, a rear axle this close to the goal has reached it (both modes)
+    time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
+    moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (contact records)
+    intrusion_distance: float = 0.5  # m, a body-to-body distance under this counts as an intrusion
+
+    def __post_init__(self) -> None:
+        if self.goal_mode not in ("line", "point"):
+            raise ValueError(f"episode.goal_mode must be 'line' or 'point', got {self.goal_mode!r}")
+        if self.time_limit is not None and (not _number(self.time_limit) or not self.time_limit > 0):
+            raise ValueError(f"episode.time_limit must be None or a positive number of seconds, got {self.time_limit!r}")
+        for name in ("goal_radius", "moving_speed", "intrusion_distance"):
+            if not _number(getattr(self, name)) or getattr(self, name) < 0:
+                raise ValueError(f"episode.{name} must be a number >= 0, got {getattr(self, name)!r}")
+
+
+def _video_render() -> RenderConfig:
+    return RenderConfig(width=480, height=360, fps=20.0, camera="follow+top")
 
 
 @dataclass(frozen=True)
 class VideoConfig:
-    """The run's video."""
+    """The run's video.mp4."""
 
-    enabled: bool = True
-    width: int = 480  # px, of each view
-    height: int = 360  # px
-    fps: float = 20.0  # frames per second
-    camera: str = "follow+top"  # views side by side ("follow": behind the rider, turning with it)
+    enabled: bool = True  # write video.mp4 (the loop runs about twice as fast without)
+    render: RenderConfig = field(default_factory=_video_render)  # each view's size, the frame rate, the cameras
+    # ("follow": behind the rider, turning with it; "top": the whole area from above)
 
 
 @dataclass(frozen=True)
@@ -141,138 +165,220 @@ class RunConfig:
     """Everything a run depends on; written as config.json beside its outputs."""
 
     scenario: ScenarioSpec = field(default_factory=ScenarioSpec)
-    predictor: str = "sr-lstm"  # "sr-lstm", "lstm", "cv", "cv-avg2", "oracle"
-    predictor_split: str | None = None  # weights of this split; None: the split whose test scene a
-    # replayed scene is (never seen in training), or zara1 for embedded scenarios
-    planner: str = "temporal"  # "paper", "temporal", "straight"
-    speed_mode: str = "timed"  # how the speed along the plan reacts to the predicted pedestrians:
-    # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant"
-    controller: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
-    speed_plan_overrides: tuple = ()  # (field, value) pairs set on planning.speed.SpeedPlanConfig
-    rideable: bool = True  # timed plans: judge and follow every candidate path as the scooter would ride
-    # it (planning.rideable: bounded curvature and curvature rate) instead of as the planner drew it
-    rideable_overrides: tuple = ()  # (field, value) pairs set on planning.rideable.RideableConfig
-    hold_stops_below: float = 0.0  # m/s; > 0: where the timed plan keeps clear and is at rest 0.25 s ahead and
-    # the scooter is slower than this, brake to rest and hold, whatever the tracker asks (0: the tracker alone).
-    # The MPC creeps on at 0.1-0.7 m/s through a plan's wait. 1.5 on 200 tuning rides: SR-LSTM 174 -> 173 (1 won,
-    # 2 lost), true future 183 -> 185 (3 won, 1 lost); holding forbidden plans' stops too: 174 / 181
-    # (BENCHMARKS "Closed loop", 2026-12-17 late evening)
-    cv_hypothesis: bool = False  # plan against constant velocity as well as the predictor: every pedestrian
-    # twice, the planner and the speed plan keep clear of both (the MPC's keep-clear term sees the predictor's
-    # only). 200 tuning rides: SR-LSTM 174 -> 178 successes (6 won, 2 lost); held-out seeds 8-9: 94 -> 92 (0 won,
-    # 2 lost); the speed plan and the planner cost 1.5-2x (BENCHMARKS "Closed loop", late evening)
-    spacetime_candidate: bool = False  # timed plans: one more candidate path from a joint search over where and
-    # when (planning.spacetime: dynamic programming over (s, l, v) in time in the corridor to the finish line)
-    spacetime_horizon_s: float = 6.0  # s, how far ahead that search plans
-    spacetime_max_curvature: float = 0.0  # 1/m; > 0: that search turns no tighter (the heading a state on a
-    # 7.5 deg grid, SpaceTimeConfig.max_curvature); 0: any heading from one 0.4 s stage to the next
-    oracle_horizon_s: float = 4.8  # s, how far ahead the true future goes with predictor "oracle" (the
-    # prediction's 12 steps by default; longer: a clairvoyant upper bound for the planners' horizons)
-    tracker_overrides: tuple = ()  # (field, value) pairs set on the tracker's config, e.g. (("w_speed", 20.0),)
-    keep_clear_weight: float = 0.0  # the MPC's pedestrian term in the loop (MPCConfig.w_pedestrian): between
-    # re-plans it keeps the footprint 0.95 m from where the latest prediction puts the nearest pedestrians;
-    # 0: it only tracks. Off: 3000 took the 197 tuning rides from 173 / 174 to 176 / 182 successes (SR-LSTM /
-    # true future) but the 99 held-out rides not at all (82 / 86 both ways), and cost a quarter of the
-    # real-time factor (slowest ride 0.9x -> 0.7x) with 2.5% of the solves past 40 ms (BENCHMARKS.md)
-    keep_clear_slots: int = 3  # how many pedestrians, nearest the reference, that term counts (6: 176 / 181)
-    solver_clock: str = "none"  # the MPC's solve deadline (MPCConfig.timeout, 40 ms): "none" = the
-    # simulation waits for the solver, so a run does not depend on the machine's load (metrics report
-    # solve_ms to show the deadline would hold); "cpu" = the solving thread's CPU time; "wall" = live
-    seed: int = 0  # seeds the planner's perturbations and the perception noise
     rates: RatesConfig = field(default_factory=RatesConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    prediction: PredictionConfig = field(default_factory=PredictionConfig)
+    planning: PlanningConfig = field(default_factory=PlanningConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    world: WorldSectionConfig = field(default_factory=WorldSectionConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
-    yielding: YieldConfig = field(default_factory=YieldConfig)  # pedestrians that do not walk into the
-    # scooter (--set yielding.enabled=True); off: they replay their tracks as if it were not there. On the
-    # benchmark's 52 rides the default then succeeds in 94% (92% replayed); with the speed plan trusting them
-    # at rest (SpeedPlanConfig.standing_is_safe, hard_clearance_m 0.7, foot_clearance_m 0, hold_stops_below
-    # 1.5): no contact in 52 + 102 held-out rides, 88% / 91% success, the rest time limits; 200 tuning rides:
-    # 93% either way, 14 rides with a contact as planned, 4 trusting them (replayed: 87%, 26) (BENCHMARKS.md)
-    goal_mode: str = "line"  # "line": the goal is reached when the rear axle crosses the finish line
-    # through the goal, across the start -> goal direction (the far end of a sidewalk); "point": within
-    # goal_radius of the goal
-    goal_radius: float = 1.0  # m, the run succeeds when the rear axle is this close to the goal
-    follow_clock: bool = True  # the tracker follows a timed plan by the clock where it lags (Reference.start_time)
-    ride_through_m: float = 3.0  # m, the reference runs on this far past the goal (no stop on it)
-    time_limit: float | None = None  # s; None: 2.5 x the straight-line time at the reference speed + 10 s
-    moving_speed: float = 0.3  # m/s, above this the scooter counts as moving (collision records)
-    intrusion_distance: float = 0.5  # m, body-to-body distance that counts as an intrusion
+    seed: int = 0  # seeds the planner's perturbations and the perception's noise and misses
 
     def __post_init__(self) -> None:
-        for name in ("spacetime_horizon_s", "oracle_horizon_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RunConfig.{name} must be positive (seconds), got {getattr(self, name)}")
-        if self.spacetime_max_curvature < 0:
-            raise ValueError(f"RunConfig.spacetime_max_curvature must be >= 0 (1/m), got {self.spacetime_max_curvature}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+
+    def label(self) -> str:
+        """scenario-predictor-planner-tracker, the default run directory's name."""
+        return (f"{self.scenario.label().replace('@', '-')}-{self.prediction.model}-{self.planning.planner}-"
+                f"{self.control.tracker}")
 
 
+# Fields a run sets from another one (override that one instead).
+DERIVED = {
+    "planning.paper.prediction_dt_s": "rates.perception_dt",
+    "planning.temporal.prediction_dt_s": "rates.perception_dt",
+    "planning.reference.prediction_dt_s": "rates.perception_dt",
+    "planning.reference.speed_plan.prediction_dt_s": "rates.perception_dt",
+    "world.model.physics_dt": "rates.physics_dt",
+}
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+# --- JSON ------------------------------------------------------------------------------------
 def to_dict(cfg: Any) -> dict:
+    """A config as plain JSON values (tuples become lists)."""
     return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
-def _build(cls, values: dict, where: str):
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _build(cls, values: Any, where: str):
     if not isinstance(values, dict):
-        raise ValueError(f"{where}: expected an object, got {type(values).__name__}")
+        raise ValueError(f"{where}: expected an object of {cls.__name__}'s fields, got {type(values).__name__} {values!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = set(values) - set(fields)
+    unknown = sorted(set(values) - set(fields))
     if unknown:
-        raise ValueError(f"{where}: unknown field(s) {sorted(unknown)}; expected {sorted(fields)}")
+        raise ValueError(f"{where}: unknown field(s) {unknown}; expected some of {sorted(fields)}")
+    hints = _hints(cls)
     kwargs = {}
     for name, value in values.items():
-        ftype = fields[name].type
-        sub = {"ScenarioSpec": ScenarioSpec, "RatesConfig": RatesConfig, "PerceptionConfig": PerceptionConfig,
-               "VideoConfig": VideoConfig, "YieldConfig": YieldConfig}.get(str(ftype))
-        if sub is not None:
-            value = _build(sub, value, f"{where}.{name}")
-        elif isinstance(value, list):
-            value = tuple(value)
-        kwargs[name] = value
-    return cls(**kwargs)
+        kwargs[name] = _coerce(hints[name], value, f"{where}.{name}" if where else name)
+    try:
+        return cls(**kwargs)
+    except TypeError as err:
+        raise ValueError(f"{where or cls.__name__}: {err}") from None
 
 
-def from_dict(values: dict, where: str = "config") -> RunConfig:
-    """The inverse of to_dict (a config.json read back)."""
+def _coerce(hint: Any, value: Any, where: str) -> Any:
+    """``value`` (plain JSON or a Python literal) as a value of the annotated type; ValueError otherwise."""
+    if dataclasses.is_dataclass(hint):
+        return value if isinstance(value, hint) else _build(hint, value, where)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, _pytypes.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(arg, value, where)
+            except ValueError as err:
+                errors.append(str(err))
+        raise ValueError(errors[0] if len(errors) == 1 else f"{where}: {value!r} fits none of {hint}")
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{where}: expected a tuple, e.g. (1.0, 2.0), got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, where) for v in value)
+        if args and len(args) != len(value):
+            raise ValueError(f"{where}: expected {len(args)} values, got {value!r}")
+        return tuple(_coerce(a, v, where) for a, v in zip(args, value)) if args else tuple(value)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: expected True or False, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(values: dict, where: str = "") -> RunConfig:
+    """The inverse of to_dict (a config.json read back); ValueError naming the first bad field."""
     return _build(RunConfig, values, where)
 
 
 def load_config(path: str | Path) -> RunConfig:
+    """A run's config.json (``ecas-mj run --config``)."""
     path = Path(path)
     try:
         values = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file (expected a run's config.json)") from None
     except json.JSONDecodeError as err:
         raise ValueError(f"{path}:{err.lineno}: not valid JSON ({err.msg})") from None
     return from_dict(values, str(path))
 
 
-def parse_assignments(items: list[str]) -> tuple[tuple[str, Any], ...]:
-    """``["FIELD=VALUE", ...]`` (VALUE a Python literal) -> ((field, value), ...); ValueError naming a bad item."""
-    import ast
-
-    out = []
+# --- overrides: section.field=value -----------------------------------------------------------
+def parse_assignments(items: list[str]) -> dict[str, Any]:
+    """``["section.field=VALUE", ...]`` -> {dotted name: value}. VALUE is a Python literal; a bare word that
+    is not one (``world.crowd=yielding``) is taken as a string. ValueError naming a bad item."""
+    out: dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition("=")
-        if not sep or not name:
-            raise ValueError(f"{item!r}: expected FIELD=VALUE, e.g. keep_clear_weight=0")
+        if not sep or not name.strip():
+            raise ValueError(f"{item!r}: expected section.field=VALUE, e.g. planning.planner=paper")
         try:
             value = ast.literal_eval(text)
         except (ValueError, SyntaxError):
-            raise ValueError(f"{item!r}: {text!r} is not a Python literal (a number, a string in quotes, "
-                             "a tuple ...)") from None
-        out.append((name, value))
-    return tuple(out)
+            if not text.strip() or not text.replace("-", "").replace("_", "").replace("+", "").isalnum():
+                raise ValueError(f"{item!r}: {text!r} is not a value (a number, True/False, None, a word, "
+                                 "a string in quotes, a tuple ...)") from None
+            value = text
+        out[name.strip()] = value
+    return out
 
 
 def with_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
-    """A copy with dotted-path overrides, e.g. ``{"rates.control_dt": 0.1, "planner": "paper"}``."""
+    """A copy with dotted-path overrides, e.g. ``{"rates.control_dt": 0.1, "planning.planner": "paper"}``;
+    ValueError naming the bad key (an unknown section or field, a value of the wrong type, a derived field)."""
     values = to_dict(cfg)
     for key, value in overrides.items():
-        node = values
+        if key in DERIVED:
+            raise ValueError(f"{key} is set from {DERIVED[key]} in a run: set that instead")
+        node, cls = values, RunConfig
         parts = key.split(".")
-        for part in parts[:-1]:
-            if part not in node or not isinstance(node[part], dict):
-                raise ValueError(f"override {key!r}: no section {part!r}")
-            node = node[part]
-        if parts[-1] not in node:
-            raise ValueError(f"override {key!r}: no field {parts[-1]!r}")
-        node[parts[-1]] = value
-    return from_dict(values, "overrides")
+        for depth, part in enumerate(parts):
+            names = {f.name: f for f in dataclasses.fields(cls)}
+            if part not in names:
+                where = ".".join(parts[:depth]) or "the run"
+                raise ValueError(f"{key}: {where} has no field {part!r}; fields: {', '.join(sorted(names))}")
+            hint = _hints(cls)[part]
+            if depth < len(parts) - 1:
+                if not dataclasses.is_dataclass(hint):
+                    raise ValueError(f"{key}: {'.'.join(parts[:depth + 1])} is a value, not a section")
+                node, cls = node[part], hint
+            else:
+                if dataclasses.is_dataclass(hint):
+                    raise ValueError(f"{key} is a section; set one of its fields, e.g. {key}."
+                                     f"{dataclasses.fields(hint)[0].name}=...")
+                node[part] = _coerce(hint, value, key)  # checked now, so the error names the key
+                if isinstance(node[part], tuple):
+                    node[part] = list(node[part])
+    return from_dict(values)
+
+
+def field_docs() -> list[tuple[str, str, str, str]]:
+    """(dotted name, type, default, comment) of every field of RunConfig, sections first-level in order
+    (what docs/config.md lists); the comment is the one after the field in its source file."""
+    import inspect
+    import re
+
+    rows: list[tuple[str, str, str, str]] = []
+
+    def comments(cls) -> dict[str, str]:
+        out: dict[str, str] = {}
+        for klass in reversed(cls.__mro__):
+            if not dataclasses.is_dataclass(klass):
+                continue
+            try:
+                lines = inspect.getsource(klass).splitlines()
+            except (OSError, TypeError):
+                continue
+            current = None
+            for line in lines:
+                m = re.match(r"^    (\w+): [^=]+(?:=.*?)?(?:  # (.*))?$", line)
+                if m and not line.strip().startswith("#"):
+                    current = m.group(1)
+                    out[current] = (m.group(2) or "").strip()
+                elif current and re.match(r"^    # (?!---)", line):
+                    out[current] = (out[current] + " " + line.strip()[2:]).strip()
+                else:
+                    current = None
+        return out
+
+    def walk(cls, prefix: str, instance) -> None:
+        notes = comments(cls)
+        hints = _hints(cls)
+        for f in dataclasses.fields(cls):
+            value = getattr(instance, f.name)
+            name = f"{prefix}{f.name}"
+            if dataclasses.is_dataclass(hints[f.name]):
+                walk(hints[f.name], name + ".", value)
+                continue
+            note = notes.get(f.name, "")
+            if name in DERIVED:
+                note = f"(set from {DERIVED[name]} in a run) {note}".strip()
+            type_name = getattr(hints[f.name], "__name__", str(hints[f.name])).replace("typing.", "")
+            rows.append((name, type_name, repr(value), note))
+
+    walk(RunConfig, "", RunConfig())
+    return rows

@@ -1,4 +1,4 @@
-"""Metrics of a closed-loop run, its run directory (metrics, config, trajectory, video, summary), batch runs."""
+"""Run directories (metrics, config, trajectory, video, summary), batches of runs, and two batches compared ride by ride."""
 
 from __future__ import annotations
 
@@ -13,108 +13,20 @@ from typing import Callable, Iterable
 import numpy as np
 
 from ecas_mj.config import RunConfig, from_dict, to_dict
-
-SCOOTER_RADIUS = 0.45  # m, half the scooter's length: the circle the centre-distance check uses
-PEDESTRIAN_RADIUS = 0.27  # m, the mocap pedestrians' body radius (sim.world.PedestrianConfig)
-
-
-def _stats(values) -> dict:
-    v = np.asarray(values, float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return {"median": None, "p95": None}
-    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
-
-
-def _smooth(x: np.ndarray, n: int) -> np.ndarray:
-    if len(x) < n or n <= 1:
-        return x
-    kernel = np.ones(n) / n
-    pad = n // 2
-    xp = np.pad(x, (pad, n - 1 - pad), mode="edge")
-    return np.convolve(xp, kernel, mode="valid")
-
-
-def compute_metrics(result) -> dict:
-    """Every metric of issue 7 from the run's records (control rate) and contact events."""
-    cfg: RunConfig = result.config
-    r = result.records
-    dt = cfg.rates.control_dt
-    start, goal = result.setup.start, result.setup.goal
-    straight = float(np.hypot(*(goal - start)))
-    xy = np.c_[r["x"], r["y"]] if len(r["t"]) else np.zeros((0, 2))
-    driven = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
-    # centre-distance overlaps: onsets of the nearest centre distance under the sum of radii
-    overlap = np.asarray(r["nearest_centre"]) < SCOOTER_RADIUS + PEDESTRIAN_RADIUS
-    onsets = np.nonzero(overlap & ~np.r_[False, overlap[:-1]])[0] if len(overlap) else np.zeros(0, int)
-    speed = np.asarray(r["speed"], float)
-    v_s = _smooth(speed, 5)  # 0.25 s moving average against wheel-contact chatter
-    accel = np.gradient(v_s, dt) if len(v_s) > 2 else np.zeros_like(v_s)
-    jerk = np.gradient(_smooth(accel, 5), dt) if len(accel) > 2 else np.zeros_like(accel)
-    body = np.asarray(r["min_distance"], float)
-    finite_body = body[np.isfinite(body)]
-    collisions = result.contacts
-    crowd = result.setup.crowd
-    yielding = hasattr(crowd, "delay_s")
-    collided = len(collisions) > 0
-    reached = result.outcome == "goal"
-    ct = np.asarray(r["cross_track"], float)
-    ct = ct[np.isfinite(ct)]
-    return {
-        "scenario": result.setup.label,
-        "predictor": cfg.predictor,
-        "planner": cfg.planner,
-        "controller": cfg.controller,
-        "seed": cfg.seed,
-        "outcome": result.outcome,
-        "success": bool(reached and not collided),
-        "collision": collided,
-        "n_collisions": len(collisions),
-        "collisions": collisions,
-        "n_collisions_moving": int(sum(c["moving"] for c in collisions)),
-        "n_collisions_standing": int(sum(not c["moving"] for c in collisions)),
-        "n_centre_overlaps": int(len(onsets)),
-        # pedestrians who do not walk into the scooter (RunConfig.yielding): how many stepped off their path
-        # for it, how many waited for it, and the time they lost together (None: a pure replay, in which
-        # nobody reacts)
-        "pedestrians_stepped_aside": len(crowd.stepped_aside) if yielding else None,
-        "pedestrians_waited": len(crowd.waited) if yielding else None,
-        "pedestrian_delay_s": crowd.delay_s() if yielding else None,
-        "n_kerb_contacts": len(getattr(result, "kerb_contacts", [])),  # the scooter touched the area's edge
-        "kerb_contacts": list(getattr(result, "kerb_contacts", [])),
-        "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),
-                             "moving": bool(abs(speed[i]) > cfg.moving_speed)} for i in onsets],
-        "min_distance_m": float(finite_body.min()) if finite_body.size else None,
-        "intrusion_s": float(np.sum(body < cfg.intrusion_distance) * dt),
-        "time_to_goal_s": float(r["t"][-1]) if reached else None,
-        "path_length_ratio": driven / straight if straight > 0 else None,
-        "cross_track_rms_m": float(np.sqrt(np.mean(ct**2))) if ct.size else None,
-        "max_decel_mps2": float(max(0.0, -accel.min())) if accel.size else 0.0,
-        "jerk_rms": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
-        "predict_ms": _stats(result.timings["predict_ms"]),
-        "plan_ms": _stats(result.timings["plan_ms"]),
-        "speed_plan_ms": _stats(result.timings.get("speed_ms", [])),
-        "speed_mode": cfg.speed_mode,
-        "fallen": result.outcome == "fallen",
-        "solve_ms": _stats(result.timings["solve_ms"]),
-        "solve_cpu_ms": _stats(result.timings.get("solve_cpu_ms", [])),
-        # solves past the MPC's 40 ms deadline (the simulation waited: solver_clock "none")
-        "solves_over_deadline_cpu": int(np.sum(np.asarray(result.timings.get("solve_cpu_ms", []), float) > 40.0)),
-        "solves": len(result.timings["solve_ms"]),
-        "control_ms": _stats(result.timings["control_ms"]),
-        "fallbacks": int(sum(m != "ok" for m in r["tracker_mode"])),
-        "sim_time_s": result.sim_time,
-        "wall_time_s": result.wall_time,
-        "realtime_factor": result.sim_time / result.wall_time if result.wall_time > 0 else None,
-        # simulated time per CPU second of the process: the real-time factor on a core of its own
-        "realtime_factor_cpu": (result.sim_time / result.cpu_time
-                                if math.isfinite(getattr(result, "cpu_time", math.nan)) and result.cpu_time > 0 else None),
-        "video_time_s": result.video_time,
-    }
-
+from ecas_mj.loop import RunResult, run
 
 # --- the run directory ------------------------------------------------------------------------
-def write_outputs(result, out: Path) -> None:
+def run_to_dir(cfg: RunConfig, out_dir: str | Path) -> RunResult:
+    """One run written to its directory: video.mp4 (when ``cfg.video.enabled``), metrics.json, config.json,
+    trajectory.csv and summary.png."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result = run(cfg, video_path=out / "video.mp4")
+    write_outputs(result, out)
+    return result
+
+
+def write_outputs(result: RunResult, out: Path) -> None:
     """metrics.json, config.json, trajectory.csv and summary.png (video.mp4 is streamed by the loop)."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
@@ -172,7 +84,7 @@ def plot_summary(result, path: Path) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     m = result.metrics
-    fig.suptitle(f"{setup.label}: {result.config.predictor} + {result.config.planner} + {result.config.controller} — "
+    fig.suptitle(f"{setup.label}: {m['predictor']} + {m['planner']} + {m['controller']} — "
                  f"{result.outcome}, {m['n_collisions']} collision(s), min distance "
                  f"{m['min_distance_m'] if m['min_distance_m'] is None else round(m['min_distance_m'], 2)} m")
     ax.legend(loc="upper right", fontsize=8)
@@ -184,7 +96,7 @@ def plot_summary(result, path: Path) -> None:
     ax2 = fig.add_subplot(grid[1, 1])
     d = np.asarray(r["min_distance"], float)
     ax2.plot(r["t"], np.where(np.isfinite(d), d, np.nan), label="body to body")
-    ax2.axhline(result.config.intrusion_distance, color="tab:red", ls="--", lw=1, label="intrusion")
+    ax2.axhline(result.config.episode.intrusion_distance, color="tab:red", ls="--", lw=1, label="intrusion")
     ax2.axhline(0.0, color="k", lw=0.8)
     ax2.set_xlabel("t [s]")
     ax2.set_ylabel("nearest pedestrian [m]")
@@ -196,34 +108,8 @@ def plot_summary(result, path: Path) -> None:
     plt.close(fig)
 
 
-# --- video ------------------------------------------------------------------------------------
-def open_video(world, cfg: RunConfig, path: Path):
-    from ecas_mj.sim.render import RenderConfig, SceneRenderer, VideoWriter
-
-    v = cfg.video
-    renderer = SceneRenderer(world.model, RenderConfig(width=v.width, height=v.height, fps=v.fps, camera=v.camera))
-    w, h = renderer.frame_size()
-    writer = VideoWriter(path, w, h, v.fps)
-    writer.__enter__()
-    return renderer, writer
-
-
-def render_frame(renderer, world, cfg: RunConfig, overlay_state: dict, goal: np.ndarray) -> np.ndarray:
-    from ecas_mj.sim.render import Overlay
-
-    overlay = Overlay()
-    overlay.add_goal(goal)
-    if overlay_state.get("path") is not None:
-        overlay.add_path(overlay_state["path"])
-    for traj in overlay_state.get("prediction", []):
-        overlay.add_points(traj, radius=0.05)
-    return renderer.render(world.data, overlay=overlay, ego=world.ego_state())
-
-
 # --- many runs ----------------------------------------------------------------------------------
 def _run_one(cfg_dict: dict) -> dict:
-    from ecas_mj.loop import run
-
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
@@ -232,8 +118,9 @@ def _run_one(cfg_dict: dict) -> dict:
     try:
         return run(cfg).metrics
     except Exception as err:  # one broken run is reported in the table, not hidden, not fatal to the batch
-        return {"scenario": cfg.scenario.label(), "predictor": cfg.predictor, "planner": cfg.planner,
-                "controller": cfg.controller, "error": f"{type(err).__name__}: {err}"}
+        return {"scenario": cfg.scenario.label(), "predictor": cfg.prediction.model, "planner": cfg.planning.planner,
+                "controller": cfg.control.tracker, "speed_mode": cfg.planning.reference.speed_mode,
+                "error": f"{type(err).__name__}: {err}"}
 
 
 def run_many(configs: Iterable[RunConfig], workers: int = 2,
@@ -314,7 +201,8 @@ def pair_runs(base: list[dict], new: list[dict]) -> dict[str, dict]:
     seed; a run that raised is left out of the pairs): how many, the successes, rides with a contact and
     falls in each, and which scenarios ``new`` won (success where ``base`` failed) and lost. Small
     changes flip outcomes both ways in a dense crowd, so a difference in the success count alone says
-    less than the two lists."""
+    less than the two lists. ``identical`` counts rides with the same outcome, contacts and closest
+    approach; ``differ`` names the others."""
 
     def index(runs: list[dict]) -> dict:
         return {(config_key(m), m["scenario"], m.get("seed")): m for m in runs if "error" not in m}
@@ -331,6 +219,10 @@ def pair_runs(base: list[dict], new: list[dict]) -> dict[str, dict]:
         p["new_collisions"] += bool(y["collision"])
         p["base_falls"] += x["outcome"] == "fallen"
         p["new_falls"] += y["outcome"] == "fallen"
+        if _same_ride(x, y):
+            p["identical"] += 1
+        else:
+            p["differ"].append(key[1])
         if y["success"] and not x["success"]:
             p["won"].append(key[1])
         elif x["success"] and not y["success"]:
@@ -342,20 +234,30 @@ def pair_runs(base: list[dict], new: list[dict]) -> dict[str, dict]:
     return out
 
 
+def _same_ride(a: dict, b: dict, tolerance_m: float = 1e-6) -> bool:
+    """The same outcome, the same contacts and the same closest approach (to ``tolerance_m``)."""
+    da, db = a.get("min_distance_m"), b.get("min_distance_m")
+    close = (da is None and db is None) or (da is not None and db is not None and abs(da - db) <= tolerance_m)
+    return a["outcome"] == b["outcome"] and a["n_collisions"] == b["n_collisions"] and close
+
+
 def _empty_pair() -> dict:
-    return {"paired": 0, "base_successes": 0, "new_successes": 0, "won": [], "lost": [],
+    return {"paired": 0, "identical": 0, "differ": [], "base_successes": 0, "new_successes": 0, "won": [], "lost": [],
             "base_collisions": 0, "new_collisions": 0, "base_falls": 0, "new_falls": 0}
 
 
 def format_pairing(pairs: dict[str, dict], base_name: str = "base", new_name: str = "new") -> str:
     """The pairing as a markdown table, then the scenarios won and lost per configuration."""
-    lines = [f"| configuration | rides paired | successes {base_name} -> {new_name} | won | lost "
+    lines = [f"| configuration | rides paired | identical | successes {base_name} -> {new_name} | won | lost "
              f"| rides with a contact | falls | unpaired ({base_name} / {new_name}) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for config, p in pairs.items():
-        lines.append(f"| {config} | {p['paired']} | {p['base_successes']} -> {p['new_successes']} | {len(p['won'])} | "
+        lines.append(f"| {config} | {p['paired']} | {p['identical']} | {p['base_successes']} -> {p['new_successes']} | {len(p['won'])} | "
                      f"{len(p['lost'])} | {p['base_collisions']} -> {p['new_collisions']} | "
                      f"{p['base_falls']} -> {p['new_falls']} | {p.get('only_base', 0)} / {p.get('only_new', 0)} |")
+    for config, p in pairs.items():
+        if p["differ"]:
+            lines.append(f"\n{config}: not identical (outcome, contacts or closest approach) {', '.join(p['differ'])}")
     for config, p in pairs.items():
         if p["won"] or p["lost"]:
             lines.append(f"\n{config}: won {', '.join(p['won']) or '-'}; lost {', '.join(p['lost']) or '-'}")

@@ -1,14 +1,18 @@
-"""Pedestrian tracks from noisy, gappy detections: a constant-velocity Kalman filter per pedestrian.
+"""What the scooter sees of the pedestrians: range, noise, misses, tracks, and the observed history.
 
-The loop's perception (``PerceptionConfig``) can add Gaussian noise to every detected position and
-miss a pedestrian at a perception step. Fed raw, the predictor reads noise as motion (constant
-velocity differences two positions 0.4 s apart: 0.1 m of noise is 0.35 m/s of velocity) and
-forgets a missed pedestrian for that re-plan, however close. ``PedestrianTracker`` is what a real
-stack puts between the detector and the predictor:
+``Perception`` is the loop's perception stage, built once per run: every re-plan, ``observe(crowd, t,
+position)`` reads the crowd's true positions, keeps those within ``range_m``, drops each with probability
+``miss_prob``, adds Gaussian noise of ``noise_std`` to what is left, optionally filters it through
+``TrackFilter`` (below), and returns the ``Observation``: the ids, the positions now and the history
+(N, 8, 2) at the data's 0.4 s steps back from now, NaN where a pedestrian was not observed.
 
-    per pedestrian id, state (x, y, vx, vy), independent per axis:
-        predict   x' = x + v dt,   P' = F P F^T + Q(dt)      (white-noise acceleration, std ``accel_std``)
-        update    K = P' H^T (H P' H^T + r^2)^-1, on a detection of std ``measurement_std``
+Fed raw, a predictor reads noise as motion (constant velocity differences two positions 0.4 s apart:
+0.1 m of noise is 0.35 m/s of velocity) and forgets a missed pedestrian for that re-plan, however close.
+``TrackFilter`` is what a real stack puts between the detector and the predictor, a constant-velocity
+Kalman filter per pedestrian id, state (x, y, vx, vy), independent per axis:
+
+    predict   x' = x + v dt,   P' = F P F^T + Q(dt)      (white-noise acceleration, std ``accel_std``)
+    update    K = P' H^T (H P' H^T + r^2)^-1, on a detection of std ``measurement_std``
 
 A pedestrian detected now is reported at the filtered position; one missed now but seen within
 ``coast_s`` is reported where the filter predicts them (coasted), once detected ``confirm_hits``
@@ -18,17 +22,25 @@ with a velocity uncertainty of ``initial_speed_std``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
+from ecas_mj.prediction.data import OBS_LEN
+
 
 @dataclass(frozen=True)
-class TrackerConfig:
+class TrackFilterConfig:
     """The filter's noise model and how long a missed pedestrian is kept (SI units)."""
 
-    measurement_std: float = 0.1  # m, std of a detected coordinate (the detector's noise; 0: a detection is
-    # taken as it is, and the filter only estimates the velocity a missed pedestrian is coasted on)
+    enabled: bool = False  # filter the detections per pedestrian and coast a missed one; off: the predictor
+    # reads the raw detections and forgets whoever was missed at that step
+
+    measurement_std: float | None = None  # m, std of a detected coordinate; None: the perception's noise_std
+    # (0: a detection is taken as it is, and the filter only estimates the velocity a missed one is coasted on)
     accel_std: float = 0.5  # m/s^2, std of the white-noise acceleration (how fast walkers change velocity)
     initial_speed_std: float = 1.0  # m/s, velocity uncertainty of a new track (it starts at rest)
     coast_s: float = 1.2  # s, a pedestrian missed for longer than this is dropped
@@ -38,20 +50,21 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         for name in ("accel_std", "initial_speed_std"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"TrackerConfig.{name} must be positive, got {getattr(self, name)}")
-        if not self.measurement_std >= 0:
-            raise ValueError(f"TrackerConfig.measurement_std must be >= 0 m, got {self.measurement_std}")
+                raise ValueError(f"TrackFilterConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.measurement_std is not None and not self.measurement_std >= 0:
+            raise ValueError(f"TrackFilterConfig.measurement_std must be >= 0 m, got {self.measurement_std}")
         if not self.coast_s >= 0:
-            raise ValueError(f"TrackerConfig.coast_s must be >= 0 s, got {self.coast_s}")
+            raise ValueError(f"TrackFilterConfig.coast_s must be >= 0 s, got {self.coast_s}")
         if self.confirm_hits < 1:
-            raise ValueError(f"TrackerConfig.confirm_hits must be >= 1, got {self.confirm_hits}")
+            raise ValueError(f"TrackFilterConfig.confirm_hits must be >= 1, got {self.confirm_hits}")
 
 
-class PedestrianTracker:
+class TrackFilter:
     """Per-id constant-velocity Kalman filters (module docstring); ``update`` once per perception step."""
 
-    def __init__(self, config: TrackerConfig | None = None):
-        self.config = config or TrackerConfig()
+    def __init__(self, config: TrackFilterConfig | None = None, measurement_std: float = 0.1):
+        self.config = config or TrackFilterConfig()
+        self.measurement_std = measurement_std if self.config.measurement_std is None else self.config.measurement_std
         self._ids = np.zeros(0, np.int64)
         self._x = np.zeros((0, 2, 2))  # (tracks, axis, [position, velocity])
         self._P = np.zeros((0, 2, 2))  # (tracks, 2, 2) covariance of [position, velocity], the same for both axes
@@ -65,9 +78,9 @@ class PedestrianTracker:
         ids = np.asarray(ids, np.int64).reshape(-1)
         xy = np.asarray(xy, float).reshape(-1, 2)
         if ids.size != xy.shape[0]:
-            raise ValueError(f"PedestrianTracker.update: {ids.size} ids for {xy.shape[0]} positions")
+            raise ValueError(f"TrackFilter.update: {ids.size} ids for {xy.shape[0]} positions")
         if self._t is not None and t < self._t - 1e-12:
-            raise ValueError(f"PedestrianTracker.update: time runs backwards ({t} s after {self._t} s)")
+            raise ValueError(f"TrackFilter.update: time runs backwards ({t} s after {self._t} s)")
         cfg = self.config
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
@@ -84,7 +97,7 @@ class PedestrianTracker:
         rows = rows_of[known]
         if rows.size:
             P = self._P[rows]
-            s = np.maximum(P[:, 0, 0] + cfg.measurement_std ** 2, 1e-12)
+            s = np.maximum(P[:, 0, 0] + self.measurement_std ** 2, 1e-12)
             gain = P[:, :, 0] / s[:, None]  # (n, 2): position and velocity gains
             innovation = xy[known] - self._x[rows, :, 0]  # (n, 2 axes)
             self._x[rows] += gain[:, None, :] * innovation[:, :, None]
@@ -97,7 +110,7 @@ class PedestrianTracker:
             n = int(new.sum())
             x = np.zeros((n, 2, 2))
             x[:, :, 0] = xy[new]
-            P = np.tile(np.diag([cfg.measurement_std ** 2, cfg.initial_speed_std ** 2]), (n, 1, 1))
+            P = np.tile(np.diag([self.measurement_std ** 2, cfg.initial_speed_std ** 2]), (n, 1, 1))
             self._ids = np.concatenate([self._ids, ids[new]])
             self._x = np.concatenate([self._x, x])
             self._P = np.concatenate([self._P, P])
@@ -109,3 +122,94 @@ class PedestrianTracker:
         self._seen, self._hits = self._seen[alive], self._hits[alive]
         out = np.argsort(self._ids)
         return self._ids[out].copy(), self._x[out, :, 0].copy()
+
+
+# --- the loop's perception stage ----------------------------------------------------------------
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """How the scooter perceives the pedestrians (perfect within range by default, as in the paper)."""
+
+    noise_std: float = 0.0  # m, Gaussian noise on each observed coordinate
+    miss_prob: float = 0.0  # probability that a pedestrian is not detected at one perception step
+    range_m: float = 20.0  # m, pedestrians farther than this from the scooter are not perceived
+    tracks: TrackFilterConfig = field(default_factory=TrackFilterConfig)  # the per-pedestrian filter (off)
+
+    def __post_init__(self) -> None:
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                 for v in (self.noise_std, self.miss_prob, self.range_m))
+        if not (ok and self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):
+            raise ValueError(f"perception: noise_std >= 0 m, 0 <= miss_prob < 1 and range_m > 0 m required, got "
+                             f"{self.noise_std!r}, {self.miss_prob!r}, {self.range_m!r}")
+
+
+class Observable(Protocol):
+    """What perception reads of the pedestrians: ids and true positions of those present at t."""
+
+    def observe(self, t: float) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """One perception step: who is seen, where, and their observed history."""
+
+    t: float  # s, run time
+    ids: np.ndarray  # (N,) int, stable pedestrian ids
+    xy: np.ndarray  # (N, 2) m, observed positions now
+    history: np.ndarray  # (N, OBS_LEN, 2) m, at the data's steps back from now (the last is now), NaN = unobserved
+
+
+class Perception:
+    """The perception stage (module docstring): ``observe`` once per re-plan.
+
+    The history keeps one frame per re-plan, ``replans_per_step`` of them per data step; it is the latest
+    frame and every ``replans_per_step``-th before it. ``rng`` draws the noise and misses (the run's
+    generator, shared with the planner's perturbations: its order of draws is part of a run's seed)."""
+
+    def __init__(self, config: PerceptionConfig, rng: np.random.Generator, replans_per_step: int = 1):
+        self.config = config
+        self.rng = rng
+        self.every = int(replans_per_step)
+        self.frames: deque = deque(maxlen=(OBS_LEN - 1) * self.every + 1)
+        tracks = config.tracks
+        self.filter = TrackFilter(tracks, measurement_std=config.noise_std) if tracks.enabled else None
+
+    def detect(self, crowd: Observable, t: float, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ids and observed positions at t: within range, with the configured noise and misses (and tracks)."""
+        ids, xy = crowd.observe(t)
+        if len(ids):
+            p = self.config
+            keep = np.hypot(*(xy - position).T) <= p.range_m
+            if p.miss_prob > 0:
+                keep &= self.rng.random(len(ids)) >= p.miss_prob
+            ids, xy = ids[keep], xy[keep]
+            if p.noise_std > 0:
+                xy = xy + self.rng.normal(0.0, p.noise_std, size=xy.shape)
+        if self.filter is not None:
+            return self.filter.update(t, ids, xy)
+        return ids, xy
+
+    def add(self, ids: np.ndarray, xy: np.ndarray) -> None:
+        self.frames.append({int(i): p for i, p in zip(ids, xy)})
+
+    def history(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids), OBS_LEN, 2) [m] at the data's steps back from now, NaN where not observed."""
+        out = np.full((len(ids), OBS_LEN, 2), np.nan)
+        picked = list(self.frames)[::-1][::self.every][::-1]
+        offset = OBS_LEN - len(picked)
+        for k, frame in enumerate(picked):
+            for row, pid in enumerate(ids):
+                p = frame.get(int(pid))
+                if p is not None:
+                    out[row, offset + k] = p
+        return out
+
+    def warm_up(self, crowd: Observable, position: np.ndarray, replan_period: float) -> None:
+        """Watch from the scooter's start for the OBS_LEN - 1 data steps before the run (where the crowd has
+        data then: a replay does, an embedded scenario starts at 0)."""
+        for k in range((OBS_LEN - 1) * self.every, 0, -1):
+            self.add(*self.detect(crowd, -k * replan_period, position))
+
+    def observe(self, crowd: Observable, t: float, position: np.ndarray) -> Observation:
+        ids, xy = self.detect(crowd, t, position)
+        self.add(ids, xy)
+        return Observation(t, ids, xy, self.history(ids))

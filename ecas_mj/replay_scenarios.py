@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.config import ScenarioSpec
+from ecas_mj.planning.base import SPEED_LIMIT
 from ecas_mj.prediction.data import SPLIT_TEST_SCENES, canonical_scene
 from ecas_mj.sim.crowd import Crowd, ReplayCrowd, ScenarioCrowd
 
@@ -37,6 +37,55 @@ MAX_TRIES = 2000  # draws per scene before benchmark_windows gives up on finding
 # with its standing pedestrians there from the start, needed 1000-1500 for 10 clear starts of seed 0)
 END_MARGIN = 2.0  # m, benchmark windows start and finish this far inside the area's ends (the scooter
 # is 1 m long past its rear axle, and rides in and out at speed)
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """Which scene the scooter rides through: an embedded scenario, a scenario file, or an ETH/UCY window."""
+
+    name: str | None = "crossing"  # embedded scenario ("parallel", "crossing"); None with file or scene
+    file: str | None = None  # a scenario JSON file (README "Scenario files")
+    scene: str | None = None  # ETH/UCY scene file name or split alias (replayed pedestrians)
+    t0: float = 0.0  # s of real time after the scene file's first frame (replay only)
+    start: tuple[float, float] | None = None  # m, world frame; replay: required; else overrides the scenario's
+    goal: tuple[float, float] | None = None  # m, world frame; as start
+    speed: float | None = None  # m/s, reference speed; None = the scenario's (replay: 3.0)
+    start_speed: float | None = None  # m/s, the scooter rides in at this speed; None = the reference
+    # speed (a rolling start, as a rider entering the scene); 0 = from rest, a foot on the ground
+    data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
+    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in at least this
+    # long beforehand at their first velocity, and from at least 20 m away (sim.crowd.ReplayCrowd: standing
+    # ones are there from the start), instead of appearing out of nothing; 0: they appear
+
+    def __post_init__(self) -> None:
+        def number(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        if not number(self.t0) or self.t0 < 0:
+            raise ValueError(f"scenario.t0 must be >= 0 s (seconds after the scene file's first frame), got {self.t0!r}")
+        if self.speed is not None and not (number(self.speed) and 0 < self.speed <= SPEED_LIMIT + 1e-9):
+            raise ValueError(f"scenario.speed must be in (0, {SPEED_LIMIT:.2f}] m/s (20 km/h), got {self.speed!r}")
+        if self.start_speed is not None and not (number(self.start_speed) and 0 <= self.start_speed <= SPEED_LIMIT + 1e-9):
+            raise ValueError(f"scenario.start_speed must be in [0, {SPEED_LIMIT:.2f}] m/s (0: from rest), "
+                             f"got {self.start_speed!r}")
+        if not number(self.walk_in_s) or self.walk_in_s < 0:
+            raise ValueError(f"scenario.walk_in_s must be >= 0 s, got {self.walk_in_s!r}")
+        for what in ("start", "goal"):
+            q = getattr(self, what)
+            if q is not None and (len(q) != 2 or not all(number(v) for v in q)):
+                raise ValueError(f"scenario.{what} must be two finite numbers X,Y in metres, got {q!r}")
+
+    def label(self) -> str:
+        if self.scene is not None:
+            return f"{self.scene}@{self.t0:g}s"
+        if self.file is not None:
+            return Path(self.file).stem
+        return str(self.name)
+
+
+def default_time_limit(start: np.ndarray, goal: np.ndarray, speed: float) -> float:
+    """s, a run's time limit unless set: 2.5 x the straight-line time at the reference speed + 10 s."""
+    return 2.5 * float(np.hypot(*(np.asarray(goal, float) - np.asarray(start, float)))) / speed + 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,8 +167,11 @@ def _replay_setup(spec: ScenarioSpec) -> Setup:
     _check_points(bounds, start, goal, spec.label())
     speed = float(spec.speed if spec.speed is not None else REPLAY_SPEED)
     lead = min(LEAD, spec.t0)
-    horizon = 2.5 * float(np.hypot(*(goal - start))) / speed + 10.0 + 6.0
+    horizon = default_time_limit(start, goal, speed) + 6.0  # s of replay after the start
     replay = load_replay(name, t0=spec.t0 - lead, duration=lead + horizon, data_dir=spec.data_dir)
+    recorded = (replay.tracks.n_steps - 1) * replay.dt  # s of the whole recording
+    if spec.t0 >= recorded:
+        raise ValueError(f"{spec.label()}: t0 {spec.t0:g} s is past the end of {name}'s recording ({recorded:.1f} s)")
     crowd = ReplayCrowd(replay, lead=lead, walk_in=spec.walk_in_s)
     _check_start_clear(crowd, start, spec.label())
     return Setup(spec.label(), bounds, start, goal, speed, crowd, split_of_scene(name))
@@ -219,7 +271,3 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
             found += 1
             taken.append(t0)
     return specs
-
-
-def spec_summary(spec: ScenarioSpec) -> dict[str, Any]:
-    return {"label": spec.label(), "scene": spec.scene, "t0": spec.t0, "start": spec.start, "goal": spec.goal}

@@ -12,9 +12,11 @@ from ecas_mj.evaluation import config_key, format_pairing, pair_runs
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def ride(scenario, success, outcome="goal", planner="temporal", predictor="sr-lstm", speed_mode="timed", seed=0):
+def ride(scenario, success, outcome="goal", planner="temporal", predictor="sr-lstm", speed_mode="timed", seed=0,
+         closest=0.5):
     return {"planner": planner, "predictor": predictor, "controller": "mpc", "speed_mode": speed_mode, "seed": seed,
-            "scenario": scenario, "success": success, "collision": outcome == "fallen", "outcome": outcome}
+            "scenario": scenario, "success": success, "collision": outcome == "fallen", "outcome": outcome,
+            "n_collisions": int(outcome == "fallen"), "min_distance_m": closest}
 
 
 def test_rides_pair_by_configuration_scenario_and_seed():
@@ -33,7 +35,12 @@ def test_rides_pair_by_configuration_scenario_and_seed():
     assert (constant["paired"], constant["only_base"], constant["only_new"]) == (0, 0, 1)
     assert config_key(ride("a", True, speed_mode="proximity")) == "temporal+sr-lstm+mpc+proximity"
     table = format_pairing(pairs, "before", "after")
-    assert "| temporal+sr-lstm+mpc | 3 | 2 -> 2 | 1 | 1 | 1 -> 1 | 1 -> 1 | 1 / 1 |" in table
+    assert p["identical"] == 1 and p["differ"] == ["a@1s", "b@2s"]  # c@3s rode the same ride
+    assert "| temporal+sr-lstm+mpc | 3 | 1 | 2 -> 2 | 1 | 1 | 1 -> 1 | 1 -> 1 | 1 / 1 |" in table
+    assert "not identical (outcome, contacts or closest approach) a@1s, b@2s" in table
+    # the same outcome but another closest approach is not the same ride
+    moved = pair_runs([ride("a@1s", True)], [ride("a@1s", True, closest=0.51)])["temporal+sr-lstm+mpc"]
+    assert moved["identical"] == 0 and moved["differ"] == ["a@1s"] and not moved["won"] and not moved["lost"]
     assert "temporal+sr-lstm+mpc: won b@2s; lost a@1s" in table
     # a different seed is a different ride
     assert pair_runs([ride("a@1s", True)], [ride("a@1s", True, seed=1)])["temporal+sr-lstm+mpc"]["paired"] == 0
@@ -47,6 +54,6 @@ def test_compare_runs_script_prints_the_pairing_and_refuses_other_files(tmp_path
     script = str(ROOT / "benchmarks" / "compare_runs.py")
     out = subprocess.run([sys.executable, script, str(base), str(new)], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    assert "| temporal+sr-lstm+mpc | 2 | 1 -> 2 | 1 | 0 |" in out.stdout and "won b@2s; lost -" in out.stdout
+    assert "| temporal+sr-lstm+mpc | 2 | 1 | 1 -> 2 | 1 | 0 |" in out.stdout and "won b@2s; lost -" in out.stdout
     refused = subprocess.run([sys.executable, script, str(base), str(bad)], capture_output=True, text=True, cwd=ROOT)
     assert refused.returncode != 0 and "no 'runs' list" in refused.stderr

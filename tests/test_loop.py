@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 
 import numpy as np
 import pytest
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, from_dict, to_dict, with_overrides
-from ecas_mj.loop import Perception, run
-from ecas_mj.replay_scenarios import build_setup
+from ecas_mj.config import RunConfig, from_dict, to_dict, with_overrides
+from ecas_mj.evaluation import run_to_dir
+from ecas_mj.loop import Episode, run
+from ecas_mj.perception import Perception, PerceptionConfig
+from ecas_mj.replay_scenarios import ScenarioSpec, build_setup
 from ecas_mj.sim.constants import WHEELBASE
 
 
@@ -23,10 +24,13 @@ def write_scenario(tmp_path, pedestrians, start=(1.0, 3.0), goal=(11.0, 3.0), sp
     return str(path)
 
 
-def small_config(tmp_path, pedestrians, **kw) -> RunConfig:
-    spec = ScenarioSpec(name=None, file=write_scenario(tmp_path, pedestrians), start_speed=kw.pop("start_speed", None))
-    return RunConfig(scenario=spec, predictor=kw.pop("predictor", "cv"), planner=kw.pop("planner", "temporal"),
-                     video=VideoConfig(enabled=False), time_limit=kw.pop("time_limit", 12.0), **kw)
+def small_config(tmp_path, pedestrians, start_speed=None, predictor="cv", planner="temporal", time_limit=12.0,
+                 **overrides) -> RunConfig:
+    """A run on a 12 m x 6 m sidewalk; ``overrides`` are dotted fields with "__" for ".", e.g. world__crowd="yielding"."""
+    spec = ScenarioSpec(name=None, file=write_scenario(tmp_path, pedestrians), start_speed=start_speed)
+    return with_overrides(RunConfig(scenario=spec), {
+        "prediction.model": predictor, "planning.planner": planner, "video.enabled": False,
+        "episode.time_limit": time_limit, **{k.replace("__", "."): v for k, v in overrides.items()}})
 
 
 @pytest.mark.parametrize("start_speed, fastest, slowest", [(None, 3.0, 4.5), (0.0, 4.0, 10.0)])
@@ -47,7 +51,7 @@ def test_metrics_agree_with_the_trajectory(tmp_path):
     # one pedestrian standing near the straight line, one crossing it
     peds = [[[0.0, 6.0, 3.6], [5.0, 6.0, 3.65]], [[0.0, 8.5, 0.5], [6.0, 8.5, 5.5]]]
     out = tmp_path / "run"
-    result = run(small_config(tmp_path, peds), out_dir=out)
+    result = run_to_dir(small_config(tmp_path, peds), out)
     m = json.loads((out / "metrics.json").read_text())
     rows = list(csv.DictReader((out / "trajectory.csv").open()))
     dist = np.array([float(r["min_distance_m"]) for r in rows])
@@ -57,7 +61,6 @@ def test_metrics_agree_with_the_trajectory(tmp_path):
     assert m["success"] == (m["outcome"] == "goal" and m["n_collisions"] == 0)
     if m["outcome"] == "goal":
         assert m["time_to_goal_s"] == pytest.approx(t[-1], abs=1e-9)
-    assert m["n_collisions"] == len(m["collisions"])
     assert m["n_collisions_moving"] + m["n_collisions_standing"] == m["n_collisions"]
     # the body-to-body distance never exceeds the centre distance minus the pedestrian's radius by much
     centre = np.array([float(r["nearest_centre_m"]) for r in rows])
@@ -90,8 +93,8 @@ def test_pedestrians_who_do_not_walk_into_the_scooter_wait_and_are_counted(tmp_p
     replay = run(cfg).metrics
     assert replay["pedestrians_waited"] is None and replay["pedestrian_delay_s"] is None
     assert replay["pedestrians_stepped_aside"] is None
-    cfg = with_overrides(cfg, {"yielding.enabled": True, "yielding.gap_m": 0.6})
-    assert from_dict(to_dict(cfg)) == cfg and cfg.yielding.gap_m == 0.6
+    cfg = with_overrides(cfg, {"world.crowd": "yielding", "world.yielding.gap_m": 0.6})
+    assert from_dict(to_dict(cfg)) == cfg and cfg.world.yielding.gap_m == 0.6
     result = run(cfg)
     m = result.metrics
     assert m["pedestrians_stepped_aside"] == 1 and m["pedestrians_waited"] <= 1 and m["pedestrian_delay_s"] >= 0.0
@@ -124,7 +127,7 @@ def test_replay_needs_start_and_goal_inside_the_scene(data_dir):
 
 
 def test_perception_history_is_aligned_to_the_last_step():
-    p = Perception()
+    p = Perception(PerceptionConfig(), np.random.default_rng(0))
     p.add(np.array([1, 2]), np.array([[0.0, 0.0], [5.0, 5.0]]))
     p.add(np.array([2]), np.array([[5.5, 5.0]]))
     h = p.history(np.array([2, 1]))
@@ -135,7 +138,7 @@ def test_perception_history_is_aligned_to_the_last_step():
 
 
 def test_perception_history_steps_the_data_rate_when_replanning_faster():
-    p = Perception(every=2)  # re-planning every 0.2 s, history at the data's 0.4 s
+    p = Perception(PerceptionConfig(), np.random.default_rng(0), replans_per_step=2)  # re-planning every 0.2 s, history at the data's 0.4 s
     for k in range(20):  # pedestrian 7 walks 0.1 m per re-plan
         p.add(np.array([7]), np.array([[0.1 * k, 0.0]]))
     h = p.history(np.array([7]))
@@ -154,11 +157,36 @@ def test_replan_period_must_divide_the_data_step():
 
 
 def test_config_overrides_and_round_trip():
-    cfg = with_overrides(RunConfig(), {"rates.control_dt": 0.1, "planner": "paper"})
-    assert cfg.rates.control_dt == 0.1 and cfg.planner == "paper"
-    assert from_dict(to_dict(cfg)) == cfg
-    with pytest.raises(ValueError, match="no field"):
-        with_overrides(cfg, {"rates.nope": 1})
+    cfg = with_overrides(RunConfig(), {"rates.control_dt": 0.1, "planning.planner": "paper",
+                                       "control.mpc.w_speed": 20, "planning.reference.speed_plan.w_crawl": 5.0})
+    assert cfg.rates.control_dt == 0.1 and cfg.planning.planner == "paper"
+    assert cfg.control.mpc.w_speed == 20.0 and isinstance(cfg.control.mpc.w_speed, float)
+    assert cfg.planning.reference.speed_plan.w_crawl == 5.0
+    assert from_dict(json.loads(json.dumps(to_dict(cfg)))) == cfg
+    for bad, message in ((("rates.nope", 1), "rates has no field 'nope'"), (("nope", 1), "the run has no field"),
+                         (("planning", 1), "is a section"), (("seed", 1.5), "expected an integer"),
+                         (("control.mpc.w_speed", "abc"), "expected a number"),
+                         (("planning.rideable", 5), "expected True or False"),
+                         (("planning.planner", "nope"), "planning.planner must be one of"),
+                         (("world.model.physics_dt", 0.001), "set from rates.physics_dt"),
+                         (("seed.x", 1), "is a value, not a section")):
+        with pytest.raises(ValueError, match=message):
+            with_overrides(cfg, dict([bad]))
+
+
+def test_a_run_can_be_rerun_from_its_config_json(tmp_path):
+    """`ecas-mj run --config DIR/config.json` rides the same ride: the same metrics."""
+    from ecas_mj.cli import main
+
+    peds = [[[0.0, 9.0, 3.3], [6.0, 1.0, 3.3]]]
+    first = tmp_path / "first"
+    cfg = small_config(tmp_path, peds, time_limit=3.0, control__mpc__w_speed=20)
+    run_to_dir(cfg, first)
+    assert main(["run", "--config", str(first / "config.json"), "--out", str(tmp_path / "again")]) == 0
+    a, b = (json.loads((d / "metrics.json").read_text()) for d in (first, tmp_path / "again"))
+    timing = {k for k in a if k.endswith("_ms") or "time" in k or "realtime" in k}
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+    assert from_dict(json.loads((tmp_path / "again" / "config.json").read_text())) == cfg
 
 
 def test_walk_in_ends_on_the_first_annotation():
@@ -227,142 +255,64 @@ def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
     assert visible.sum() == 2 and np.isfinite(yaw).all()
 
 
-def test_goal_line_or_point():
-    from ecas_mj.loop import _at_goal
+def test_goal_line_or_point(tmp_path):
     from ecas_mj.types import EgoState
 
-    goal, axis = np.array([10.0, 0.0]), np.array([1.0, 0.0])  # start at the origin
-    beside = EgoState(t=0.0, x=10.1, y=2.5, yaw=0.0, speed=3.0)
-    assert _at_goal(beside, goal, axis, RunConfig(goal_mode="line"))
-    assert not _at_goal(beside, goal, axis, RunConfig(goal_mode="point"))
-    short = EgoState(t=0.0, x=8.5, y=2.5, yaw=0.0, speed=3.0)
-    assert not _at_goal(short, goal, axis, RunConfig(goal_mode="line"))
-    assert _at_goal(EgoState(t=0.0, x=9.3, y=0.2, yaw=0.0, speed=3.0), goal, axis, RunConfig(goal_mode="point"))
+    cfg = small_config(tmp_path, [[[0.0, 30.0, 30.0], [1.0, 30.0, 30.5]]])  # from (1, 3) to (11, 3)
+    line, point = Episode(cfg), Episode(with_overrides(cfg, {"episode.goal_mode": "point"}))
+    beside = EgoState(t=0.0, x=11.1, y=5.5, yaw=0.0, speed=3.0)
+    assert line.at_goal(beside) and not point.at_goal(beside)
+    short = EgoState(t=0.0, x=9.5, y=5.5, yaw=0.0, speed=3.0)
+    assert not line.at_goal(short)
+    near = EgoState(t=0.0, x=10.3, y=3.2, yaw=0.0, speed=3.0)
+    assert line.at_goal(near) and point.at_goal(near)
 
 
-def test_tracker_and_speed_plan_overrides_reach_their_configs():
-    from ecas_mj.loop import _tracker_config
-
-    cfg = RunConfig(tracker_overrides=(("w_speed", 20.0),), speed_plan_overrides=(("w_crawl", 5.0),))
-    back = from_dict(to_dict(cfg))
-    mpc = _tracker_config(back)
-    assert mpc.w_speed == 20.0 and mpc.timeout_clock == "none"
-    pp = _tracker_config(RunConfig(controller="pure-pursuit", tracker_overrides=(("lookahead_time", 1.0),)))
-    assert pp.lookahead_time == 1.0
-    with pytest.raises(TypeError):
-        _tracker_config(RunConfig(tracker_overrides=(("no_such_weight", 1.0),)))
-
-
-def test_run_cli_set_applies_fields_and_names_bad_ones():
-    """`ecas-mj run --set` takes RunConfig fields (dotted for a section's) as Python literals and
-    refuses an unknown field or a value that is not a literal with one clear line."""
-    from ecas_mj.loop_cli import _with_set
-
-    cfg = _with_set(RunConfig(), ["keep_clear_weight=0", "rates.replan_dt=0.2", "predictor='cv'"])
-    assert cfg.keep_clear_weight == 0 and cfg.rates.replan_dt == 0.2 and cfg.predictor == "cv"
-    with pytest.raises(SystemExit, match="no field 'nope'"):
-        _with_set(RunConfig(), ["nope=1"])
-    with pytest.raises(SystemExit, match="not a Python literal"):
-        _with_set(RunConfig(), ["predictor=cv"])
-    with pytest.raises(SystemExit, match="expected FIELD=VALUE"):
-        _with_set(RunConfig(), ["keep_clear_weight"])
+def test_each_section_reaches_its_stage(tmp_path):
+    """A field set in a section is what the stage built from it uses (the tracker, the speed plan, the
+    planner, the rider, the perception's filter), and the prediction's step is the rates'."""
+    cfg = small_config(tmp_path, [[[0.0, 30.0, 30.0], [1.0, 30.0, 30.5]]], control__mpc__w_speed=20.0,
+                       planning__reference__speed_plan__w_crawl=5.0, planning__temporal__restarts=3,
+                       perception__tracks__enabled=True, perception__noise_std=0.05, rates__perception_dt=0.4)
+    ep = Episode(cfg)
+    assert ep.tracker.config.w_speed == 20.0 and ep.tracker.config.timeout_clock == "none"
+    assert ep.planning.config.reference.speed_plan.w_crawl == 5.0
+    assert ep.planning.planner.config.restarts == 3 and ep.planning.planner.config.offset_return is False
+    assert ep.perception.filter is not None and ep.perception.filter.measurement_std == 0.05
+    pp = Episode(with_overrides(cfg, {"control.tracker": "pure-pursuit", "control.pure_pursuit.lookahead_time": 1.0}))
+    assert pp.tracker.config.lookahead_time == 1.0
 
 
-def test_the_loop_hands_the_mpc_the_pedestrians_it_keeps_clear_of(tmp_path, monkeypatch):
-    """With the keep-clear term on the MPC is built with it and is given the latest perception and
-    prediction at every re-plan; with it off (the default) the problem has no such terms."""
-    from ecas_mj.control.mpc import MPCController
-    from ecas_mj.loop import _tracker_config
+def test_run_cli_set_applies_fields_and_names_bad_ones(capsys):
+    """`ecas-mj run --set section.field=value` reaches the config; an unknown field or a bad value is refused
+    with one line naming it (exit 2) before anything is simulated."""
+    import argparse
 
-    calls = []
-    original = MPCController.set_pedestrians
+    from ecas_mj.cli import main, run_config
 
-    def record(self, present, prediction, t, dt):
-        calls.append((t, np.asarray(present).shape, np.asarray(prediction).shape, dt, self.config.w_pedestrian))
-        original(self, present, prediction, t, dt)
-
-    monkeypatch.setattr(MPCController, "set_pedestrians", record)
-    run(small_config(tmp_path, [[[0.0, 8.0, 5.0], [6.0, 8.0, 5.5]]], time_limit=1.3, keep_clear_weight=3000.0))
-    assert [round(c[0], 6) for c in calls] == [0.0, 0.4, 0.8, 1.2]  # every re-plan
-    assert all(c[1] == (1, 2) and c[2] == (1, 12, 2) and c[3] == 0.4 and c[4] > 0 for c in calls)
-
-    on, off = _tracker_config(RunConfig(keep_clear_weight=3000.0)), _tracker_config(RunConfig())
-    assert on.w_pedestrian == 3000.0 and on.pedestrian_slots == RunConfig().keep_clear_slots
-    assert off.w_pedestrian == 0.0
-    overridden = _tracker_config(RunConfig(tracker_overrides=(("w_pedestrian", 5.0),)))
-    assert overridden.w_pedestrian == 5.0  # an explicit tracker override wins
-
-
-def test_a_stop_of_the_timed_plan_is_held_below_the_hold_speed():
-    """The plan brakes to rest within 0.5 s and waits 1 s; a tracker asking to roll on is overruled
-    (brake to rest at 2 m/s^2, target speed 0) only while the plan, 0.25 s ahead, is at rest and the
-    scooter is slower than the hold speed; before the stop, after the wait, at speed, and where the
-    plan is forbidden (no candidate kept clear) it is not."""
-    from ecas_mj.loop import HOLD_DECEL, _hold_stop
-    from ecas_mj.planning.speed import SpeedPlan
-    from ecas_mj.types import Command, EgoState
-
-    t = np.arange(9) * 0.25
-    v = np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.5])
-    plan = SpeedPlan(t=t, s=np.zeros(9), v=v, a=np.diff(v) / 0.25, min_clearance_m=2.0, forbidden=False, cost=0.0)
-    ask = Command(accel=0.4, steer=0.1)
-    made = 10.0
-
-    def held(at, speed):
-        out = _hold_stop(ask, EgoState(t=at, x=0.0, y=0.0, yaw=0.0, speed=speed), (made, plan), at, 1.5)
-        return out != ask
-
-    assert not held(made, 0.8)  # 0.25 s ahead the plan still rolls at 0.5 m/s
-    assert held(made + 0.25, 0.8) and held(made + 1.0, 0.2)  # at rest 0.25 s ahead: held
-    out = _hold_stop(ask, EgoState(t=made + 0.5, x=0.0, y=0.0, yaw=0.0, speed=0.6), (made, plan), made + 0.5, 1.5)
-    assert out.accel == -HOLD_DECEL and out.speed == 0.0 and out.steer == ask.steer  # the steering is the tracker's
-    assert not held(made + 1.25, 0.1)  # the plan moves off 0.25 s later: so does the scooter
-    assert not held(made + 0.5, 2.0)  # faster than the hold speed: the tracker brakes
-    assert not held(made + 2.5, 0.1)  # past the plan's horizon: the next plan decides
-    trapped = dataclasses.replace(plan, forbidden=True)  # no plan kept clear: its stop is not held
-    assert _hold_stop(ask, EgoState(t=made + 0.5, x=0.0, y=0.0, yaw=0.0, speed=0.6), (made, trapped), made + 0.5, 1.5) == ask
-
-
-def test_a_constant_velocity_hypothesis_is_planned_against_beside_the_predictor(tmp_path):
-    """With ``cv_hypothesis`` every perceived pedestrian is predicted twice, SR-LSTM's rows first and
-    then constant velocity's from the same history, and the run still completes consistently."""
-    from ecas_mj.prediction.constant_velocity import ConstantVelocity
-
-    peds = [[[0.0, 9.0, 3.3], [6.0, 1.0, 3.3]], [[0.0, 8.0, 5.5], [6.0, 8.0, 0.5]]]
-    result = run(small_config(tmp_path, peds, predictor="sr-lstm", cv_hypothesis=True, time_limit=6.0))
-    logged = [e for e in result.perception if len(e["ids"])]
-    assert logged
-    for entry in logged:
-        n = len(entry["ids"])
-        assert entry["prediction"].shape == (2 * n, 12, 2)
-        np.testing.assert_allclose(entry["prediction"][n:], ConstantVelocity().predict(entry["history"]))
-    assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
-    plain = run(small_config(tmp_path, peds, predictor="sr-lstm", time_limit=6.0))
-    assert all(e["prediction"].shape[0] == len(e["ids"]) for e in plain.perception)
-
-
-def test_the_space_time_candidate_is_offered_and_logged(tmp_path):
-    """With ``spacetime_candidate`` the joint (s, l, v) search adds a candidate; every re-plan logs the
-    kind of candidate it took, and without the option none is the joint search's."""
-    peds = [[[0.0, 9.0, 3.3], [6.0, 1.0, 3.3]], [[0.0, 8.0, 5.5], [6.0, 8.0, 0.5]]]
-    kinds = {"planner", "previous", "lane", "spacetime"}
-    result = run(small_config(tmp_path, peds, spacetime_candidate=True, time_limit=6.0))
-    assert result.perception and all(e["candidate"] in kinds for e in result.perception)
-    assert result.metrics["n_collisions"] == len(result.metrics["collisions"])
-    plain = run(small_config(tmp_path, peds, time_limit=6.0))
-    assert all(e["candidate"] in kinds - {"spacetime"} for e in plain.perception)
+    args = argparse.Namespace(config=None, scene=None, scenario_file=None, scenario=None, t0=None, start=None, goal=None,
+                              speed=None, start_speed=None, data_dir=None, predictor="cv", planner=None, controller=None,
+                              speed_mode=None, pedestrians="yielding", seed=None, noise=None, miss=None, track=True,
+                              no_video=True, overrides=["rates.replan_dt=0.2", "planning.planner=paper", "world.yielding.gap_m=0.5"])
+    cfg = run_config(args)
+    assert (cfg.rates.replan_dt, cfg.planning.planner, cfg.prediction.model, cfg.world.crowd) == (0.2, "paper", "cv", "yielding")
+    assert cfg.world.yielding.gap_m == 0.5 and cfg.perception.tracks.enabled and not cfg.video.enabled
+    for bad, message in ((["nope=1"], "no field 'nope'"), (["seed=1.5"], "expected an integer"),
+                         (["planning.reference"], "expected section.field=VALUE")):
+        assert main(["run", "--no-video", "--out", "/tmp/never-written", "--set", *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0]
 
 
 def test_with_tracking_a_missed_pedestrian_stays_in_the_plan(tmp_path):
     """Detections missed half the time: raw, the planner forgets a pedestrian at the re-plans that missed
     them; tracked (perception.track), everyone seen once is handed on, coasted, at every later re-plan."""
-    from ecas_mj.config import PerceptionConfig
-
     peds = [[[0.0, 6.0, 5.2], [10.0, 6.5, 5.2]], [[0.0, 8.0, 0.8], [10.0, 8.5, 0.8]]]
     logs = {}
     for track in (False, True):
-        perception = PerceptionConfig(miss_prob=0.5, noise_std=0.05, track=track, track_coast_s=30.0)
-        result = run(small_config(tmp_path, peds, planner="straight", perception=perception, time_limit=4.0))
+        result = run(small_config(tmp_path, peds, planner="straight", time_limit=4.0, perception__miss_prob=0.5,
+                                  perception__noise_std=0.05, perception__tracks__enabled=track,
+                                  perception__tracks__coast_s=30.0))
         logs[track] = [set(entry["ids"]) for entry in result.perception]
     # a track is coasted once confirmed (detected twice; unconfirmed, it is there only when detected)
     counts, confirmed = {}, None

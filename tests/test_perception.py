@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ecas_mj.config import PerceptionConfig
-from ecas_mj.perception import PedestrianTracker, TrackerConfig
+from ecas_mj.perception import PerceptionConfig, TrackFilter, TrackFilterConfig
 
 DT = 0.4
 
@@ -18,7 +17,7 @@ def walker(t):
 
 def test_filtered_tracks_are_closer_to_the_truth_than_the_noisy_detections():
     rng = np.random.default_rng(0)
-    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.1))
+    tracker = TrackFilter(TrackFilterConfig(measurement_std=0.1))
     raw, filtered, raw_v, filtered_v = [], [], [], []
     before = None
     for k in range(60):
@@ -40,7 +39,7 @@ def test_filtered_tracks_are_closer_to_the_truth_than_the_noisy_detections():
 
 
 def test_a_missed_pedestrian_is_coasted_then_dropped():
-    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0, coast_s=1.2))
+    tracker = TrackFilter(TrackFilterConfig(measurement_std=0.0, coast_s=1.2))
     for k in range(10):
         tracker.update(k * DT, np.array([1, 2]), walker(k * DT))
     t_last = 9 * DT
@@ -56,22 +55,22 @@ def test_a_missed_pedestrian_is_coasted_then_dropped():
 
 
 def test_bad_input_is_refused():
-    tracker = PedestrianTracker()
+    tracker = TrackFilter()
     with pytest.raises(ValueError, match="2 ids for 1 positions"):
         tracker.update(0.0, np.array([1, 2]), np.zeros((1, 2)))
     tracker.update(1.0, np.array([1]), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="time runs backwards"):
         tracker.update(0.5, np.array([1]), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="measurement_std"):
-        TrackerConfig(measurement_std=-0.1)
+        TrackFilterConfig(measurement_std=-0.1)
     with pytest.raises(ValueError, match="miss_prob"):
         PerceptionConfig(miss_prob=1.0)
-    ids, xy = PedestrianTracker().update(0.0, np.zeros(0, int), np.zeros((0, 2)))
+    ids, xy = TrackFilter().update(0.0, np.zeros(0, int), np.zeros((0, 2)))
     assert ids.shape == (0,) and xy.shape == (0, 2)
 
 
 def test_without_noise_a_detection_is_taken_as_it_is():
-    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0))
+    tracker = TrackFilter(TrackFilterConfig(measurement_std=0.0))
     for k in range(6):
         t = k * DT
         ids, xy = tracker.update(t, np.array([1, 2]), walker(t))
@@ -83,7 +82,7 @@ def test_without_noise_a_detection_is_taken_as_it_is():
 def test_a_pedestrian_seen_once_is_not_coasted():
     """One detection gives no velocity: a walker missed next would be coasted standing still. Until
     confirmed (confirm_hits detections) a missed track is dropped; after, it is coasted."""
-    tracker = PedestrianTracker(TrackerConfig(measurement_std=0.0, confirm_hits=2))
+    tracker = TrackFilter(TrackFilterConfig(measurement_std=0.0, confirm_hits=2))
     tracker.update(0.0, np.array([1]), walker(0.0)[:1])
     ids, _ = tracker.update(DT, np.zeros(0, int), np.zeros((0, 2)))
     assert ids.tolist() == []

@@ -31,7 +31,7 @@ class ReferenceConfig:
     # how pedestrians set the speed: "proximity" slows where the path passes near where they are
     # predicted (slow/stop distances above, never below min_speed_mps), "timed" plans the speed over
     # time among them (``ecas_mj.planning.speed``: yield, wait or go first), "constant" ignores them
-    speed_mode: str = "proximity"
+    speed_mode: str = "proximity"  # "proximity", "timed" or "constant" (the comment above)
     speed_plan: SpeedPlanConfig = SpeedPlanConfig()  # the "timed" mode's planner
     extend_m: float = 0.0  # m, straight continuation added past the path's end (ride through the goal)
 

@@ -111,7 +111,7 @@ class SpeedPlanConfig:
     edge_hard_m: float = 0.6  # m, closer than this to an edge is forbidden (a foot put down, the tracking error:
     # at 0.45 / 0.9 m the closed loop touched a kerb in 4% of the rides, two of them ending in a fall)
     edge_soft_m: float = 1.2  # m, closer than this costs w_edge per m^2 per s
-    w_edge: float = 20.0
+    w_edge: float = 20.0  # cost per m^2 per s of coming closer than edge_soft_m to the area's edge
     edge_reaction_s: float = 0.0  # s: the forbidden distance to an edge grows by this times the speed (the
     # braking lag: a scooter riding at a kerb needs room to stop in, one riding along it does not)
 

@@ -102,6 +102,13 @@ class ScenarioCrowd:
     def slot_ids(self, t: float) -> np.ndarray:
         return np.where(np.isnan(self._positions(t)[:, 0]), -1, self._rows)
 
+    def react(self, t: float, x: float, y: float, yaw: float) -> None:
+        """A replay does not react to the scooter (``sim.yielding.YieldingCrowd`` does)."""
+
+    def slot_colours(self) -> None:
+        """None: every slot keeps the colour the world gave it."""
+        return None
+
 
 class ReplayCrowd:
     """An ETH/UCY replay; run time 0 is ``lead`` s after the replay's own start (so that the
@@ -188,6 +195,13 @@ class ReplayCrowd:
 
     def slot_ids(self, t: float) -> np.ndarray:
         return self.poses_and_ids(t)[3]
+
+    def react(self, t: float, x: float, y: float, yaw: float) -> None:
+        """A replay does not react to the scooter (``sim.yielding.YieldingCrowd`` does)."""
+
+    def slot_colours(self) -> None:
+        """None: every slot keeps the colour the world gave it."""
+        return None
 
     def poses_and_ids(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``poses`` and ``slot_ids`` at once (one pass over the slots)."""

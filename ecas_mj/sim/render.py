@@ -31,7 +31,7 @@ class RenderConfig:
     camera: str = "chase"  # a named camera ("chase", "top"), "follow" (behind the rider, turning with it),
     # or several joined by "+" ("chase+top": side by side, the frame is that many widths wide)
     shadows: bool = False  # about 10x slower on a CPU when True
-    reflections: bool = False
+    reflections: bool = False  # floor reflections (slower on a CPU)
     follow_distance: float = 4.5  # m, "follow" camera distance from the rider
     follow_elevation: float = -22.0  # deg, "follow" camera elevation (negative = looking down)
     follow_height: float = 0.9  # m, "follow" camera look-at height above the rear axle point

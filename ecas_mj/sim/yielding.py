@@ -38,14 +38,52 @@ from __future__ import annotations
 import bisect
 import math
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from ecas_mj.config import YieldConfig
+from ecas_mj.sim.world import PedestrianConfig
 
 _SAMPLES_SIDE = 10  # points along the longer of the two look-aheads at which the path is checked
 SIDESTEP_STEP = 0.25  # m, the shifts across their path a pedestrian considers
 TABLE_DT = 0.05  # s, step of the table of the recording (linear in between: under a millimetre off the spline)
 TABLE_CHUNK_S = 2.0  # s of the table filled at a time, as the run comes to it
+
+
+
+@dataclass(frozen=True)
+class YieldConfig:
+    """Pedestrians that do not walk into the scooter (``YieldingCrowd``; the run's ``world.crowd = "yielding"``).
+
+    Each pedestrian keeps to their recorded walk, but where it would take them within ``gap_m`` (body to
+    body) of where the scooter is now they step aside (across their path, up to ``max_sidestep_m``) and,
+    where that does not clear it, wait (their clock slows to a stop at ``clock_rate_per_s``); once past,
+    or once the way is clear, they go back onto their path and on at the recording's pace."""
+
+    look_ahead_s: float = 0.6  # s of their own path ahead that a pedestrian checks against the scooter: walking
+    # at 1.25 m/s at a standing scooter they come to rest 0.72 m from it (1.0 s: 1.22 m; 0.5 s: 0.60 m)
+    gap_m: float = 0.3  # m, body-to-body distance to the scooter that a pedestrian will not walk into
+    clock_rate_per_s: float = 2.0  # 1/s, how fast a clock goes from walking (1) to standing (0) and back:
+    # 0.5 s to a stop, about 2.6 m/s^2 from 1.3 m/s
+    sidestep_look_ahead_s: float = 2.0  # s of their path ahead that a pedestrian checks to step aside in time
+    max_sidestep_m: float = 1.5  # m, how far off their path a pedestrian steps to pass the scooter (0: they only wait)
+    sidestep_speed_mps: float = 0.6  # m/s, how fast they move across their path doing so (and back)
+    scooter_radius_m: float = 0.35  # m, the scooter and rider as a capsule of this radius ...
+    scooter_extent_m: tuple[float, float] = (-0.1, 1.0)  # m ... along the heading from the rear axle
+    pedestrian_radius_m: float = PedestrianConfig.radius  # m, a pedestrian's body (the mocap capsule)
+    extra_slots: int = 24  # mocap bodies kept for pedestrians whose clock has fallen behind the replay's
+
+    def __post_init__(self) -> None:
+        for name in ("look_ahead_s", "sidestep_look_ahead_s", "sidestep_speed_mps", "clock_rate_per_s",
+                     "scooter_radius_m", "pedestrian_radius_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"world.yielding.{name} must be positive, got {getattr(self, name)}")
+        if self.gap_m < 0 or self.extra_slots < 0 or self.max_sidestep_m < 0:
+            raise ValueError(f"world.yielding: gap_m, max_sidestep_m and extra_slots must be >= 0, got {self.gap_m}, "
+                             f"{self.max_sidestep_m}, {self.extra_slots}")
+        if len(self.scooter_extent_m) != 2 or not self.scooter_extent_m[0] < self.scooter_extent_m[1]:
+            raise ValueError(f"world.yielding.scooter_extent_m must be (rear, front) with rear < front, "
+                             f"got {self.scooter_extent_m}")
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
