@@ -42,7 +42,8 @@ import numpy as np  # noqa: E402
 from ecas_mj.control.base import load_tracker  # noqa: E402
 from ecas_mj.control.mpc import MPCConfig  # noqa: E402
 from ecas_mj.control.tracking import make_plant  # noqa: E402
-from ecas_mj.planning.reference import Reference, time_stamps  # noqa: E402
+from ecas_mj.planning.speed import time_stamps  # noqa: E402
+from ecas_mj.types import Reference  # noqa: E402
 from ecas_mj.planning.speed import WAIT_STEP_M  # noqa: E402
 
 LEAD_S = 3.0  # s of riding at V before the braking starts

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from ecas_mj.prediction.base import available_predictors
-from ecas_mj.prediction.data import SPLITS
+from ecas_mj.data import SPLITS
 from ecas_mj.prediction.evaluate import evaluate
 
 # published reference rows (PAPER_NOTES.md / SR_LSTM_NOTES.md), ADE/FDE [m]

@@ -23,7 +23,8 @@ import numpy as np
 import torch
 
 from ecas_mj.prediction.base import load_predictor, predict_windows
-from ecas_mj.prediction.data import SPLITS, load_split, split_test_dt
+from ecas_mj.data import SPLITS, split_test_dt
+from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.metrics import displacement
 
 STEPS = (0, 1, 2, 4, 7, 11)  # horizon steps printed (0-based): 0.4, 0.8, 1.2, 2.0, 3.2, 4.8 s at 0.4 s

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import torch
 
-from ecas_mj.prediction.data import load_split, split_test_dt
+from ecas_mj.data import split_test_dt
+from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.train import WindowTensors, evaluate_model, load_model
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")

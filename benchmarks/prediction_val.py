@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from ecas_mj.prediction.constant_velocity import ConstantVelocity
-from ecas_mj.prediction.data import load_split
+from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.metrics import ade, fde
 from ecas_mj.prediction.sr_lstm import SRLSTMPredictor
 from ecas_mj.prediction.train import TrainConfig, load_model, train

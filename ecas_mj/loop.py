@@ -31,11 +31,11 @@ from ecas_mj.config import RunConfig
 from ecas_mj.control.base import load_tracker
 from ecas_mj.control.low_level import LowLevelController
 from ecas_mj.control.progress import project
-from ecas_mj.planning.base import make_planner
+from ecas_mj.planning import make_planner
 from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.planning.rideable import RideableConfig, rideable_paths
-from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.data import OBS_LEN, PRED_LEN
 from ecas_mj.replay_scenarios import Setup, build_setup
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.world import build_world

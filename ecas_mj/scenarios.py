@@ -30,69 +30,6 @@ PREDICTION_STEPS = 12  # predicted steps (4.8 s), as the predictors output
 FIELDS = ("name", "description", "bounds", "start", "goal", "speed", "pedestrians")
 
 
-@dataclass(frozen=True, eq=False)
-class Scenario:
-    """One planning scenario (world frame, SI units)."""
-
-    name: str
-    bounds: np.ndarray  # (K, 2) m, convex drivable polygon, counter-clockwise
-    start: np.ndarray  # (2,) m
-    goal: np.ndarray  # (2,) m
-    speed: float  # m/s, reference speed of the scooter
-    pedestrians: tuple[np.ndarray, ...]  # N tracks, each (T_i, 3): [t s, x m, y m], t strictly increasing
-    description: str = ""
-    static_obstacles: np.ndarray | None = field(default=None)  # (K, 2) m points, or None
-
-    @property
-    def n_pedestrians(self) -> int:
-        return len(self.pedestrians)
-
-    def positions_at(self, times: np.ndarray) -> np.ndarray:
-        """(M, N, 2) m: every pedestrian at ``times`` (M,) s, linear between rows, NaN outside its track."""
-        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        out = np.full((times.size, self.n_pedestrians, 2), np.nan)
-        for i, track in enumerate(self.pedestrians):
-            out[:, i, 0] = np.interp(times, track[:, 0], track[:, 1], left=np.nan, right=np.nan)
-            out[:, i, 1] = np.interp(times, track[:, 0], track[:, 2], left=np.nan, right=np.nan)
-        return out
-
-    def positions(self, t: float) -> np.ndarray:
-        """(N, 2) m: every pedestrian at time ``t`` s, NaN for those absent then."""
-        return self.positions_at(np.array([t]))[0]
-
-    def prediction(self, t: float = 0.0, steps: int = PREDICTION_STEPS, dt: float = PREDICTION_DT) -> np.ndarray:
-        """(N, steps, 2) m: the ground-truth "prediction" made at time ``t``: each pedestrian at
-        ``t + (k + 1) dt``, k = 0..steps-1 (the predictors' convention). A pedestrian absent at ``t``
-        is a whole row of NaN (not perceived yet, or gone); one whose track ends inside the horizon
-        is continued at its last velocity, as a predictor would."""
-        times = t + dt * np.arange(1, steps + 1)
-        out = np.full((self.n_pedestrians, steps, 2), np.nan)
-        for i, track in enumerate(self.pedestrians):
-            if not (track[0, 0] <= t <= track[-1, 0]):
-                continue
-            for c in (1, 2):
-                vals = np.interp(times, track[:, 0], track[:, c])
-                rate = (track[-1, c] - track[-2, c]) / (track[-1, 0] - track[-2, 0])
-                late = times > track[-1, 0]
-                vals[late] = track[-1, c] + rate * (times[late] - track[-1, 0])
-                out[i, :, c - 1] = vals
-        return out
-
-    def to_dict(self) -> dict[str, Any]:
-        """The scenario in the JSON file format."""
-        data: dict[str, Any] = {"name": self.name}
-        if self.description:
-            data["description"] = self.description
-        data.update({
-            "bounds": self.bounds.tolist(),
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "speed": self.speed,
-            "pedestrians": [track.tolist() for track in self.pedestrians],
-        })
-        return data
-
-
 # ----------------------------------------------------------------------------------------------
 # the JSON format
 

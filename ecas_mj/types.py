@@ -1,10 +1,15 @@
-"""The plain data that flows between the stages of a run (SI units, world frame)."""
+"""The plain data that flows between the stages of a run (SI units, world frame), and the pedestrian's size."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+PEDESTRIAN_RADIUS = 0.27  # m, a pedestrian's body as a vertical capsule (the simulator's mocap pedestrians, the
+# yielding crowd's and the metrics' body-to-body distances)
 
 
 @dataclass(frozen=True)
@@ -35,3 +40,103 @@ class Command:
     accel: float  # m/s^2, longitudinal acceleration demand; negative = braking
     steer: float  # rad, kinematic-bicycle steering demand: path curvature = tan(steer) / wheelbase
     speed: float | None = None  # m/s, optional speed target the acceleration is integrated towards
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """What the tracking controller follows (world frame, SI units; M points).
+
+    The field names are the contract with the trackers (``ecas_mj.control``); ``ecas_mj.planning.reference.build_reference``
+    makes one from a planned path, ``ecas_mj.control.paths`` makes test ones.
+    """
+
+    xy: np.ndarray  # (M, 2) m, along the path: evenly spaced (a timed plan adds two points at each wait)
+    yaw: np.ndarray  # (M,) rad, heading of the path, counter-clockwise from +x, unwrapped
+    speed: np.ndarray  # (M,) m/s, the speed to ride at each point, <= 20 km/h
+    t: np.ndarray  # (M,) s, when to be at each point, t[0] = 0
+    s: np.ndarray  # (M,) m, arc length from the first point
+    curvature: np.ndarray  # (M,) 1/m, signed (positive = turning left)
+    start_time: float = math.nan  # s of run time at which t = 0: a timed plan (a wait is a wait) that
+    # a tracker follows by the clock where it lags behind; NaN: follow the timing from where it is
+
+    def __post_init__(self) -> None:
+        # own read-only float copies: a reference handed to a tracker cannot change under it
+        object.__setattr__(self, "start_time", float(self.start_time))
+        for name in ("xy", "yaw", "speed", "t", "s", "curvature"):
+            value = np.array(getattr(self, name), dtype=np.float64)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.xy.ndim != 2 or self.xy.shape[1] != 2:
+            raise ValueError(f"Reference.xy must have shape (M, 2), got {self.xy.shape}")
+        m = self.xy.shape[0]
+        for name in ("yaw", "speed", "t", "s", "curvature"):
+            if getattr(self, name).shape != (m,):
+                raise ValueError(f"Reference.{name} must have shape ({m},), got {getattr(self, name).shape}")
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One planning scenario (world frame, SI units)."""
+
+    name: str
+    bounds: np.ndarray  # (K, 2) m, convex drivable polygon, counter-clockwise
+    start: np.ndarray  # (2,) m
+    goal: np.ndarray  # (2,) m
+    speed: float  # m/s, reference speed of the scooter
+    pedestrians: tuple[np.ndarray, ...]  # N tracks, each (T_i, 3): [t s, x m, y m], t strictly increasing
+    description: str = ""
+    static_obstacles: np.ndarray | None = field(default=None)  # (K, 2) m points, or None
+
+    @property
+    def n_pedestrians(self) -> int:
+        return len(self.pedestrians)
+
+    def positions_at(self, times: np.ndarray) -> np.ndarray:
+        """(M, N, 2) m: every pedestrian at ``times`` (M,) s, linear between rows, NaN outside its track."""
+        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        out = np.full((times.size, self.n_pedestrians, 2), np.nan)
+        for i, track in enumerate(self.pedestrians):
+            out[:, i, 0] = np.interp(times, track[:, 0], track[:, 1], left=np.nan, right=np.nan)
+            out[:, i, 1] = np.interp(times, track[:, 0], track[:, 2], left=np.nan, right=np.nan)
+        return out
+
+    def positions(self, t: float) -> np.ndarray:
+        """(N, 2) m: every pedestrian at time ``t`` s, NaN for those absent then."""
+        return self.positions_at(np.array([t]))[0]
+
+    def prediction(self, t: float, steps: int, dt: float) -> np.ndarray:
+        """(N, steps, 2) m: the ground-truth "prediction" made at time ``t``: each pedestrian at
+        ``t + (k + 1) dt``, k = 0..steps-1 (the predictors' convention: ``ecas_mj.data`` PRED_LEN steps
+        of DT s). A pedestrian absent at ``t``
+        is a whole row of NaN (not perceived yet, or gone); one whose track ends inside the horizon
+        is continued at its last velocity, as a predictor would."""
+        times = t + dt * np.arange(1, steps + 1)
+        out = np.full((self.n_pedestrians, steps, 2), np.nan)
+        for i, track in enumerate(self.pedestrians):
+            if not (track[0, 0] <= t <= track[-1, 0]):
+                continue
+            for c in (1, 2):
+                vals = np.interp(times, track[:, 0], track[:, c])
+                rate = (track[-1, c] - track[-2, c]) / (track[-1, 0] - track[-2, 0])
+                late = times > track[-1, 0]
+                vals[late] = track[-1, c] + rate * (times[late] - track[-1, 0])
+                out[i, :, c - 1] = vals
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario in the JSON file format."""
+        data: dict[str, Any] = {"name": self.name}
+        if self.description:
+            data["description"] = self.description
+        data.update({
+            "bounds": self.bounds.tolist(),
+            "start": self.start.tolist(),
+            "goal": self.goal.tolist(),
+            "speed": self.speed,
+            "pedestrians": [track.tolist() for track in self.pedestrians],
+        })
+        return data

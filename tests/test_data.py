@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ecas_mj.prediction import data
-from ecas_mj.prediction.data import DataFormatError, DataNotFoundError, make_windows, read_scene_file
+from ecas_mj import data
+from ecas_mj.data import DataFormatError, DataNotFoundError, read_scene_file
+from ecas_mj.prediction.windows import make_windows
 
 
 def write(tmp_path: Path, text: str, name: str = "scene.txt") -> Path:

@@ -162,7 +162,7 @@ def test_config_overrides_and_round_trip():
 
 
 def test_walk_in_ends_on_the_first_annotation():
-    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.data import SceneTracks
     from ecas_mj.sim.crowd import ReplayCrowd
     from ecas_mj.sim.replay import PedestrianReplay
 
@@ -191,7 +191,7 @@ def test_walk_in_ends_on_the_first_annotation():
 
 
 def test_a_pedestrian_back_from_a_gap_walks_from_where_they_were_last_seen():
-    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.data import SceneTracks
     from ecas_mj.sim.crowd import ReplayCrowd
     from ecas_mj.sim.replay import PedestrianReplay
 
@@ -209,7 +209,7 @@ def test_a_pedestrian_back_from_a_gap_walks_from_where_they_were_last_seen():
 def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
     """A track that starts standing (the annotation began late) stands on its first point from the
     start, instead of appearing out of nothing (beside the scooter, as likely as anywhere)."""
-    from ecas_mj.prediction.data import SceneTracks
+    from ecas_mj.data import SceneTracks
     from ecas_mj.sim.crowd import ReplayCrowd
     from ecas_mj.sim.replay import PedestrianReplay
 

@@ -16,6 +16,7 @@ from ecas_mj.planning.descent import APFConfig, plan_paper
 from ecas_mj.planning.evaluate import plan_scenario
 from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_temporal, predicted_positions,
                                        remove_loops, walk_gradient)
+from ecas_mj import geometry
 from ecas_mj.planning import potential
 from ecas_mj.scenarios import get_scenario
 
@@ -31,8 +32,8 @@ def _check_path(path: np.ndarray, start, goal, bounds, reached: bool, max_step: 
         np.testing.assert_allclose(path[-1], goal, atol=1e-9)
     steps = np.hypot(*np.diff(path, axis=0).T)
     assert steps.max() <= max_step + 1e-9
-    normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
-    assert potential.inside(path, normals, offsets, -1e-9).all()
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+    assert geometry.inside(path, normals, offsets, -1e-9).all()
 
 
 @pytest.mark.parametrize("scenario", ["parallel", "crossing"])

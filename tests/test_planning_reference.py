@@ -7,7 +7,8 @@ import pytest
 
 from ecas_mj.planning.base import SPEED_LIMIT
 from ecas_mj.planning.evaluate import plan_scenario
-from ecas_mj.planning.reference import Reference, ReferenceConfig, build_reference, smooth
+from ecas_mj.planning.reference import ReferenceConfig, build_reference, smooth
+from ecas_mj.types import Reference
 from ecas_mj.scenarios import get_scenario
 
 

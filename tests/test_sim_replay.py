@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ecas_mj.prediction.data import read_scene_file, scene_dt, scene_file
+from ecas_mj.data import read_scene_file, scene_dt, scene_file
 from ecas_mj.sim.replay import PedestrianReplay, load_replay
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from ecas_mj.prediction.data import WindowBatch
+from ecas_mj.prediction.windows import WindowBatch
 from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig, SRLSTMPredictor, candidate_pairs
 from ecas_mj.prediction.train import (
     TrainConfig, WindowTensors, load_model, loss_terms, pack_batches, random_rotation, save_weights, train,
@@ -173,7 +173,8 @@ def test_dense_scene_path_matches_the_edge_list():
 
 
 def test_time_resampling_stretches_the_steps():
-    from ecas_mj.prediction.data import SceneTracks, resample_scene
+    from ecas_mj.data import SceneTracks
+    from ecas_mj.prediction.windows import resample_scene
 
     t = np.arange(30.0)
     pos = np.full((30, 2, 2), np.nan)

@@ -26,7 +26,7 @@ class ControlStatus:
 class Tracker(Protocol):
     """Follows a reference path: ``step(ego, reference) -> Command`` once per control period.
 
-    ``reference`` has the fields of ``ecas_mj.planning.reference.Reference`` (xy, yaw, speed, s,
+    ``reference`` has the fields of ``ecas_mj.types.Reference`` (xy, yaw, speed, s,
     ...); ``status`` describes the last step; ``reset()`` forgets all internal state.
     """
 

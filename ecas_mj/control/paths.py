@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.planning.reference import Reference
+from ecas_mj.types import Reference
 
 PATHS = ("straight", "lane-change", "s-curve", "circle", "figure8")
 DS = 0.05  # m, sampling step of the built-in paths and of resampled CSV paths

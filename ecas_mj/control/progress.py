@@ -1,7 +1,7 @@
 """Where the ego is along a reference path: windowed projection, and sampling the path by arc length.
 
 Shared by every tracker and by the tracking metrics, so that all of them measure the same error.
-A reference here is anything with the fields of ``ecas_mj.planning.reference.Reference``:
+A reference here is anything with the fields of ``ecas_mj.types.Reference``:
 ``xy`` (M, 2) world-frame points [m], ``yaw`` (M,) [rad], ``speed`` (M,) [m/s], ``s`` (M,) arc
 length [m]. Beyond its ends the path continues straight along its end tangents, so that a horizon
 reaching past the goal still sees a sensible target.

@@ -1,4 +1,4 @@
-"""The planner interface: PlanResult, the input checks every planner runs, the straight baseline, the registry.
+"""The planner interface: PlanResult, the input checks every planner runs, shared path and prediction helpers, the straight baseline.
 
 Every planner is a function::
 
@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import numpy as np
 
-from ecas_mj.planning import potential
+from ecas_mj import geometry
 
 SPEED_LIMIT = 20.0 / 3.6  # m/s, 20 km/h: the e-scooter's legal top speed, a cap on every reference
 
@@ -38,12 +38,6 @@ class PlanResult:
     indirect_points: np.ndarray  # (E, 2) world m, where each escape started (the paper's yellow points)
     plan_time_ms: float  # ms, wall-clock time of the whole plan() call, input checks included
     info: dict[str, Any] = field(default_factory=dict, compare=False)  # planner-specific extras
-
-
-class Planner(Protocol):
-    def __call__(self, start: np.ndarray, goal: np.ndarray, prediction: np.ndarray, bounds: np.ndarray,
-                 static_obstacles: np.ndarray | None = None, config: Any = None,
-                 rng: np.random.Generator | None = None, *, speed: float | None = None) -> PlanResult: ...
 
 
 @dataclass(frozen=True)
@@ -97,10 +91,10 @@ def check_inputs(start: Any, goal: Any, prediction: Any, bounds: Any, static_obs
     """Run the checks every planner needs; raise ValueError saying what is wrong and where."""
     start = _point(start, "start")
     goal = _point(goal, "goal")
-    polygon = potential.convex_polygon(bounds, "bounds")
-    normals, offsets = potential.halfplanes(polygon)
+    polygon = geometry.convex_polygon(bounds, "bounds")
+    normals, offsets = geometry.halfplanes(polygon)
     for name, q in (("start", start), ("goal", goal)):
-        d = potential.edge_distances(q, normals, offsets)
+        d = geometry.edge_distances(q, normals, offsets)
         if (d < -1e-9).any():
             k = int(np.argmin(d))
             raise ValueError(
@@ -157,6 +151,32 @@ def timed_clearance(path: np.ndarray, speed: float, positions_at: Callable[[np.n
     return float(np.nanmin(d)) if np.isfinite(d).any() else float("inf")
 
 
+def predicted_positions(prediction: np.ndarray, times: np.ndarray, dt: float) -> np.ndarray:
+    """(N, J, 2) m: the pedestrians of ``prediction`` (N, T, 2), step k at (k + 1) * ``dt`` s, at
+    ``times`` (J,) s, linear in time between steps, linearly extrapolated before the first step and
+    after the last one (constant velocity)."""
+    prediction = np.asarray(prediction, dtype=np.float64)
+    n, steps, _ = prediction.shape
+    times = np.asarray(times, dtype=np.float64)
+    if steps == 1:
+        return np.broadcast_to(prediction[:, :1], (n, times.size, 2)).copy()
+    u = times / dt - 1.0
+    k = np.clip(np.floor(u), 0, steps - 2).astype(np.intp)
+    f = (u - k)[None, :, None]
+    a = prediction[:, k]
+    return a + f * (prediction[:, k + 1] - a)
+
+
+def resample(path: np.ndarray, n: int) -> np.ndarray:
+    """(n, 2): ``path`` (M, 2) resampled at n points evenly spaced in arc length (ends kept)."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return np.repeat(path[:1], n, axis=0)
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s, path[:, 0]), np.interp(u, s, path[:, 1])])
+
+
 @dataclass(frozen=True)
 class StraightConfig:
     """The straight baseline: the segment start -> goal, no avoidance."""
@@ -176,42 +196,4 @@ def plan_straight(start, goal, prediction, bounds, static_obstacles=None, config
                       indirect_points=np.zeros((0, 2)), plan_time_ms=(time.perf_counter() - t0) * 1e3)
 
 
-def _registry() -> dict[str, tuple[Callable[..., PlanResult], Callable[[], Any]]]:
-    from ecas_mj.planning.descent import APFConfig, plan_paper
-    from ecas_mj.planning.temporal import TemporalConfig, plan_temporal
-
-    return {
-        "straight": (plan_straight, StraightConfig),
-        "paper": (plan_paper, APFConfig),
-        "temporal": (plan_temporal, TemporalConfig),
-    }
-
-
-def available_planners() -> list[str]:
-    return ["straight", "paper", "temporal"]
-
-
-def default_config(name: str) -> Any:
-    """The default config of planner ``name``."""
-    reg = _registry()
-    if name not in reg:
-        raise ValueError(f"unknown planner {name!r}; choose one of {available_planners()}")
-    return reg[name][1]()
-
-
-def make_planner(name: str, config: Any = None) -> Callable[..., PlanResult]:
-    """The planner ``name`` ('straight', 'paper', 'temporal') with ``config`` (default: its own) bound."""
-    reg = _registry()
-    if name not in reg:
-        raise ValueError(f"unknown planner {name!r}; choose one of {available_planners()}")
-    fn, default = reg[name]
-    bound_config = config if config is not None else default()
-
-    def planner(start, goal, prediction, bounds, static_obstacles=None, config=None, rng=None, *, speed=None):
-        return fn(start, goal, prediction, bounds, static_obstacles, config if config is not None else bound_config,
-                  rng, speed=speed)
-
-    planner.__name__ = f"plan_{name}"
-    planner.name = name  # type: ignore[attr-defined]
-    planner.config = bound_config  # type: ignore[attr-defined]
-    return planner
+#END

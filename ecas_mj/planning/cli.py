@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ecas_mj.planning.base import available_planners
+from ecas_mj.planning.registry import available_planners
 from ecas_mj.scenarios import scenario_names
 
 
@@ -53,7 +53,7 @@ def _plan(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(summary, indent=1) + "\n")
         console.print(f"wrote {args.json}")
     if args.plot:
-        from ecas_mj.planning.base import default_config
+        from ecas_mj.planning.registry import default_config
         from ecas_mj.planning.plot import plot_plan
 
         plot_plan(scenario, result, args.planner, default_config(args.planner), scenario.prediction(0.0),

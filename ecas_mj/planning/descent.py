@@ -32,6 +32,7 @@ from typing import Callable
 
 import numpy as np
 
+from ecas_mj import geometry
 from ecas_mj.planning import potential
 from ecas_mj.planning.base import PlanInputs, PlanResult, check_inputs, densify
 
@@ -222,7 +223,7 @@ def gradient_walk(inp: PlanInputs, gradient_at: GradientFn, cfg: APFConfig, rng:
         if not stuck:
             nx_, ny_ = x - step * gx / norm, y - step * gy / norm
             if not inside(nx_, ny_):
-                q = potential.project_inside(np.array([nx_, ny_]), normals, offsets, margin)
+                q = geometry.project_inside(np.array([nx_, ny_]), normals, offsets, margin)
                 nx_, ny_ = float(q[0]), float(q[1])
             s.append(s[-1] + math.hypot(nx_ - x, ny_ - y))
             px.append(nx_)

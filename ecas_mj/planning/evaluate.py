@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from ecas_mj.planning.base import PlanResult, make_planner, timed_clearance
+from ecas_mj.planning.base import PlanResult, timed_clearance
+from ecas_mj.planning.registry import make_planner
 from ecas_mj.scenarios import Scenario
 
 CLEARANCE_TARGET = 0.8  # m, the timed clearance a plan should keep from every pedestrian

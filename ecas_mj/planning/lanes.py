@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ecas_mj.planning import potential
+from ecas_mj import geometry
 
 
 def lane_shift_paths(position: np.ndarray, start: np.ndarray, goal: np.ndarray, offsets: tuple[float, ...],
@@ -28,7 +28,7 @@ def lane_shift_paths(position: np.ndarray, start: np.ndarray, goal: np.ndarray, 
     ahead = float((goal - position) @ axis)  # m along the axis to the finish line
     if ahead <= spacing_m:
         return []
-    normals, offs = potential.halfplanes(potential.convex_polygon(bounds))
+    normals, offs = geometry.halfplanes(geometry.convex_polygon(bounds))
     u = np.arange(0.0, ahead + 1e-9, spacing_m)
     if u[-1] < ahead - 1e-9:
         u = np.append(u, ahead)
@@ -39,7 +39,7 @@ def lane_shift_paths(position: np.ndarray, start: np.ndarray, goal: np.ndarray, 
     reached: list[float] = []
     for offset in offsets:
         path = position + u[:, None] * axis + (offset * shape)[:, None] * across
-        path = potential.project_inside(path, normals, offs, margin_m)
+        path = geometry.project_inside(path, normals, offs, margin_m)
         path[0] = position
         final = float((path[-1] - position) @ across)
         if any(abs(final - other) < 0.25 for other in reached):

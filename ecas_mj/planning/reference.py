@@ -7,8 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ecas_mj.planning.base import SPEED_LIMIT, check_prediction
-from ecas_mj.planning.speed import SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path, wait_points
+from ecas_mj.planning.base import SPEED_LIMIT, check_prediction, predicted_positions, resample
+from ecas_mj.planning.speed import (SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path, speed_profile, time_stamps,
+                                    wait_points)
+from ecas_mj.types import Reference
 
 SPEED_MODES = ("proximity", "timed", "constant")
 
@@ -47,48 +49,6 @@ class ReferenceConfig:
                 raise ValueError(f"ReferenceConfig.{name} must be positive")
         if self.smoothing_m < 0 or not (0 <= self.stop_distance_m < self.slow_distance_m):
             raise ValueError("ReferenceConfig: smoothing_m >= 0 and 0 <= stop_distance_m < slow_distance_m required")
-
-
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """What the tracking controller follows (world frame, SI units; M points).
-
-    The field names are the contract with the trackers (``ecas_mj.control``); ``build_reference``
-    makes one from a planned path, ``ecas_mj.control.paths`` makes test ones.
-    """
-
-    xy: np.ndarray  # (M, 2) m, along the path: evenly spaced (a timed plan adds two points at each wait)
-    yaw: np.ndarray  # (M,) rad, heading of the path, counter-clockwise from +x, unwrapped
-    speed: np.ndarray  # (M,) m/s, the speed to ride at each point, <= 20 km/h
-    t: np.ndarray  # (M,) s, when to be at each point, t[0] = 0
-    s: np.ndarray  # (M,) m, arc length from the first point
-    curvature: np.ndarray  # (M,) 1/m, signed (positive = turning left)
-    start_time: float = math.nan  # s of run time at which t = 0: a timed plan (a wait is a wait) that
-    # a tracker follows by the clock where it lags behind; NaN: follow the timing from where it is
-
-    def __post_init__(self) -> None:
-        # own read-only float copies: a reference handed to a tracker cannot change under it
-        object.__setattr__(self, "start_time", float(self.start_time))
-        for name in ("xy", "yaw", "speed", "t", "s", "curvature"):
-            value = np.array(getattr(self, name), dtype=np.float64)
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
-        if self.xy.ndim != 2 or self.xy.shape[1] != 2:
-            raise ValueError(f"Reference.xy must have shape (M, 2), got {self.xy.shape}")
-        m = self.xy.shape[0]
-        for name in ("yaw", "speed", "t", "s", "curvature"):
-            if getattr(self, name).shape != (m,):
-                raise ValueError(f"Reference.{name} must have shape ({m},), got {getattr(self, name).shape}")
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1])
-
-    def at_time(self, t: float) -> tuple[np.ndarray, float, float]:
-        """(position (2,) m, yaw rad, speed m/s) at time ``t`` s, linear between points, held at the ends."""
-        x = float(np.interp(t, self.t, self.xy[:, 0]))
-        y = float(np.interp(t, self.t, self.xy[:, 1]))
-        return np.array([x, y]), float(np.interp(t, self.t, self.yaw)), float(np.interp(t, self.t, self.speed))
 
 
 def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarray | None, config: ReferenceConfig,
@@ -147,8 +107,6 @@ def blend_heading(path: np.ndarray, heading: float, length: float, lead: float =
 
 def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = 24) -> bool:
     """Do two paths stay within ``tolerance`` m of each other at every fraction of their length?"""
-    from ecas_mj.planning.temporal import resample
-
     return bool(np.hypot(*(resample(a, samples) - resample(b, samples)).T).max() < tolerance)
 
 
@@ -204,32 +162,10 @@ def geometry(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def pedestrian_clearance(xy: np.ndarray, t: np.ndarray, prediction: np.ndarray, dt: float) -> np.ndarray:
     """(M,) m: distance from each reference point to the closest pedestrian predicted at its time
     (linear in time between the steps, continued at constant velocity outside them); inf if none."""
-    from ecas_mj.planning.temporal import predicted_positions
-
     if prediction.shape[0] == 0:
         return np.full(xy.shape[0], np.inf)
     pos = predicted_positions(prediction, t, dt)  # (N, M, 2)
     return np.hypot(pos[..., 0] - xy[None, :, 0], pos[..., 1] - xy[None, :, 1]).min(axis=0)
-
-
-def speed_profile(s: np.ndarray, cap: np.ndarray, v0: float, v_end: float, accel: float, decel: float) -> np.ndarray:
-    """(M,) m/s: the fastest profile under ``cap`` (M,) reachable from ``v0`` with ``accel`` and
-    coming down to ``v_end`` with ``decel`` (forward then backward pass, v^2 = v_prev^2 + 2 a ds)."""
-    v = np.minimum(cap, np.inf)
-    ds = np.diff(s)
-    v[0] = min(v[0], v0)
-    for i in range(1, v.size):
-        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
-    v[-1] = min(v[-1], v_end)
-    for i in range(v.size - 2, -1, -1):
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * decel * ds[i]))
-    return v
-
-
-def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(M,) s: arrival times along arc lengths ``s`` at speeds ``v`` (constant acceleration between points)."""
-    mean = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[0.0], np.cumsum(np.diff(s) / np.maximum(mean, 1e-9))])
 
 
 def build_reference(path: np.ndarray, speed: float, prediction: np.ndarray | None = None,

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.planning.reference import resample_even
+
 
 @dataclass(frozen=True)
 class RideableConfig:
@@ -58,8 +60,6 @@ def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float
     """Each candidate (P_i, 2) m as ridden from ``position`` (2,) m at ``heading`` rad with present
     ``curvature`` 1/m and ``speed`` m/s (module docstring): a list of (Q_i, 2) m paths, every one
     starting at ``position``. Candidates with fewer than two distinct points come back as they are."""
-    from ecas_mj.planning.reference import resample_even
-
     cfg = config or RideableConfig()
     position = np.asarray(position, dtype=np.float64).reshape(2)
     if not (math.isfinite(heading) and math.isfinite(curvature)) or not np.isfinite(position).all():

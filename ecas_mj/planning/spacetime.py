@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ecas_mj.planning import potential
-from ecas_mj.planning.base import SPEED_LIMIT
+from ecas_mj import geometry
+from ecas_mj.planning.base import SPEED_LIMIT, predicted_positions
 from ecas_mj.planning.speed import SpeedPlanConfig
 
 
@@ -240,8 +240,6 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
     most ``v_ref`` m/s, towards the finish line through ``goal`` across ``axis``
     (``heading_goal = (goal, axis)``, axis a unit vector), among ``prediction`` (N, T, 2) m (step j
     at (j + 1) x the speed plan's prediction_dt_s), inside the convex polygon ``bounds`` (module docstring)."""
-    from ecas_mj.planning.temporal import predicted_positions
-
     cfg = config or SpaceTimeConfig()
     sp = speed_config or SpeedPlanConfig()
     goal, axis = (np.asarray(a, dtype=np.float64) for a in heading_goal)
@@ -275,10 +273,10 @@ def plan_spacetime(start: np.ndarray, heading_goal: tuple[np.ndarray, np.ndarray
         _clearance(ps, pl, np.asarray(sp.footprint_m, dtype=np.float64), ds, dl, l_lo,
                    sp.soft_clearance_m + 0.5 * max(ds, dl), clear)
     # the kerbs: the wheels' points along the axis at every node
-    normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
     wheels = (start + (grid_s[:, None, None] + np.asarray(sp.edge_points_m)[None, None, :])[..., None] * axis
               + grid_l[None, :, None, None] * across)  # (S, J, E, 2)
-    edge = potential.edge_distances(wheels, normals, offsets).min(axis=(-1, -2))  # (S, J)
+    edge = geometry.edge_distances(wheels, normals, offsets).min(axis=(-1, -2))  # (S, J)
 
     d_hard = sp.forbidden_distance(times)  # (K+1,)
     forbid = sp.collision_cost * np.exp(-times / sp.forbidden_decay_s)

@@ -52,7 +52,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ecas_mj.planning.base import SPEED_LIMIT
+from ecas_mj import geometry
+from ecas_mj.planning.base import SPEED_LIMIT, predicted_positions
 
 
 @dataclass(frozen=True)
@@ -170,8 +171,6 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
                     prediction: np.ndarray, cfg: SpeedPlanConfig, standing_only: bool = False) -> np.ndarray:
     """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)
     (``standing_only``: counting each pedestrian only at the stages they are predicted to stand)."""
-    from ecas_mj.planning.temporal import predicted_positions
-
     if prediction.shape[0] == 0:
         return np.full((times.size, grid_s.size), np.inf)
     foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
@@ -216,12 +215,10 @@ def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np
     (the ride ends there: a run-out past the finish line may leave the area); inf without bounds."""
     if bounds is None:
         return np.full(grid_s.size, np.inf)
-    from ecas_mj.planning import potential
-
-    normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
     q = grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :]  # (S, E) m
     pts = path_points(xy, s, q)  # (S, E, 2)
-    d = potential.edge_distances(pts, normals, offsets).min(axis=-1)  # (S, E)
+    d = geometry.edge_distances(pts, normals, offsets).min(axis=-1)  # (S, E)
     return np.where(q <= until_s, d, np.inf).min(axis=1)
 
 
@@ -419,6 +416,26 @@ def _allowed(v, a, dt: float, v_top: float, cfg: SpeedPlanConfig):
     return (v + a * dt <= v_top + 1e-9) & ~((v < cfg.pushoff_speed_mps - 1e-9) & (a > cfg.pushoff_accel_mps2 + 1e-9))
 
 
+def speed_profile(s: np.ndarray, cap: np.ndarray, v0: float, v_end: float, accel: float, decel: float) -> np.ndarray:
+    """(M,) m/s: the fastest profile under ``cap`` (M,) reachable from ``v0`` with ``accel`` and
+    coming down to ``v_end`` with ``decel`` (forward then backward pass, v^2 = v_prev^2 + 2 a ds)."""
+    v = np.minimum(cap, np.inf)
+    ds = np.diff(s)
+    v[0] = min(v[0], v0)
+    for i in range(1, v.size):
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
+    v[-1] = min(v[-1], v_end)
+    for i in range(v.size - 2, -1, -1):
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * decel * ds[i]))
+    return v
+
+
+def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(M,) s: arrival times along arc lengths ``s`` at speeds ``v`` (constant acceleration between points)."""
+    mean = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[0.0], np.cumsum(np.diff(s) / np.maximum(mean, 1e-9))])
+
+
 WAIT_STEP_M = 0.002  # m, a wait in a reference: a point where the plan comes to rest, and one this far on for its end
 
 
@@ -453,8 +470,6 @@ def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: floa
     roll-out's end the speed follows the usual forward/backward profile under ``cap`` (M,) from
     the plan's last speed, the times continuing from its last stage.
     """
-    from ecas_mj.planning.reference import speed_profile, time_stamps
-
     # the roll-out sampled finely (constant acceleration within a step)
     sub = 10
     tau = np.linspace(0.0, 1.0, sub, endpoint=False)

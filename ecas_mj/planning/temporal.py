@@ -35,8 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import get_lapack_funcs
 
+from ecas_mj import geometry
 from ecas_mj.planning import potential
-from ecas_mj.planning.base import SPEED_LIMIT, PlanInputs, PlanResult, check_inputs
+from ecas_mj.planning.base import SPEED_LIMIT, PlanInputs, PlanResult, check_inputs, predicted_positions, resample
 from ecas_mj.planning.descent import APFConfig, gradient_walk
 
 
@@ -48,7 +49,6 @@ class TemporalConfig(APFConfig):
     time_window_s: float = 0.6  # s, the arrival-time uncertainty: repel from p_i(t - w .. t + w)
     table_dt_s: float = 0.05  # s, time step of the pedestrians' lookup table
     table_horizon_s: float = 60.0  # s, the table's end: a later arrival sees the pedestrians as they are then
-    extrapolate_beyond_horizon: bool = True  # past the last predicted step: constant velocity (else: hold)
     # --- refinement: covariant gradient descent of the whole path on the same time-indexed potential
     refine_iterations: int = 20  # descent iterations on the path (0: return the walk as it is)
     restarts: int = 8  # paths descended at once: the walk's and restarts-1 random perturbations of it
@@ -83,24 +83,6 @@ class TemporalConfig(APFConfig):
             raise ValueError("TemporalConfig: time_window_s >= 0, table_dt_s > 0 and table_horizon_s > 0 required")
 
 
-def predicted_positions(prediction: np.ndarray, times: np.ndarray, dt: float, extrapolate: bool = True) -> np.ndarray:
-    """(N, J, 2) m: the pedestrians of ``prediction`` (N, T, 2), step k at (k + 1) * ``dt`` s, at
-    ``times`` (J,) s, linear in time between steps, linearly extrapolated before the first step and
-    (if ``extrapolate``, else held) after the last one."""
-    prediction = np.asarray(prediction, dtype=np.float64)
-    n, steps, _ = prediction.shape
-    times = np.asarray(times, dtype=np.float64)
-    if steps == 1:
-        return np.broadcast_to(prediction[:, :1], (n, times.size, 2)).copy()
-    u = times / dt - 1.0
-    if not extrapolate:
-        u = np.minimum(u, steps - 1)
-    k = np.clip(np.floor(u), 0, steps - 2).astype(np.intp)
-    f = (u - k)[None, :, None]
-    a = prediction[:, k]
-    return a + f * (prediction[:, k + 1] - a)
-
-
 class TimedPedestrians:
     """The predicted pedestrians as a lookup table over time, and the distance D(q, t) to them.
 
@@ -116,7 +98,7 @@ class TimedPedestrians:
         self.window = cfg.time_window_s
         self.table_dt = cfg.table_dt_s
         times = np.arange(0.0, duration + cfg.time_window_s + 2 * cfg.table_dt_s, cfg.table_dt_s)
-        table = predicted_positions(prediction, times, cfg.prediction_dt_s, cfg.extrapolate_beyond_horizon)
+        table = predicted_positions(prediction, times, cfg.prediction_dt_s)
         self.tx = np.ascontiguousarray(table[..., 0].T)  # (rows, N) m, x of every pedestrian at every row
         self.ty = np.ascontiguousarray(table[..., 1].T)  # (rows, N) m
         self.last = self.tx.shape[0] - 1
@@ -193,16 +175,6 @@ def static_nearest(static: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.n
     rows = np.arange(xy.shape[0])
     dm = d[rows, k]
     return dm, rel[rows, k] / np.maximum(dm, 1e-12)[:, None]
-
-
-def resample(path: np.ndarray, n: int) -> np.ndarray:
-    """(n, 2): ``path`` (M, 2) resampled at n points evenly spaced in arc length (ends kept)."""
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return np.repeat(path[:1], n, axis=0)
-    u = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(u, s, path[:, 0]), np.interp(u, s, path[:, 1])])
 
 
 def resample_batch(q: np.ndarray, m: int) -> np.ndarray:
@@ -431,7 +403,7 @@ def restart_paths(inp: PlanInputs, path: np.ndarray, cfg: TemporalConfig, rng: n
     fall = np.clip((s_line[-1] - s_line) / ramp, 0.0, 1.0) if cfg.offset_return else np.ones_like(s_line)
     shape = (3 * rise**2 - 2 * rise**3) * (3 * fall**2 - 2 * fall**3)  # smoothstep out and back, 0 at both ends
     for offset in cfg.lateral_offsets_m:
-        cand = potential.project_inside(bases[1] + offset * shape[:, None] * across, inp.normals, inp.offsets,
+        cand = geometry.project_inside(bases[1] + offset * shape[:, None] * across, inp.normals, inp.offsets,
                                         cfg.boundary_margin_m)
         cand[0] = bases[1][0]
         if cfg.offset_return:
@@ -443,7 +415,7 @@ def restart_paths(inp: PlanInputs, path: np.ndarray, cfg: TemporalConfig, rng: n
         width = rng.uniform(0.05, 0.3)
         amplitude = rng.normal(0.0, cfg.restart_amplitude_m)
         bump = amplitude * np.exp(-0.5 * ((u - centre) / width) ** 2) * np.sin(np.pi * u)
-        cand = potential.project_inside(base + bump[:, None] * across, inp.normals, inp.offsets, cfg.boundary_margin_m)
+        cand = geometry.project_inside(base + bump[:, None] * across, inp.normals, inp.offsets, cfg.boundary_margin_m)
         cand[0], cand[-1] = base[0], base[-1]
         out.append(cand)
     return np.stack(out)

@@ -6,7 +6,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.data import OBS_LEN, PRED_LEN
 
 
 @runtime_checkable

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from ecas_mj.prediction.base import available_predictors
-from ecas_mj.prediction.data import SPLITS
+from ecas_mj.data import SPLITS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

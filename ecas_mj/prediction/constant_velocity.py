@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecas_mj.prediction.base import check_history
-from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.data import OBS_LEN, PRED_LEN
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.data import OBS_LEN, PRED_LEN
 
 
 @dataclass(frozen=True)

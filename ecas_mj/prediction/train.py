@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ecas_mj.prediction.data import WindowBatch, load_split, split_test_dt
+from ecas_mj.data import split_test_dt
+from ecas_mj.prediction.windows import WindowBatch, load_split
 from ecas_mj.prediction.metrics import ade, fde
 from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig, SRLSTMPredictor
 

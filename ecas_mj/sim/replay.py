@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ecas_mj.prediction.data import SceneTracks, canonical_scene, read_scene_file, scene_dt, scene_file
+from ecas_mj.data import SceneTracks, canonical_scene, read_scene_file, scene_dt, scene_file
 
 
 @dataclass(frozen=True)

@@ -27,14 +27,14 @@ import numpy as np
 from dm_control import mjcf
 
 from ecas_mj.sim import constants as C
-from ecas_mj.types import EgoState
+from ecas_mj.types import PEDESTRIAN_RADIUS, EgoState
 
 
 @dataclass(frozen=True)
 class PedestrianConfig:
     """Shape of one mocap pedestrian (a standing adult)."""
 
-    radius: float = 0.27  # m, body capsule radius (shoulder half-width, 0.25-0.3 m)
+    radius: float = PEDESTRIAN_RADIUS  # m, body capsule radius (shoulder half-width, 0.25-0.3 m)
     height: float = 1.72  # m, top of the head above the ground
     head_radius: float = 0.11  # m
     hidden_depth: float = 20.0  # m below the floor where an absent pedestrian is parked
