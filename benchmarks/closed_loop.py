@@ -5,7 +5,7 @@ two scenarios, for several predictor / planner / controller configurations; one 
         [--configs straight+cv+mpc paper+cv+mpc ...] [--json runs/closed_loop.json]
 
 Windows are those in which the straight ride from start to goal passes within 1 m of a pedestrian
-(``ecas_mj.replay_scenarios.benchmark_windows``, seeded); every configuration rides the same ones.
+(``ecas_mj.scenarios.benchmark_windows``, seeded); every configuration rides the same ones.
 Runs go through ``ecas_mj.evaluation.run_many`` (a process pool; swap in a distributed executor there).
 """
 
@@ -17,9 +17,9 @@ import json
 import time
 from pathlib import Path
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, parse_assignments, with_overrides
+from ecas_mj.config import RunConfig, VideoConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import format_pairing, pair_runs, run_many, summarise
-from ecas_mj.replay_scenarios import benchmark_windows
+from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
 
 DEFAULT_CONFIGS = (
     "straight+cv+mpc+constant",  # no avoidance at all: what is avoided

@@ -28,7 +28,7 @@ import numpy as np
 
 from ecas_mj.planning.spacetime import SpaceTimeConfig, plan_spacetime
 from ecas_mj.planning.speed import SpeedPlanConfig
-from ecas_mj.replay_scenarios import build_setup, benchmark_windows
+from ecas_mj.scenarios import build_setup, benchmark_windows
 
 DT = 0.4  # s, the data's rate
 

@@ -41,10 +41,11 @@ from ecas_mj.planning import make_planner, potential  # noqa: E402
 from ecas_mj.planning.base import check_inputs, timed_clearance  # noqa: E402
 from ecas_mj.planning.descent import APFConfig, make_grid, paper_field  # noqa: E402
 from ecas_mj.planning.evaluate import CLEARANCE_TARGET, path_length  # noqa: E402
-from ecas_mj.scenarios import PREDICTION_DT, PREDICTION_STEPS, random_sidewalk  # noqa: E402
+from ecas_mj.data import DT, PRED_LEN  # noqa: E402
+from ecas_mj.scenarios import random_sidewalk  # noqa: E402
 
 PLANNERS = ("straight", "paper", "temporal")
-HORIZON = PREDICTION_DT * PREDICTION_STEPS  # s, 4.8
+HORIZON = DT * PRED_LEN  # s, 4.8
 
 
 def run_random(n: int, first_seed: int) -> dict[str, dict[str, float]]:
@@ -52,7 +53,7 @@ def run_random(n: int, first_seed: int) -> dict[str, dict[str, float]]:
     planners = {p: make_planner(p) for p in PLANNERS}
     for seed in range(first_seed, first_seed + n):
         sc = random_sidewalk(np.random.default_rng(seed))
-        pred = sc.prediction(0.0)
+        pred = sc.prediction(0.0, PRED_LEN, DT)
         straight = float(np.hypot(*(sc.goal - sc.start)))
 
         def within_horizon(t: np.ndarray) -> np.ndarray:
@@ -121,14 +122,14 @@ def run_reference_case(n: int = 50) -> dict[str, object]:
     for name in PLANNERS:
         plan = make_planner(name)
         for k, sc in enumerate(scenarios):
-            pred = sc.prediction(0.0)
+            pred = sc.prediction(0.0, PRED_LEN, DT)
             c0 = time.process_time()
             r = plan(sc.start, sc.goal, pred, sc.bounds, rng=np.random.default_rng(k), speed=sc.speed)
             cpu[name].append((time.process_time() - c0) * 1e3)
             times[name].append(r.plan_time_ms)
     cfg = APFConfig()
     sc = scenarios[0]
-    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0), sc.bounds)
+    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0, PRED_LEN, DT), sc.bounds)
     grid = make_grid(inp, cfg)
     vec_ms = []
     for _ in range(30):

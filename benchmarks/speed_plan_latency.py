@@ -20,7 +20,7 @@ import numpy as np
 import ecas_mj.planning.reference as reference
 from ecas_mj.config import RunConfig, VideoConfig
 from ecas_mj.loop import run
-from ecas_mj.replay_scenarios import benchmark_windows
+from ecas_mj.scenarios import benchmark_windows
 
 
 def main() -> None:

@@ -9,32 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ecas_mj.perception import TrackerConfig
-
-
-@dataclass(frozen=True)
-class ScenarioSpec:
-    """Which scene the scooter rides through: an embedded scenario, a scenario file, or an ETH/UCY window."""
-
-    name: str | None = "crossing"  # embedded scenario ("parallel", "crossing"); None with file or scene
-    file: str | None = None  # a scenario JSON file (README "Scenario files")
-    scene: str | None = None  # ETH/UCY scene file name or split alias (replayed pedestrians)
-    t0: float = 0.0  # s of real time after the scene file's first frame (replay only)
-    start: tuple[float, float] | None = None  # m, world frame; replay: required; else overrides the scenario's
-    goal: tuple[float, float] | None = None  # m, world frame; as start
-    speed: float | None = None  # m/s, reference speed; None = the scenario's (replay: 3.0)
-    start_speed: float | None = None  # m/s, the scooter rides in at this speed; None = the reference
-    # speed (a rolling start, as a rider entering the scene); 0 = from rest, a foot on the ground
-    data_dir: str | None = None  # ETH/UCY directory (default $ECAS_MJ_DATA)
-    walk_in_s: float = 3.0  # s, replay: a pedestrian whose track starts in the window walks in at least this
-    # long beforehand at their first velocity, and from at least 20 m away (sim.crowd.ReplayCrowd: standing
-    # ones are there from the start), instead of appearing out of nothing; 0: they appear
-
-    def label(self) -> str:
-        if self.scene is not None:
-            return f"{self.scene}@{self.t0:g}s"
-        if self.file is not None:
-            return Path(self.file).stem
-        return str(self.name)
+from ecas_mj.scenarios import ScenarioSpec
 
 
 @dataclass(frozen=True)

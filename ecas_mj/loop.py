@@ -36,7 +36,7 @@ from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.planning.rideable import RideableConfig, rideable_paths
 from ecas_mj.data import OBS_LEN, PRED_LEN
-from ecas_mj.replay_scenarios import Setup, build_setup
+from ecas_mj.scenarios import Setup, build_setup
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command, EgoState

@@ -66,7 +66,8 @@ def _run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from ecas_mj.config import PerceptionConfig, RunConfig, ScenarioSpec, VideoConfig, YieldConfig
+    from ecas_mj.config import PerceptionConfig, RunConfig, VideoConfig, YieldConfig
+    from ecas_mj.scenarios import ScenarioSpec
     from ecas_mj.loop import run
 
     if args.scene is not None:

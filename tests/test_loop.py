@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from ecas_mj.config import RunConfig, ScenarioSpec, VideoConfig, from_dict, to_dict, with_overrides
+from ecas_mj.config import RunConfig, VideoConfig, from_dict, to_dict, with_overrides
 from ecas_mj.loop import Perception, run
-from ecas_mj.replay_scenarios import build_setup
+from ecas_mj.scenarios import ScenarioSpec, build_setup
 from ecas_mj.sim.constants import WHEELBASE
 
 

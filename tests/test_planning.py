@@ -18,6 +18,7 @@ from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_te
                                        remove_loops, walk_gradient)
 from ecas_mj import geometry
 from ecas_mj.planning import potential
+from ecas_mj.data import DT, PRED_LEN
 from ecas_mj.scenarios import get_scenario
 
 PLANNERS = {"paper": plan_paper, "temporal": plan_temporal}
@@ -135,7 +136,7 @@ def test_a_grid_too_large_for_memory_is_refused_before_allocation():
 @pytest.mark.parametrize("planner", ["paper", "temporal"])
 def test_a_missing_pedestrian_is_ignored_and_the_seed_fixes_the_plan(planner):
     sc = get_scenario("crossing")
-    pred = sc.prediction(0.0)
+    pred = sc.prediction(0.0, PRED_LEN, DT)
     with_gap = np.concatenate([pred[:3], np.full((1, 12, 2), np.nan), pred[3:]])
     plan = PLANNERS[planner]
     a = plan(sc.start, sc.goal, pred, sc.bounds, rng=np.random.default_rng(7), speed=sc.speed)
@@ -177,7 +178,7 @@ def test_walk_gradient_is_the_gradient_of_the_time_indexed_potential():
     sc = get_scenario("crossing")
     cfg = TemporalConfig()
     static = np.array([[8.0, 6.0], [8.3, 6.2]])
-    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0), sc.bounds, static, cfg.static_obstacle_radius_m)
+    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0, PRED_LEN, DT), sc.bounds, static, cfg.static_obstacle_radius_m)
     peds = TimedPedestrians(inp.prediction, cfg, 20.0)
     grad = walk_gradient(inp, peds, cfg, sc.speed)
 

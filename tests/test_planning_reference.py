@@ -9,6 +9,7 @@ from ecas_mj.planning.base import SPEED_LIMIT
 from ecas_mj.planning.evaluate import plan_scenario
 from ecas_mj.planning.reference import ReferenceConfig, build_reference, smooth
 from ecas_mj.types import Reference
+from ecas_mj.data import DT, PRED_LEN
 from ecas_mj.scenarios import get_scenario
 
 
@@ -83,7 +84,7 @@ def test_smoothing_keeps_the_ends_and_straight_lines():
 def test_a_planned_path_becomes_a_smooth_reference(planner):
     sc = get_scenario("crossing")
     result, _ = plan_scenario(sc, planner, 0)
-    ref = build_reference(result.path, sc.speed, sc.prediction(0.0))
+    ref = build_reference(result.path, sc.speed, sc.prediction(0.0, PRED_LEN, DT))
     assert ref.xy.shape[0] == ref.speed.shape[0] >= 2
     assert np.isfinite(ref.xy).all() and np.isfinite(ref.t).all()
     assert ref.speed.max() <= min(sc.speed, SPEED_LIMIT) + 1e-9

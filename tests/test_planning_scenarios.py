@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from ecas_mj.scenarios import (Scenario, get_scenario, load_scenario_file, random_sidewalk, save_scenario_file,
-                               scenario_from_dict)
+from ecas_mj.data import DT, PRED_LEN
+from ecas_mj.scenarios import get_scenario, load_scenario_file, random_sidewalk, save_scenario_file, scenario_from_dict
+from ecas_mj.types import Scenario
 
 PAPER_SPEEDS = {
     "parallel": [2.79, 0.52, 0.71, 1.97, 1.67, 1.55],
@@ -41,7 +42,7 @@ def test_positions_are_nan_outside_a_track_and_interpolated_inside():
     assert np.isnan(sc.positions(0.5)).all() and np.isnan(sc.positions(2.5)).all()
     pred = sc.prediction(1.0, steps=4, dt=0.4)  # 1.4, 1.8 inside; 2.2, 2.6 continued at the last velocity
     np.testing.assert_allclose(pred[0], [[0.8, 1.6], [1.6, 3.2], [2.4, 4.8], [3.2, 6.4]], atol=1e-12)
-    assert np.isnan(sc.prediction(0.0)).all()  # not there yet: a whole row of NaN
+    assert np.isnan(sc.prediction(0.0, PRED_LEN, DT)).all()  # not there yet: a whole row of NaN
 
 
 def test_json_round_trip_and_both_bounds_forms(tmp_path):
@@ -111,4 +112,4 @@ def test_random_sidewalks_are_seeded_and_in_spec():
             assert 0.49 <= v.min() and v.max() <= 1.81  # walking, 0.5-1.8 m/s
         ride = np.hypot(*(sc.goal - sc.start)) / sc.speed
         assert all(track[-1, 0] >= ride for track in sc.pedestrians)  # ground truth over the whole ride
-        assert sc.prediction(0.0).shape == (sc.n_pedestrians, 12, 2) and np.isfinite(sc.prediction(0.0)).all()
+        assert sc.prediction(0.0, PRED_LEN, DT).shape == (sc.n_pedestrians, 12, 2) and np.isfinite(sc.prediction(0.0, PRED_LEN, DT)).all()

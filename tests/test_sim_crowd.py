@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ecas_mj.scenarios import Scenario, crossing_scenario
+from ecas_mj.scenarios import crossing_scenario
+from ecas_mj.types import Scenario
 from ecas_mj.sim.crowd import ScenarioCrowd
 
 

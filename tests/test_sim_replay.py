@@ -137,7 +137,7 @@ def test_benchmark_windows_find_ten_per_scene_and_nobody_appears_beside_the_rout
     appears within 5 m of the straight route: they walk in from beyond it, or were there at the start."""
     import collections
 
-    from ecas_mj.replay_scenarios import BENCH_SCENES, benchmark_windows, build_setup
+    from ecas_mj.scenarios import BENCH_SCENES, benchmark_windows, build_setup
 
     windows = benchmark_windows(10, 0, data_dir=str(data_dir))
     assert collections.Counter(w.scene for w in windows) == {s: 10 for s in BENCH_SCENES}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ecas_mj.config import YieldConfig
-from ecas_mj.scenarios import Scenario
+from ecas_mj.types import Scenario
 from ecas_mj.sim.crowd import ScenarioCrowd
 from ecas_mj.sim.yielding import YieldingCrowd
 

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ecas_mj.data import DT, PRED_LEN
 from ecas_mj.planning.registry import available_planners
 from ecas_mj.scenarios import scenario_names
 
@@ -56,7 +57,7 @@ def _plan(args: argparse.Namespace) -> int:
         from ecas_mj.planning.registry import default_config
         from ecas_mj.planning.plot import plot_plan
 
-        plot_plan(scenario, result, args.planner, default_config(args.planner), scenario.prediction(0.0),
+        plot_plan(scenario, result, args.planner, default_config(args.planner), scenario.prediction(0.0, PRED_LEN, DT),
                   args.plot, seed=args.seed)
         console.print(f"wrote {args.plot}")
     return 0

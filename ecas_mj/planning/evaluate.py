@@ -6,9 +6,10 @@ from typing import Any
 
 import numpy as np
 
+from ecas_mj.data import DT, PRED_LEN
 from ecas_mj.planning.base import PlanResult, timed_clearance
 from ecas_mj.planning.registry import make_planner
-from ecas_mj.scenarios import Scenario
+from ecas_mj.types import Scenario
 
 CLEARANCE_TARGET = 0.8  # m, the timed clearance a plan should keep from every pedestrian
 
@@ -26,7 +27,7 @@ def plan_scenario(scenario: Scenario, planner: str = "paper", seed: int = 0, con
     timed at the scenario's reference speed against the pedestrians at those times, over the
     whole ride), path_length_m, straight_distance_m, plan_time_ms."""
     plan = make_planner(planner, config)
-    prediction = scenario.prediction(t)
+    prediction = scenario.prediction(t, PRED_LEN, DT)
     result = plan(scenario.start, scenario.goal, prediction, scenario.bounds, scenario.static_obstacles,
                   rng=np.random.default_rng(seed), speed=scenario.speed)
     clearance = timed_clearance(result.path, scenario.speed, lambda times: scenario.positions_at(t + times))

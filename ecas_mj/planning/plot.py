@@ -8,7 +8,9 @@ import numpy as np
 
 from ecas_mj.planning import potential
 from ecas_mj.planning.base import PlanResult, check_inputs, timed_clearance
-from ecas_mj.scenarios import Scenario
+from ecas_mj.planning.descent import APFConfig, paper_field
+from ecas_mj.planning.temporal import TemporalConfig, time_indexed_field
+from ecas_mj.types import Scenario
 
 SURFACE_RESOLUTION = 0.2  # m, grid of the drawn surfaces (coarser than the planner's, for drawing speed)
 REPULSIVE_CAP = 6.0  # energy; surfaces are drawn clipped here so the peaks do not flatten the rest
@@ -21,9 +23,6 @@ def plan_surfaces(scenario: Scenario, planner: str, config, prediction: np.ndarr
     union of predicted positions; the time-aware planner its field as felt by a scooter riding
     straight from the start to each cell at the reference speed.
     """
-    from ecas_mj.planning.descent import APFConfig, paper_field
-    from ecas_mj.planning.temporal import TemporalConfig, time_indexed_field
-
     radius = getattr(config, "static_obstacle_radius_m", 0.0)
     inp = check_inputs(scenario.start, scenario.goal, prediction, scenario.bounds, scenario.static_obstacles, radius)
     grid = potential.Grid.covering(inp.polygon, SURFACE_RESOLUTION)

@@ -13,8 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
-from ecas_mj.scenarios import Scenario
 from ecas_mj.sim.replay import PedestrianReplay, pack_intervals
+from ecas_mj.types import Scenario
 
 
 class Crowd(Protocol):

@@ -1,4 +1,4 @@
-"""Planning scenarios: the paper's two embedded ones, JSON scenario files, random sidewalks, and pedestrians at any time.
+"""Planning scenarios: the paper's two embedded ones, JSON scenario files and random sidewalks.
 
 A scenario is a convex drivable polygon, a start, a goal, a reference speed and pedestrians given
 as timed tracks ``[t, x, y]`` (their positions over time, the planner's input in place of
@@ -16,17 +16,16 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ecas_mj.planning import potential
+from ecas_mj import geometry
+from ecas_mj.data import DT
 from ecas_mj.planning.base import SPEED_LIMIT
+from ecas_mj.types import Scenario
 
-PREDICTION_DT = 0.4  # s between predicted steps, the ETH/UCY annotation rate
-PREDICTION_STEPS = 12  # predicted steps (4.8 s), as the predictors output
 FIELDS = ("name", "description", "bounds", "start", "goal", "speed", "pedestrians")
 
 
@@ -80,7 +79,7 @@ def _bounds(value: Any, where: _Where) -> np.ndarray:
     if isinstance(value, (list, tuple)):
         poly = np.array([_xy(v, where[k]) for k, v in enumerate(value)]).reshape(-1, 2)
         try:
-            return potential.convex_polygon(poly, "bounds")
+            return geometry.convex_polygon(poly, "bounds")
         except ValueError as err:
             raise where.error(str(err).removeprefix("bounds: ")) from None
     raise where.error(f'expected {{"x": [x0, x1], "y": [y0, y1]}} or a list of [x, y] vertices, got {type(value).__name__}')
@@ -114,11 +113,11 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         if name not in data:
             raise top.error(f"missing field {name!r}")
     bounds = _bounds(data["bounds"], top.dot("bounds"))
-    normals, offsets = potential.halfplanes(bounds)
+    normals, offsets = geometry.halfplanes(bounds)
     points = {}
     for name in ("start", "goal"):
         q = _xy(data[name], top.dot(name))
-        if not potential.inside(q, normals, offsets, -1e-9):
+        if not geometry.inside(q, normals, offsets, -1e-9):
             raise top.dot(name).error(f"{q.tolist()} lies outside the bounds")
         points[name] = q
     speed = _number(data["speed"], top.dot("speed"))
@@ -166,7 +165,7 @@ EMBEDDED_SPEED = 4.5  # m/s (16 km/h): the straight ride takes 4.4 s, inside the
 
 
 def _straight_walk(start: tuple[float, float], speed: float, heading_deg: float, t0: float = 0.0,
-                   duration: float = TRACK_DURATION, dt: float = PREDICTION_DT) -> np.ndarray:
+                   duration: float = TRACK_DURATION, dt: float = DT) -> np.ndarray:
     """(T, 3) [t, x, y]: a walk from ``start`` m at ``speed`` m/s along ``heading_deg`` (from +x)."""
     t = t0 + dt * np.arange(int(round(duration / dt)) + 1)
     h = math.radians(heading_deg)
@@ -257,7 +256,7 @@ def random_sidewalk(rng: np.random.Generator, length: float = 30.0, width: float
     speed = float(rng.uniform(*ride_speed))
     line = goal - start
     ride_time = float(np.hypot(*line)) / speed
-    t = PREDICTION_DT * np.arange(int(math.ceil((ride_time + 6.0) / PREDICTION_DT)) + 1)
+    t = DT * np.arange(int(math.ceil((ride_time + 6.0) / DT)) + 1)
     tracks = []
     n = int(rng.integers(n_pedestrians[0], n_pedestrians[1] + 1))
     while len(tracks) < n:

@@ -1,0 +1,86 @@
+"""The closed-loop benchmark's replay windows: seeded draws over the test scenes that need avoiding."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ecas_mj.data import SCENE_AREAS, read_scene_file, scene_dt, scene_file
+from ecas_mj.scenarios.setup import LEAD, REPLAY_SPEED, START_CLEARANCE, ScenarioSpec
+from ecas_mj.sim.crowd import Crowd, ReplayCrowd
+from ecas_mj.sim.replay import PedestrianReplay
+
+MAX_TRIES = 2000  # draws per scene before benchmark_windows gives up on finding per_scene windows (students003,
+# with its standing pedestrians there from the start, needed 1000-1500 for 10 clear starts of seed 0)
+END_MARGIN = 2.0  # m, benchmark windows start and finish this far inside the area's ends (the scooter
+# is 1 m long past its rear axle, and rides in and out at speed)
+BENCH_SCENES = ("biwi_eth", "biwi_hotel", "crowds_zara01", "crowds_zara02", "students003")
+
+
+def straight_conflict(crowd: Crowd, start: np.ndarray, goal: np.ndarray, speed: float, dt: float = 0.2,
+                      within_m: float = 1.0) -> tuple[float, float]:
+    """(closest centre distance [m] between the straight ride start -> goal at ``speed`` and any
+    pedestrian, first time [s] it comes within ``within_m`` of one: inf if never)."""
+    length = float(np.hypot(*(goal - start)))
+    best, first = math.inf, math.inf
+    for t in np.arange(0.0, length / speed + dt, dt):
+        p = start + (goal - start) * min(t * speed / length, 1.0)
+        _, xy = crowd.observe(float(t))
+        if len(xy):
+            d = float(np.hypot(*(xy - p).T).min())
+            best = min(best, d)
+            if d < within_m and first == math.inf:
+                first = float(t)
+    return best, first
+
+
+def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflict_m: float = 1.0,
+                      speed: float = REPLAY_SPEED, react_s: float = 1.5,
+                      min_separation_s: float = 8.0) -> list[ScenarioSpec]:
+    """Replay windows spread over the five test scenes in which the straight ride from start to goal
+    would pass within ``conflict_m`` of a pedestrian (so avoidance is needed), with a clear start.
+
+    Start and goal lie on the long axis of the scene's area, END_MARGIN inside its ends, at a random
+    lateral offset; t0 is drawn over the file. The start is clear: nobody within START_CLEARANCE +
+    0.5 m at t0, and the straight ride's first conflict no sooner than ``react_s`` s after it (a
+    scooter riding in at 3 m/s cannot avoid someone walking at it from 3 m: no window is
+    decided before it begins). Windows of one scene start at least ``min_separation_s`` apart (no
+    near-copies of one moment). Deterministic for a seed."""
+    rng = np.random.default_rng(seed)
+    specs: list[ScenarioSpec] = []
+    for name in BENCH_SCENES:
+        tracks = read_scene_file(scene_file(name, "all", data_dir))
+        dt = scene_dt(name, real_time=True)
+        total = (tracks.n_steps - 1) * dt
+        x0, y0, x1, y1 = SCENE_AREAS[name]
+        along_x = (x1 - x0) >= (y1 - y0)
+        found, tries = 0, 0
+        taken: list[float] = []
+        while found < per_scene and tries < MAX_TRIES:
+            tries += 1
+            t0 = float(np.round(rng.uniform(LEAD, total - 40.0), 1))
+            if any(abs(t0 - other) < min_separation_s for other in taken):  # spread over the file
+                continue
+            u = rng.uniform(0.25, 0.75)
+            flip = rng.random() < 0.5
+            if along_x:
+                y = y0 + u * (y1 - y0)
+                a, b = np.array([x0 + END_MARGIN, y]), np.array([x1 - END_MARGIN, y])
+            else:
+                x = x0 + u * (x1 - x0)
+                a, b = np.array([x, y0 + END_MARGIN]), np.array([x, y1 - END_MARGIN])
+            start, goal = (b, a) if flip else (a, b)
+            replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
+            crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
+            ids, xy = crowd.observe(0.0)
+            if len(ids) and np.hypot(*(xy - start).T).min() < START_CLEARANCE + 0.5:
+                continue
+            closest, first = straight_conflict(crowd, start, goal, speed, within_m=conflict_m)
+            if closest >= conflict_m or first < react_s:
+                continue
+            specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
+                                      goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))
+            found += 1
+            taken.append(t0)
+    return specs
