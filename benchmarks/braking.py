@@ -41,7 +41,7 @@ import numpy as np  # noqa: E402
 
 from ecas_mj.control.base import load_tracker  # noqa: E402
 from ecas_mj.control.mpc import MPCConfig  # noqa: E402
-from ecas_mj.control.tracking import make_plant  # noqa: E402
+from ecas_mj.testbench.tracking import make_plant  # noqa: E402
 from ecas_mj.planning.speed import time_stamps  # noqa: E402
 from ecas_mj.types import Reference  # noqa: E402
 from ecas_mj.planning.speed import WAIT_STEP_M  # noqa: E402

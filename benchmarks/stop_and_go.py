@@ -40,7 +40,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ecas_mj.control.low_level import LowLevelController  # noqa: E402
+from ecas_mj.sim.rider import LowLevelController  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
 from ecas_mj.types import Command  # noqa: E402
 
@@ -305,7 +305,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--only-run", action="store_true", help=argparse.SUPPRESS)  # the baseline subprocess
     args = ap.parse_args(argv)
-    import ecas_mj.control.low_level as low_level
+    import ecas_mj.sim.rider as low_level
 
     if args.only_run:
         res = run_all(args.seeds)

@@ -26,7 +26,8 @@ import numpy as np
 from ecas_mj.control.base import load_tracker
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, load_mpc_config
 from ecas_mj.control.paths import PATHS, builtin_path
-from ecas_mj.control.tracking import TrackingConfig, make_plant, run_tracking
+from ecas_mj.control.tracking import TrackingConfig, run_tracking
+from ecas_mj.testbench.tracking import make_plant
 from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
 
 CONTROLLERS = ("mpc", "pure-pursuit", "stanley")
@@ -95,7 +96,7 @@ def plot(traces: dict, paths, out: Path) -> None:
 
 def model_check(params, schedule, segments: int = 40, seed: int = 1) -> int:
     """The identified model's 2 s open-loop position error against the MuJoCo scooter (as scripts/identify_vehicle.py checks it)."""
-    from ecas_mj.control.identification import open_loop_check
+    from ecas_mj.testbench.identification import open_loop_check
     from ecas_mj.control.vehicle_model import VehicleParams
 
     models = {"identified, scheduled by speed (the MPC's)": schedule, "identified, one set for all speeds": params,

@@ -33,7 +33,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController  # noqa: E402
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController  # noqa: E402
 from ecas_mj.sim.constants import WHEELBASE  # noqa: E402
 from ecas_mj.sim.drive import pure_pursuit_curvature  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
@@ -385,7 +385,7 @@ def fingerprints() -> dict:
 
 def physics_only(data_dir, seconds: float, with_fingerprints: bool = False) -> dict:
     """The physics-speed and step-cost tables alone (what ``--physics-json`` runs in a subprocess)."""
-    from ecas_mj.control import low_level
+    from ecas_mj.sim import rider as low_level
     from ecas_mj.sim.replay import load_replay
 
     flat = build_world((-10.0, -40.0, 400.0, 40.0))

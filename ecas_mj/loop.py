@@ -29,7 +29,7 @@ import numpy as np
 
 from ecas_mj.config import RunConfig
 from ecas_mj.control.base import load_tracker
-from ecas_mj.control.low_level import LowLevelController
+from ecas_mj.sim.rider import LowLevelController
 from ecas_mj.control.progress import project
 from ecas_mj.planning import make_planner
 from ecas_mj.planning.lanes import lane_shift_paths

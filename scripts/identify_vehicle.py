@@ -3,7 +3,7 @@
     python scripts/identify_vehicle.py            # writes ecas_mj/control/vehicle_params.json
     python scripts/identify_vehicle.py --check-only
 
-The experiments and fits are in ecas_mj/control/identification.py. The record written next to the
+The experiments and fits are in ecas_mj/testbench/identification.py. The record written next to the
 parameters holds this command, the date, the commit, the fit residuals per speed and the check.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.control.identification import identify, open_loop_check
+from ecas_mj.testbench.identification import identify, open_loop_check
 from ecas_mj.control.vehicle_model import PARAMS_FILE, VehicleParams, load_schedule, load_vehicle_params, save_vehicle_params
 
 
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
             "command": "python scripts/identify_vehicle.py " + " ".join(argv if argv is not None else sys.argv[1:]),
             "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "commit": commit,
-            "source": "ecas_mj/assets/scooter/scooter.xml with ecas_mj/control/low_level.py (LowLevelConfig defaults), physics 2 ms, demands at 20 Hz",
+            "source": "ecas_mj/assets/scooter/scooter.xml with ecas_mj/sim/rider.py (LowLevelConfig defaults), physics 2 ms, demands at 20 Hz",
             "open_loop_check": check,
             "seconds": round(time.perf_counter() - start, 1),
         })

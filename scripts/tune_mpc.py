@@ -35,7 +35,8 @@ from ecas_mj.control.mpc import MPCConfig, mpc_config_to_dict
 from ecas_mj.control.pure_pursuit import PurePursuitConfig
 from ecas_mj.control.stanley import StanleyConfig
 from ecas_mj.control.paths import PATHS, builtin_path
-from ecas_mj.control.tracking import TrackingConfig, make_plant, run_tracking
+from ecas_mj.control.tracking import TrackingConfig, run_tracking
+from ecas_mj.testbench.tracking import make_plant
 from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
 
 SUITES = {

@@ -14,9 +14,10 @@ import pytest
 from conftest import REPO
 from ecas_mj.cli import main
 from ecas_mj.control.base import load_tracker
-from ecas_mj.control.identification import open_loop_check
+from ecas_mj.testbench.identification import open_loop_check
 from ecas_mj.control.paths import builtin_path
-from ecas_mj.control.tracking import TrackingConfig, run_tracking, track
+from ecas_mj.control.tracking import TrackingConfig, run_tracking
+from ecas_mj.testbench.tracking import track
 from ecas_mj.control.vehicle_model import load_schedule
 
 
@@ -31,7 +32,7 @@ def test_mpc_follows_the_lane_change_on_the_mujoco_scooter():
 
 
 def test_forced_solver_failure_replays_the_plan_then_stops_the_scooter(monkeypatch):
-    from ecas_mj.control.mujoco_plant import MujocoPlant
+    from ecas_mj.sim.plant import MujocoPlant
 
     from ecas_mj.control.mpc import MPCConfig
 

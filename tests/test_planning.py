@@ -14,7 +14,8 @@ from ecas_mj.planning import make_planner
 from ecas_mj.planning.base import check_inputs, plan_straight, timed_clearance
 from ecas_mj.planning.descent import APFConfig, plan_paper
 from ecas_mj.planning.evaluate import plan_scenario
-from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_temporal, predicted_positions,
+from ecas_mj.planning.base import predicted_positions
+from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_temporal,
                                        remove_loops, walk_gradient)
 from ecas_mj import geometry
 from ecas_mj.planning import potential
@@ -171,7 +172,6 @@ def test_predicted_positions_interpolate_and_extrapolate_in_time():
     pred = np.stack([0.4 * np.arange(1, 13), np.zeros(12)], axis=1)[None] * np.array([2.0, 1.0])  # x = 2 t
     t = np.array([0.0, 0.2, 1.0, 4.8, 6.0])
     np.testing.assert_allclose(predicted_positions(pred, t, 0.4)[0, :, 0], 2 * t, atol=1e-12)
-    np.testing.assert_allclose(predicted_positions(pred, t, 0.4, extrapolate=False)[0, :, 0], [0, 0.4, 2, 9.6, 9.6], atol=1e-12)
 
 
 def test_walk_gradient_is_the_gradient_of_the_time_indexed_potential():

@@ -22,7 +22,7 @@ def standing(x, y):
 
 def clearance(plan, prediction):
     """Smallest distance from the roll-out's points to the pedestrians at the same times (stage k at k dt)."""
-    from ecas_mj.planning.temporal import predicted_positions
+    from ecas_mj.planning.base import predicted_positions
 
     xy = START + plan.s[:, None] * AXIS + plan.l[:, None] * np.array([0.0, 1.0])
     peds = predicted_positions(prediction, plan.t, DT)  # (N, K+1, 2)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ecas_mj.control.low_level import LowLevelController
+from ecas_mj.sim.rider import LowLevelController
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ecas_mj.control.low_level import LowLevelController
+from ecas_mj.sim.rider import LowLevelController
 from ecas_mj.sim.world import as_polygon, build_world
 from ecas_mj.types import Command
 

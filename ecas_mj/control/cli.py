@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ecas_mj.control.base import available_trackers
 from ecas_mj.control.paths import PATHS
-from ecas_mj.control.tracking import PLANTS
+from ecas_mj.testbench.tracking import PLANTS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,7 +32,7 @@ def _track(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from ecas_mj.control.mpc import MPCConfig, load_mpc_config
-    from ecas_mj.control.tracking import track
+    from ecas_mj.testbench.tracking import track
 
     if not 0 < args.speed <= 20 / 3.6 + 1e-9:
         raise ValueError(f"--speed must be in (0, {20 / 3.6:.2f}] m/s (20 km/h), got {args.speed}")
@@ -47,7 +47,7 @@ def _track(args: argparse.Namespace) -> int:
     path = args.path or args.path_file
     with console.status(f"tracking {path} with {args.controller} at {args.speed} m/s on the {args.plant} plant ..."):
         if args.video:
-            from ecas_mj.control.video import track_with_video
+            from ecas_mj.testbench.video import track_with_video
 
             result = track_with_video(path, args.controller, args.speed, config, args.video)
         else:

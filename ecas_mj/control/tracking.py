@@ -176,38 +176,3 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         completed=completed, duration_s=float(ego.t - t0), reason=reason, solve_ms=solve_ms,
         fallback_steps=fallback, steps=step, effort=effort, trajectory=trajectory,
     )
-
-
-PLANTS = ("mujoco", "kinematic")
-
-
-def make_plant(kind: str, params=None, physics_dt: float = 0.002) -> Plant:
-    """A plant by name: "mujoco" (the scooter with rider and its low-level layer) or "kinematic"."""
-    if kind == "kinematic":
-        from ecas_mj.control.kinematic_sim import KinematicSim
-        from ecas_mj.control.vehicle_model import load_vehicle_params
-
-        return KinematicSim(params if params is not None else load_vehicle_params(), physics_dt=physics_dt)
-    if kind == "mujoco":
-        from ecas_mj.control.mujoco_plant import MujocoPlant
-
-        return MujocoPlant(physics_dt=physics_dt)
-    raise ValueError(f"unknown plant {kind!r}; choose from {PLANTS}")
-
-
-def track(path: str | Path, controller: str = "mpc", speed: float = 3.0, plant: str = "mujoco",
-          controller_config=None, params=None, config: TrackingConfig = TrackingConfig(),
-          on_control_step=None) -> TrackingResult:
-    """One tracking run by names: ``path`` a built-in path name or a CSV file, ``controller`` a tracker name."""
-    from ecas_mj.control.base import load_tracker
-    from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
-    from ecas_mj.control.vehicle_model import load_vehicle_params
-
-    if str(path) in PATHS:
-        reference, name = builtin_path(str(path), speed), str(path)
-    else:
-        reference, name = read_path_csv(path, speed), Path(path).name
-    tracker = load_tracker(controller, params, controller_config, control_dt=config.control_dt)
-    params = params if params is not None else load_vehicle_params()
-    the_plant = make_plant(plant, params if plant == "kinematic" else None)
-    return run_tracking(tracker, the_plant, reference, name, plant, config, on_control_step)

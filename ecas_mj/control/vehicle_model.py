@@ -4,7 +4,7 @@ The controllers' view of the vehicle: a kinematic bicycle about the rear-axle po
 and acceleration reach the road through linear filters. The filters stand for what lies between a
 ``Command`` and the tyres on the MuJoCo scooter: the low-level speed loop, and the rider's balance
 loop, which must lean the scooter before it can turn and so first steers the other way (a
-non-minimum-phase response; see ``ecas_mj/control/low_level.py``). The effective kinematic
+non-minimum-phase response; see ``ecas_mj/sim/rider.py``). The effective kinematic
 steering angle delta (path curvature = tan(delta) / wheelbase) follows the steering demand u as
 
     delta(s) / u(s) = steer_gain * (1 + b1 s + b2 s^2) wn^2 / (s^2 + 2 zeta wn s + wn^2) * (1 + c s) / (1 + T s)

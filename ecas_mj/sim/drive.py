@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.constants import WHEELBASE
 from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
 from ecas_mj.sim.replay import load_replay

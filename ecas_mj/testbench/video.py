@@ -6,21 +6,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ecas_mj.control.base import load_tracker
+from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
 from ecas_mj.control.tracking import TrackingConfig, TrackingResult, run_tracking
+from ecas_mj.sim.plant import MujocoPlant
+from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
 
 
 def track_with_video(path, controller: str, speed: float, controller_config, video: str | Path,
                      camera: str = "follow", fps: float = 20.0, width: int = 640, height: int = 480) -> TrackingResult:
-    """Like ``tracking.track`` on the MuJoCo plant, writing one frame per control step (20 fps at 20 Hz).
+    """Like ``ecas_mj.testbench.tracking.track`` on the MuJoCo plant, writing one frame per control step (20 fps at 20 Hz).
 
     Drawn on the scene: the reference path (blue) and, for the MPC, its predicted positions over
     the horizon (orange dots) at that step.
     """
-    from ecas_mj.control.base import load_tracker
-    from ecas_mj.control.mujoco_plant import MujocoPlant
-    from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
-    from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
-
     if str(path) in PATHS:
         reference, name = builtin_path(str(path), speed), str(path)
     else:

@@ -22,7 +22,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ecas_mj.control.vehicle_model import IX, IY, IYAW, OperatingSchedule, VehicleParams, initial_state, settled_filters, simulate
+from ecas_mj.control.vehicle_model import (IDCMD, IX, IY, IYAW, NX, OperatingSchedule, VehicleParams, discrete_model,
+                                           initial_state, settled_filters, simulate, steer_output)
+from ecas_mj.sim import constants as C
+from ecas_mj.sim.plant import MujocoPlant
 from ecas_mj.types import Command
 
 CONTROL_DT = 0.05  # s, the tracker's period: demands are held this long
@@ -30,8 +33,6 @@ IDENT_AREA = (-400.0, -400.0, 400.0, 400.0)  # m, an open floor for the experime
 
 
 def _plant():
-    from ecas_mj.control.mujoco_plant import MujocoPlant
-
     return MujocoPlant(area=IDENT_AREA)
 
 
@@ -39,8 +40,6 @@ def model_wheelbase() -> float:
     """Distance [m] between the rear and front wheel centres of the compiled scooter, upright and straight."""
     plant = _plant()
     plant.reset(0.0, 0.0, 0.0, 0.0)
-    from ecas_mj.sim import constants as C
-
     d, m = plant.world.data, plant.world.model
     rear = d.xpos[m.body(C.SCOOTER_PREFIX + C.REAR_WHEEL).id]
     front = d.xpos[m.body(C.SCOOTER_PREFIX + C.FRONT_WHEEL).id]
@@ -175,8 +174,6 @@ def fit_steering_nls(runs: list[dict], wheelbase: float, start: SteerFit, skip: 
     ``starts_T``; returns the best coefficients {gain, wn, zeta, b1, b2, T, c} and the residual RMS [rad].
     """
     import casadi as ca
-
-    from ecas_mj.control.vehicle_model import IDCMD, NX, discrete_model, steer_output
 
     tmpl = VehicleParams(wheelbase=wheelbase, steer_wn=1.0, steer_T=1.0, steer_c=1.0)
     F = discrete_model(tmpl, CONTROL_DT, substeps=2)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.world import WorldConfig, box_area, build_world
 from ecas_mj.types import Command, EgoState
 

@@ -1,0 +1,1 @@
+"""Control experiments on the simulated scooter: tracking runs by name, their videos, system identification."""
