@@ -39,7 +39,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from ecas_mj.control.base import load_tracker  # noqa: E402
+from ecas_mj.control.registry import load_tracker  # noqa: E402
 from ecas_mj.control.mpc import MPCConfig  # noqa: E402
 from ecas_mj.testbench.tracking import make_plant  # noqa: E402
 from ecas_mj.planning.speed import time_stamps  # noqa: E402

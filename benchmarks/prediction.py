@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from ecas_mj.prediction.base import available_predictors
+from ecas_mj.prediction.registry import available_predictors
 from ecas_mj.data import SPLITS
 from ecas_mj.prediction.evaluate import evaluate
 

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ecas_mj.prediction.base import load_predictor, predict_windows
+from ecas_mj.prediction.base import predict_windows
+from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.data import SPLITS, split_test_dt
 from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.metrics import displacement

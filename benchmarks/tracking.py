@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, load_mpc_config
 from ecas_mj.control.paths import PATHS, builtin_path
 from ecas_mj.control.tracking import TrackingConfig, run_tracking

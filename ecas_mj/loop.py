@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 
 from ecas_mj.config import RunConfig
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.sim.rider import LowLevelController
 from ecas_mj.control.progress import project
 from ecas_mj.planning import make_planner

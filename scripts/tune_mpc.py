@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.mpc import MPCConfig, mpc_config_to_dict
 from ecas_mj.control.pure_pursuit import PurePursuitConfig
 from ecas_mj.control.stanley import StanleyConfig

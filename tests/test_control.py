@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from ecas_mj.control.base import ActuationLimits, checked_command, load_tracker
+from ecas_mj.control.base import ActuationLimits, checked_command
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.kinematic_sim import KinematicSim
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, MPCController
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv, reference_from_points

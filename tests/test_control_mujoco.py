@@ -13,7 +13,7 @@ import pytest
 
 from conftest import REPO
 from ecas_mj.cli import main
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.testbench.identification import open_loop_check
 from ecas_mj.control.paths import builtin_path
 from ecas_mj.control.tracking import TrackingConfig, run_tracking

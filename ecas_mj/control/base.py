@@ -86,32 +86,3 @@ def checked_command(command: Command, last_steer: float, limits: ActuationLimits
     if speed is not None:
         speed = clip(speed, 0.0, limits.max_speed) if math.isfinite(speed) else 0.0
     return Command(accel=float(accel), steer=float(steer), speed=None if speed is None else float(speed))
-
-
-def available_trackers() -> list[str]:
-    return ["mpc", "pure-pursuit", "stanley"]
-
-
-def load_tracker(name: str, params=None, config=None, control_dt: float = 0.05, schedule=None) -> Tracker:
-    """A tracker by name; ``config`` its own config.
-
-    ``params`` the VehicleParams, ``schedule`` the MPC's OperatingSchedule; with ``params``
-    None both are the identified ones (vehicle_params.json).
-    """
-    from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
-
-    if params is None:
-        params, schedule = load_vehicle_params(), load_schedule()
-    if name == "mpc":
-        from ecas_mj.control.mpc import MPCConfig, MPCController
-
-        return MPCController(params, config or MPCConfig(), control_dt=control_dt, schedule=schedule)
-    if name == "pure-pursuit":
-        from ecas_mj.control.pure_pursuit import PurePursuit, PurePursuitConfig
-
-        return PurePursuit(params, config or PurePursuitConfig(), control_dt=control_dt)
-    if name == "stanley":
-        from ecas_mj.control.stanley import Stanley, StanleyConfig
-
-        return Stanley(params, config or StanleyConfig(), control_dt=control_dt)
-    raise ValueError(f"unknown controller {name!r}; choose from {available_trackers()}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ecas_mj.control.base import available_trackers
+from ecas_mj.control.registry import available_trackers
 from ecas_mj.control.paths import PATHS
 from ecas_mj.testbench.tracking import PLANTS
 

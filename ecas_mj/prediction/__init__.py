@@ -1,5 +1,6 @@
-"""Pedestrian trajectory prediction: ETH/UCY data, predictors and their evaluation."""
+"""Pedestrian trajectory prediction: predictors, their training windows, training and evaluation."""
 
-from ecas_mj.prediction.base import Predictor, available_predictors, load_predictor
+from ecas_mj.prediction.base import Predictor
+from ecas_mj.prediction.registry import available_predictors, load_predictor
 
 __all__ = ["Predictor", "available_predictors", "load_predictor"]

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ecas_mj.prediction.base import available_predictors
+from ecas_mj.prediction.registry import available_predictors
 from ecas_mj.data import SPLITS
 
 

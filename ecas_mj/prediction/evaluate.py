@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ecas_mj.prediction.base import Predictor, load_predictor, predict_windows
+from ecas_mj.prediction.base import Predictor, predict_windows
+from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.data import SPLITS
 from ecas_mj.prediction.windows import WindowBatch, load_split
 from ecas_mj.prediction.metrics import ade, fde

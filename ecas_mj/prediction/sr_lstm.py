@@ -28,13 +28,15 @@ Choices of ours, each documented where it is computed:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
 from ecas_mj.data import OBS_LEN, PRED_LEN
+from ecas_mj.prediction.base import check_history
+from ecas_mj.prediction.constant_velocity import ConstantVelocity
 
 
 @dataclass(frozen=True)
@@ -329,10 +331,6 @@ def neighbour_mask(pos, present, src, dst, radius: float) -> torch.Tensor:
     return present[src] & present[dst] & (d[:, 0] <= radius) & (d[:, 1] <= radius)
 
 
-def config_dict(cfg: SRLSTMConfig) -> dict:
-    return asdict(cfg)
-
-
 def _chunks(window: np.ndarray, max_pairs: int) -> list[slice]:
     """Row slices of whole windows (rows contiguous per window) with at most ~max_pairs pairs each."""
     if window.size == 0:
@@ -364,9 +362,6 @@ class SRLSTMPredictor:
         torch.set_num_threads(1)
 
     def predict_windows(self, history: np.ndarray, window: np.ndarray) -> np.ndarray:
-        from ecas_mj.prediction.base import check_history
-        from ecas_mj.prediction.constant_velocity import ConstantVelocity
-
         history = check_history(history)
         window = np.asarray(window)
         out = np.empty((history.shape[0], PRED_LEN, 2))
@@ -383,8 +378,6 @@ class SRLSTMPredictor:
         """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2).
 
         One scene: the dense pair path (``window=None``), up to ``dense_max`` pedestrians."""
-        from ecas_mj.prediction.base import check_history
-
         history = check_history(history)
         if history.shape[0] > self.dense_max:
             return self.predict_windows(history, np.zeros(history.shape[0], dtype=np.int64))
@@ -392,7 +385,5 @@ class SRLSTMPredictor:
             out = self.model(torch.as_tensor(history, dtype=torch.float32), None)["future"].numpy().astype(np.float64)
         gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
         if gone.any():
-            from ecas_mj.prediction.constant_velocity import ConstantVelocity
-
             out[gone] = ConstantVelocity().predict(history[gone])
         return out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.kinematic_sim import KinematicSim
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
 from ecas_mj.control.tracking import Plant, TrackingConfig, TrackingResult, run_tracking

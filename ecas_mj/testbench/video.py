@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
 from ecas_mj.control.tracking import TrackingConfig, TrackingResult, run_tracking
 from ecas_mj.sim.plant import MujocoPlant
