@@ -10,8 +10,7 @@ straight timed reference like the speed plan's, by the clock as in the closed lo
     back to V, ride on 10 m
 
 for (V, D) in {(3, 2), (3, 3), (4.5, 3)} (m/s, m/s^2), for each tracker configuration given
-(default: the MPC as shipped; the MPC holding waits it has rolled past, ``MPCConfig.hold_waits``,
-with the shipped weights and with a lighter acceleration-rate and heavier speed weight; pure
+(default: the MPC as shipped; with a lighter acceleration-rate and heavier speed weight; pure
 pursuit). Per run: the
 braking lag (how much later than the plan the speed passes half of V), the overshoot (how far past
 the stop point it comes to rest; negative: short of it), the distance still rolled when the plan
@@ -51,7 +50,7 @@ WAIT_S = 2.0  # s at rest at the stop point
 RESTART_ACCEL = 1.0  # m/s^2, moving off
 RUN_OUT_M = 10.0  # m ridden at V after the restart
 CONTROL_DT = 0.05  # s
-DEFAULT_ROWS = ["hold_waits=true", "hold_waits=true,w_jerk=0.5,w_speed=15", "hold_waits=true,w_jerk=0.2"]
+DEFAULT_ROWS = ["w_jerk=0.5,w_speed=15", "w_jerk=0.2"]
 REST_MPS = 0.1  # m/s, "at rest" (the wheels roll a little while the rider stands on a foot)
 
 

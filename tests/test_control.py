@@ -206,7 +206,7 @@ def test_solver_exception_and_non_finite_state_fall_back(monkeypatch):
 
 
 def test_timeout_counts_as_failure():
-    mpc = MPCController(PARAMS, MPCConfig(timeout=1e-6))  # no solve is that fast
+    mpc = MPCController(PARAMS, MPCConfig(timeout=1e-6, timeout_clock="wall"))  # no solve is that fast
     cmd = mpc.step(EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=3.0), builtin_path("straight", 3.0))
     assert mpc.status.mode == "stop" and "timeout" in mpc.status.message
     assert cmd.accel < 0
@@ -249,48 +249,3 @@ def test_mpc_rides_on_into_a_turn_the_other_way(kappa):
         min_speed[weight] = float(mpc.plan.z[:, IV].min())
     assert min_speed[0.0] < 0.5  # the pathology: a planned stop the reference never asked for
     assert min_speed[MPCConfig().w_underspeed] > 2.5
-
-
-def _footprint_clearance(plan, pedestrian, points=(0.2, 0.67)) -> float:
-    z = plan.z
-    d = [np.hypot(z[:, IX] + a * np.cos(z[:, IYAW]) - pedestrian[0], z[:, IY] + a * np.sin(z[:, IYAW]) - pedestrian[1])
-         for a in points]
-    return float(np.min(d))
-
-
-def test_mpc_keeps_clear_of_a_pedestrian_on_the_path_with_the_pedestrian_weight():
-    """A pedestrian stands 0.3 m beside a straight reference 4 m ahead. Tracking only, the plan
-    passes them at about 0.3 m; with the pedestrian term it bends off or slows to keep further
-    off."""
-    ref = builtin_path("straight", 3.0)
-    pedestrian = np.array([4.0, 0.3])
-    ego = EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=3.0)
-    clearance = {}
-    for weight in (0.0, 3000.0):
-        mpc = MPCController(PARAMS, MPCConfig(timeout=10.0, w_pedestrian=weight))
-        mpc.set_pedestrians(pedestrian[None], np.tile(pedestrian, (1, 12, 1)), 0.0, 0.4)
-        cmd = mpc.step(ego, ref)
-        assert mpc.status.mode == "ok" and math.isfinite(cmd.steer) and math.isfinite(cmd.accel)
-        clearance[weight] = _footprint_clearance(mpc.plan, pedestrian)
-    assert clearance[0.0] < 0.4  # tracking ignores them (set_pedestrians has no effect with weight 0)
-    assert clearance[3000.0] > clearance[0.0] + 0.3
-
-
-def test_mpc_pedestrian_window_follows_the_prediction_in_time():
-    """A walker predicted at 1 m/s along +y: the slots hold them where the prediction puts them at
-    each stage's time (linear between steps), the nearest to the reference first, far away if unused."""
-    mpc = MPCController(PARAMS, MPCConfig(timeout=10.0, w_pedestrian=100.0, pedestrian_slots=2))
-    steps = 0.4 * np.arange(1, 13)
-    near = np.column_stack([np.full(12, 2.0), 0.5 + steps])
-    far = np.column_stack([np.full(12, 20.0), np.full(12, 9.0)])
-    mpc.set_pedestrians(np.array([[20.0, 9.0], [2.0, 0.5]]), np.stack([far, near]), t=1.0, dt=0.4)
-    window = np.zeros((4, mpc.config.horizon + 1))
-    window[0] = 3.0 * mpc.stage_times  # the reference along +x
-    slots = mpc._pedestrian_window(1.2, window)
-    np.testing.assert_allclose(slots[0], 2.0)
-    np.testing.assert_allclose(slots[1], 0.5 + 0.2 + mpc.stage_times, atol=1e-9)  # 0.2 s after the observation
-    np.testing.assert_allclose(slots[2:4], [[20.0], [9.0]] * np.ones((1, slots.shape[1])))
-    with pytest.raises(ValueError, match="prediction must be"):
-        mpc.set_pedestrians(np.zeros((2, 2)), np.zeros((3, 12, 2)), 0.0, 0.4)
-    empty = MPCController(PARAMS, MPCConfig(timeout=10.0, w_pedestrian=100.0, pedestrian_slots=1))
-    assert np.all(empty._pedestrian_window(0.0, window) == 1e4)  # none given: every slot unused

@@ -87,25 +87,6 @@ def test_puts_off_a_conflict_it_cannot_avoid():
     assert default.forbidden and default.v[:8].min() == 0.0
 
 
-def test_a_conflict_is_stood_in_rather_than_ridden_into_with_a_speed_weight():
-    """Rolling at 0.5-1 m/s with someone walking head-on at the scooter from 3-4 m: no plan on this
-    path keeps clear. Counting a forbidden stage alike at any speed, the cheapest plan speeds up (the
-    conflict is over sooner, and below walking pace a foot is down and widens the scooter); with the
-    speed weight the plan stops and lets them come, the contact the scooter can least be blamed for."""
-    xy, s = straight()
-    cap = np.full(s.size, 3.0)
-    for x0 in (3.0, 4.0):
-        pred = np.stack([np.column_stack([x0 - 1.3 * STEPS, np.zeros(12)])])
-        for v0 in (0.5, 1.0):
-            flat = plan_speed(xy, s, cap, pred, v0, 3.0, SpeedPlanConfig(forbidden_speed_weight=0.0))
-            weighed = plan_speed(xy, s, cap, pred, v0, 3.0, SpeedPlanConfig(forbidden_speed_weight=3.0))
-            assert flat.forbidden and weighed.forbidden
-            assert flat.v[4] >= 1.0  # on into them
-            assert weighed.v[2:8].max() == 0.0  # stopped within 0.5 s and stays
-    with pytest.raises(ValueError, match="forbidden_speed_weight"):
-        SpeedPlanConfig(forbidden_speed_weight=-1.0)
-
-
 def test_with_pedestrians_who_do_not_walk_into_it_the_plan_stops_and_is_clear():
     """The same head-on walker: with ``standing_is_safe`` (pedestrians who wait rather than walk into a
     scooter at rest, RunConfig.yielding) the plan comes to rest before they arrive and stays, and a
@@ -120,25 +101,6 @@ def test_with_pedestrians_who_do_not_walk_into_it_the_plan_stops_and_is_clear():
             assert not plan.forbidden and plan.v[4:12].max() == 0.0  # at rest within 1 s, and stays
             assert plan.min_clearance_m >= cfg.hard_clearance_m  # what it passes while moving
             assert plan_speed(xy, s, cap, pred, v0, 3.0).forbidden  # as a pure replay sees it
-
-
-def test_at_a_crawl_only_the_pedestrians_who_stand_bind_with_walkers_stepping_aside():
-    """A stream of walkers crossing 3 m ahead, one every 0.8 s: a plan that may stand among them
-    (``standing_is_safe``) waits short of the stream for its whole horizon; with walkers who step round a
-    crawling scooter (``walkers_step_aside_below_mps``) it crawls into and through it at 0.75 m/s at most.
-    Someone standing on the path beyond still binds: the crawl stops short of them."""
-    xy, s = straight()
-    cap = np.full(s.size, 3.0)
-    stream = np.stack([np.column_stack([np.full(12, 3.0), 1.3 * (STEPS - 0.8 * k)]) for k in range(-3, 10)])
-    standing = np.stack([np.column_stack([np.full(12, 4.5), np.zeros(12)])])
-    waits = SpeedPlanConfig(standing_is_safe=True, hard_clearance_m=0.7, foot_clearance_m=0.0, w_crawl=0.5)
-    crawls = dataclasses.replace(waits, walkers_step_aside_below_mps=0.75)
-    plan = plan_speed(xy, s, cap, stream, 0.0, 3.0, waits)
-    assert not plan.forbidden and plan.s[-1] + 0.67 < 3.0 - 0.7  # short of the stream
-    plan = plan_speed(xy, s, cap, stream, 0.0, 3.0, crawls)
-    assert not plan.forbidden and plan.s[-1] > 3.0 and plan.v.max() <= 0.75 + 1e-9  # through it, at a crawl
-    plan = plan_speed(xy, s, cap, np.concatenate([stream, standing]), 0.0, 3.0, crawls)
-    assert not plan.forbidden and 1.0 < plan.s[-1] and plan.s[-1] + 0.67 <= 4.5 - 0.7  # short of the one standing
 
 
 def test_how_deep_a_forbidden_pass_goes_counts_with_a_depth_weight():
@@ -205,22 +167,20 @@ def test_blend_heading_leaves_along_the_heading_and_rejoins():
     assert np.abs(out[out[:, 0] > 3.0, 1]).max() < 1e-9  # the path itself after the blend
 
 
-def test_a_forbidden_distance_that_grows_with_the_time_ahead_stops_at_its_cap():
+def test_a_forbidden_distance_that_grows_with_the_time_ahead():
     """Someone stands 1.1 m beside the path at x = 6 m, which the scooter reaches about 1.9 s ahead at
     3 m/s. A forbidden distance of 0.6 m growing 0.3 m/s is 1.17 m by then: the plan does not pass
-    them at speed. Capped at 1.0 m it rides past at the reference speed."""
+    them at speed. Not growing, it rides past at the reference speed."""
     xy, s = straight()
     pred = np.tile(np.array([6.0, 1.1]), (1, 12, 1))
     growing = SpeedPlanConfig(hard_clearance_m=0.6, clearance_growth_mps=0.3)
-    capped = dataclasses.replace(growing, clearance_cap_m=1.0)
+    fixed = dataclasses.replace(growing, clearance_growth_mps=0.0)
     np.testing.assert_allclose(growing.forbidden_distance(np.array([0.0, 1.0, 4.0])), [0.6, 0.9, 1.8])
-    np.testing.assert_allclose(capped.forbidden_distance(np.array([0.0, 1.0, 4.0])), [0.6, 0.9, 1.0])
     slow = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, growing)
-    fast = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, capped)
+    fast = plan_speed(xy, s, np.full(s.size, 3.0), pred, 3.0, 3.0, fixed)
     assert slow.v.min() < 2.0
     np.testing.assert_allclose(fast.v, 3.0)
-    assert not fast.forbidden and 1.0 <= fast.min_clearance_m < 1.17
-    # the default (no cap) is the line itself, bit for bit
+    assert not fast.forbidden and 0.6 <= fast.min_clearance_m < 1.17
     times = np.arange(25) * 0.25
     assert np.array_equal(SpeedPlanConfig().forbidden_distance(times), 0.95 + 0.05 * times)
 
@@ -230,8 +190,6 @@ def test_bad_config_is_refused():
         SpeedPlanConfig(accelerations_mps2=(-1.3, 0.0, 1.0))
     with pytest.raises(ValueError, match="speed_mode"):
         ReferenceConfig(speed_mode="fast")
-    with pytest.raises(ValueError, match="clearance_cap_m"):
-        SpeedPlanConfig(clearance_cap_m=0.5)
 
 
 def test_a_short_stop_is_held_in_the_reference():
@@ -261,11 +219,11 @@ def test_a_short_stop_is_held_in_the_reference():
     assert (v_k[waiting] < 0.05).all()
 
 
-def test_a_tracker_that_rolls_past_a_stop_point_still_waits():
+def test_a_tracker_that_rolls_past_a_stop_point_rides_on():
     """A vehicle that overshoots a wait's stop point (braking lags the plan) is, by its position,
-    past the wait: the reference's time stamp there is the wait's end. Its horizon must still hold
-    at the stop until the plan's clock has waited there, not ride on as if the wait were over."""
-    from ecas_mj.control.progress import horizon, horizon_arc_lengths
+    past the wait: the reference's time stamp there is the wait's end, and its horizon rides on from
+    where the vehicle is."""
+    from ecas_mj.control.progress import horizon
     from ecas_mj.planning.speed import WAIT_STEP_M
 
     xy, s = straight()
@@ -276,14 +234,6 @@ def test_a_tracker_that_rolls_past_a_stop_point_still_waits():
     rest = int(np.argmax(ref.speed == 0.0))
     tau = np.full(20, 0.1)
     past = ref.s[rest] + 0.3  # 30 cm past the stop point, 0.5 s into the plan (the wait lasts > 2 s)
-    s_k, v_k = horizon(ref, past, tau, t_now=10.5, hold_waits=True)
-    assert s_k[:10] == pytest.approx(np.full(10, past))  # held where it is (the window never runs backwards)
-    assert (v_k[:10] < 0.05).all()  # and asked for no speed while the plan waits
-    # once the plan's clock is past the wait, the window rides on from where the vehicle is
-    late = float(ref.t[rest + 1]) + 10.0 + 0.1
-    s_late = horizon_arc_lengths(ref, past, tau, t_now=late, hold_waits=True)
-    assert s_late[-1] > past + 0.1
-    # without hold_waits (the default) the window rides on from where the vehicle is at once
     s_on, v_on = horizon(ref, past, tau, t_now=10.5)
     assert s_on[-1] > past + 0.1 and v_on[-1] > 0.1
     assert ref.s[rest + 1] - ref.s[rest] == pytest.approx(WAIT_STEP_M)

@@ -14,7 +14,7 @@ e_lat / e_lon are the lateral / longitudinal offsets of the stage's position fro
 point the vehicle should have reached at that stage riding the reference speed profile from where
 it is now (a contouring-style error: e_lat is the cross-track error, e_lon a weak pull along the
 path). s_k = (v_ref,k^2 / L)^2 turns the steering terms into the lateral acceleration and jerk of
-the demand (the same weight rides alike at 3 and 5 m/s; ``lateral_smoothness``).
+the demand (the same weight rides alike at 3 and 5 m/s).
 c_k = (length of stage k) / dt, the terminal stage weighted by ``terminal_factor``. The first
 stage lasts one control period (the command is re-planned then), the others ``dt``.
 
@@ -25,16 +25,18 @@ so one formulation serves fatrop, IPOPT and the SQP methods alike.
 
 from __future__ import annotations
 
+import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
 from ecas_mj.control.progress import horizon, project, sample
-from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IXI, IY, IYAW, NU, NX, VehicleParams,
+from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IY, IYAW, NU, NX, VehicleParams,
                                            NTHETA, OperatingSchedule, discrete_model, settled_filters, stable_substeps, steer_output,
                                            steer_theta)
 from ecas_mj.types import Command, EgoState
@@ -57,9 +59,9 @@ class MPCConfig:
     max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
     tol: float = 1e-4  # optimiser tolerance
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
-    timeout_clock: str = "wall"  # what the timeout measures: "wall" time, the solving thread's "cpu" time
-    # (a core of its own), or "none" (no deadline: max_iter alone bounds a solve; the simulation waits,
-    # and its decisions do not depend on how loaded the machine is)
+    timeout_clock: str = "none"  # what the timeout measures: "none" (no deadline: max_iter alone bounds a
+    # solve; the simulation waits, and its decisions do not depend on how loaded the machine is), "wall"
+    # time, or the solving thread's "cpu" time (a core of its own): on a vehicle, a real-time deadline
     limits: ActuationLimits = field(default_factory=ActuationLimits)  # hard limits on the demands
     # the weights below are the best of `python scripts/tune_mpc.py --controller mpc --suite medium --trials 60
     # --minutes 20` on the MuJoCo scooter (rounded; the full record is ecas_mj/control/mpc_tuned.json)
@@ -68,36 +70,21 @@ class MPCConfig:
     w_longitudinal: float = 0.137  # 1/m^2, along-track lag behind the reference point
     w_heading: float = 1.15  # 1/rad^2 (of 2(1-cos), ~ heading error^2 for small errors)
     w_speed: float = 4.8  # s^2/m^2, speed error
-    w_steer: float = 4.6e-05  # steering demand (keeps the plan from needless lean): s^4/m^2 of lateral accel (1/rad^2 if not lateral_smoothness)
+    w_steer: float = 4.6e-05  # steering demand (keeps the plan from needless lean): s^4/m^2 of lateral accel
     w_accel: float = 0.05  # s^4/m^2, acceleration demand
-    w_steer_rate: float = 0.063  # steering-demand rate: s^6/m^2 of lateral jerk (s^2/rad^2 if not lateral_smoothness)
+    w_steer_rate: float = 0.063  # steering-demand rate: s^6/m^2 of lateral jerk
     w_jerk: float = 1.66  # s^6/m^2, acceleration-demand rate
     w_underspeed: float = 300.0  # s^2/m^2, extra weight of riding slower than the reference (one-sided): the
     # speed plan owns the decision to slow down. Without it, a scooter leaning into one turn when a new plan
     # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
     # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
-    hold_waits: bool = False  # a timed reference's waits hold the horizon even where the vehicle has rolled
-    # past the stop point (progress.horizon); off: the window rides on from where the vehicle is, the wait's
-    # end by its position. With these weights the MPC brakes 0.35-0.5 s behind a plan's stop and, held,
-    # comes to rest 1.1-1.7 m past it (benchmarks/braking.py; not held, it rides through); held there, the true-future closed loop succeeded in 177
-    # of 200 rides against 183 (SR-LSTM 174 either way), and with the speed weights that stop within 0.4 m
-    # (w_speed 15, w_jerk 0.5) in 183 / 169, the paper's 4.5 m/s scenarios falling (BENCHMARKS.md)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
-    lateral_smoothness: bool = True  # weigh the steering terms by (v_ref^2 / L)^2: lateral acceleration and jerk
-    smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in that weighting
-    steer_observer_gain: float = 0.0  # -, share of the measured-minus-predicted steering (from the yaw rate) fed back into the filter state
+    smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in the steering terms' (v_ref^2 / L)^2 weighting
     bias_rate: float = 0.088  # 1/s, how fast the steering-bias estimate follows the measured-minus-predicted steering (0: no bias estimate)
     max_bias: float = 0.03  # rad, bound of the steering-bias estimate
     max_shift_time: float = 1.0  # s, how long the previous plan may be replayed before a controlled stop
     stop_decel: float = 2.0  # m/s^2, deceleration of the controlled stop (<= limits.max_decel)
-    # keeping clear of pedestrians at the control rate (``set_pedestrians``): a stage whose footprint
-    # point comes closer than the clearance to where a pedestrian is predicted then costs
-    # w_pedestrian (clearance - d)^2 per point and pedestrian; 0: off (the problem has no such terms)
-    w_pedestrian: float = 0.0  # 1/m^2
-    pedestrian_slots: int = 6  # the pedestrians nearest the reference over the horizon that count
-    pedestrian_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian (the speed plan's hard one)
-    pedestrian_points_m: tuple[float, ...] = (0.2, 0.67)  # m ahead of the rear axle (the speed plan's footprint)
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -110,11 +97,7 @@ class MPCConfig:
             raise ValueError(f"MPCConfig.dt must be > 0 s, got {self.dt}")
         if not 0 < self.stop_decel <= self.limits.max_decel:
             raise ValueError(f"MPCConfig.stop_decel must be in (0, {self.limits.max_decel}] m/s^2, got {self.stop_decel}")
-        if self.pedestrian_slots < 1 or not self.pedestrian_clearance_m > 0 or not self.pedestrian_points_m:
-            raise ValueError("MPCConfig: pedestrian_slots must be >= 1, pedestrian_clearance_m > 0 and "
-                             f"pedestrian_points_m non-empty, got {self.pedestrian_slots}, "
-                             f"{self.pedestrian_clearance_m}, {self.pedestrian_points_m}")
-        for name in _WEIGHTS + ("terminal_factor", "w_pedestrian"):
+        for name in _WEIGHTS + ("terminal_factor",):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"MPCConfig.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -197,9 +180,6 @@ class MPCController:
         w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_under, w_term = ca.vertsplit(wts)
         X = [w[self._xi[k]] for k in range(n + 1)]
         U = [w[self._ui[k]] for k in range(n)]
-        keep_clear = cfg.w_pedestrian > 0
-        slots = cfg.pedestrian_slots
-        peds = ca.SX.sym("pedestrians", 2 * slots, n + 1) if keep_clear else None  # x, y of each slot per stage
 
         cost = 0
         g, g_lo, g_hi = [], [], []
@@ -213,8 +193,6 @@ class MPCController:
         def lat_scale(k):
             # steering terms as lateral acceleration (jerk) of the demand: (v^2 / L)^2 at the
             # reference speed, so one weight means the same ride at every speed
-            if not cfg.lateral_smoothness:
-                return 1.0
             v2 = ca.fmax(ref[3, k], cfg.smoothness_min_speed) ** 2
             return (v2 / p.wheelbase) ** 2
 
@@ -226,12 +204,6 @@ class MPCController:
             e_lon = ca.cos(th) * dx + ca.sin(th) * dy
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
                      + w_speed * (X[k][IV] - vr) ** 2 + w_under * _below(X[k][IV], vr) ** 2)
-            if k > 0 and keep_clear:
-                for a in cfg.pedestrian_points_m:
-                    px, py = X[k][IX] + a * ca.cos(X[k][IYAW]), X[k][IY] + a * ca.sin(X[k][IYAW])
-                    for j in range(slots):
-                        d = ca.sqrt((px - peds[2 * j, k]) ** 2 + (py - peds[2 * j + 1, k]) ** 2 + 1e-6)
-                        track += cfg.w_pedestrian * _below(d, cfg.pedestrian_clearance_m) ** 2
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
@@ -245,7 +217,7 @@ class MPCController:
                 # lateral acceleration of the demand held over interval k at the speed it starts with
                 held = X[k][IDCMD] + self.stage_dt[k] * U[k][0]
                 add(X[k][IV] ** 2 * ca.tan(held) / lim.wheelbase, -lim.max_lateral_accel, lim.max_lateral_accel)
-        params = ca.vertcat(z0, ca.vec(ref), wts, theta, *([ca.vec(peds)] if keep_clear else []))
+        params = ca.vertcat(z0, ca.vec(ref), wts, theta)
         nlp = {"x": w, "p": params, "f": cost, "g": ca.vertcat(*g)}
         self._nlp = nlp  # kept to build other solvers of the same problem (benchmarks)
         self._nw, self._ng = w.shape[0], nlp["g"].shape[0]
@@ -316,43 +288,12 @@ class MPCController:
         self._solve_cpu_ms = float("nan")
         self._cpu_ms = 0.0
         self._theta = steer_theta(self.params)
-        self._pedestrians: tuple | None = None  # (finite tracks (P, J, 2) m, time of step 0 s, step s)
-
-    def set_pedestrians(self, present: np.ndarray, prediction: np.ndarray, t: float, dt: float) -> None:
-        """The pedestrians to keep clear of (``w_pedestrian`` > 0): where they are at run time ``t`` s,
-        (P, 2) m, and their prediction (P, T, 2) m, step j at t + (j + 1) dt; between steps linear,
-        past the last held. Replaces the previous set; no effect with ``w_pedestrian`` = 0."""
-        present = np.asarray(present, dtype=float).reshape(-1, 2)
-        prediction = np.asarray(prediction, dtype=float)
-        if prediction.ndim != 3 or prediction.shape[0] != present.shape[0] or prediction.shape[2] != 2:
-            raise ValueError(f"set_pedestrians: prediction must be ({present.shape[0]}, T, 2) beside present "
-                             f"({present.shape[0]}, 2), got {prediction.shape}")
-        tracks = np.concatenate([present[:, None, :], prediction], axis=1)
-        self._pedestrians = (tracks[np.isfinite(tracks).all(axis=(1, 2))], float(t), float(dt))
-
-    def _pedestrian_window(self, t: float, window: np.ndarray) -> np.ndarray:
-        """(2 slots, N+1): the slots' pedestrians at the stage times, the nearest to the reference first;
-        unused slots far away."""
-        cfg, n = self.config, self.config.horizon
-        out = np.full((2 * cfg.pedestrian_slots, n + 1), 1e4)
-        if self._pedestrians is None or self._pedestrians[0].shape[0] == 0:
-            return out
-        tracks, t0, dt = self._pedestrians
-        last = tracks.shape[1] - 1
-        u = np.clip((t + self.stage_times - t0) / dt, 0.0, last)  # fractional step at each stage, held at the ends
-        j0 = np.minimum(np.floor(u).astype(int), max(last - 1, 0))
-        f = (u - j0)[None, :, None]
-        at = tracks[:, j0] * (1.0 - f) + tracks[:, np.minimum(j0 + 1, last)] * f  # (P, N+1, 2)
-        near = np.hypot(at[..., 0] - window[0], at[..., 1] - window[1]).min(axis=1)
-        for slot, i in enumerate(np.argsort(near)[: cfg.pedestrian_slots]):
-            out[2 * slot], out[2 * slot + 1] = at[i, :, 0], at[i, :, 1]
-        return out
 
     def _filter_state(self, ego: EgoState) -> np.ndarray:
         """The steering and acceleration filter states now, from the commands actually sent.
 
         The filters are driven by the demands only, so running the model on the sent commands
-        tracks them exactly up to model error; ``steer_observer_gain`` blends in the measurement.
+        tracks them exactly up to model error; the measured steering (from the yaw rate) feeds the bias estimate.
         """
         p, z = self.params, self._filt
         if z is None or abs(ego.t - self._filt_t - self.control_dt) > 1e-6:
@@ -363,10 +304,9 @@ class MPCController:
             z = np.asarray(self._F_control(z, u, self._theta)).ravel()
         z[IDCMD], z[IACMD] = self._last.steer, self._last.accel
         cfg = self.config
-        if ego.speed > 1.5 and (cfg.steer_observer_gain > 0 or cfg.bias_rate > 0):
+        if ego.speed > 1.5 and cfg.bias_rate > 0:
             measured = math.atan(ego.yaw_rate * p.wheelbase / ego.speed)
             innovation = measured - float(steer_output(z, z[IDCMD], p, self._theta))
-            z[IXI] += cfg.steer_observer_gain * innovation
             # offset-free tracking: integrate what the model keeps getting wrong into the bias
             self._bias = float(np.clip(self._bias + cfg.bias_rate * self.control_dt * innovation, -cfg.max_bias, cfg.max_bias))
             self._theta[NTHETA - 1] = self._bias  # the bias is the last coefficient
@@ -393,7 +333,7 @@ class MPCController:
         else:
             proj = project(reference, ego.position(), s_hint=self._s)
         self._s = proj.s
-        s_k, v = horizon(reference, proj.s, self.stage_dt, t_now=ego.t, hold_waits=self.config.hold_waits)
+        s_k, v = horizon(reference, proj.s, self.stage_dt, t_now=ego.t)
         x, y, th, _ = sample(reference, s_k)
         th = th + 2 * math.pi * round((yaw0 - th[0]) / (2 * math.pi))
         curvature = np.interp(s_k, reference.s, reference.curvature)  # 0 past the ends' straight continuation
@@ -442,8 +382,7 @@ class MPCController:
             return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
         window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta]
-                           + ([self._pedestrian_window(ego.t, window).T.ravel()] if cfg.w_pedestrian > 0 else []))
+        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
         sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
         solver_status = str(stats.get("return_status", ""))
@@ -574,8 +513,6 @@ def mpc_config_to_dict(config: MPCConfig) -> dict:
 
 def mpc_config_from_dict(values: dict, where: str = "MPC config") -> MPCConfig:
     """An MPCConfig from ``values`` (unknown keys are an error naming ``where``)."""
-    from dataclasses import fields
-
     names = {f.name for f in fields(MPCConfig)}
     unknown = set(values) - names
     if unknown:
@@ -592,9 +529,6 @@ def mpc_config_from_dict(values: dict, where: str = "MPC config") -> MPCConfig:
 
 def load_mpc_config(path) -> MPCConfig:
     """Read an MPC config file: JSON ``{"control": {"mpc": {...}}}`` (the run config's nesting) or the bare object."""
-    import json
-    from pathlib import Path
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such MPC config file")

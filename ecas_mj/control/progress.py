@@ -134,15 +134,15 @@ def sample(ref, s_query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return x, y, th, v
 
 
-def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: float | None = None,
-                        hold_waits: bool = False) -> np.ndarray:
+def horizon_arc_lengths(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0,
+                        t_now: float | None = None) -> np.ndarray:
     """Arc lengths (K+1,) [m] of the reference at the stage boundaries of steps ``dts`` (K,) [s]
     (the first half of :func:`horizon`)."""
-    return horizon(ref, s0, dts, min_speed, t_now, hold_waits)[0]
+    return horizon(ref, s0, dts, min_speed, t_now)[0]
 
 
-def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: float | None = None,
-            hold_waits: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0,
+            t_now: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Arc lengths (K+1,) [m] of the reference at the stage boundaries of steps ``dts`` (K,) [s],
     and the speeds (K+1,) [m/s] the reference asks for there.
 
@@ -153,12 +153,9 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: floa
     speed (held, if that is 0). A reference with a finite ``start_time`` is a timed plan: given the
     run time ``t_now`` [s], the window starts where the plan is at ``t_now - start_time`` if that is
     ahead of where the vehicle is (a vehicle that lags catches up; one that arrives early at a
-    wait waits), else from where the vehicle is. With ``hold_waits`` never past a wait the clock
-    has not reached: a vehicle that rolls past a stop point (its braking lags the plan) is held
-    there, asked for the wait's speed (0), until the plan's clock has waited; without, its
-    position's time stamp is the wait's end and the window rides on. The speeds are the
-    reference's at those arc lengths, except where a held window lies behind the vehicle: there the
-    plan's speed at that time.
+    wait waits), else from where the vehicle is: a vehicle that rolls past a stop point (its braking
+    lags the plan) has its position's time stamp as the wait's end, and the window rides on. The
+    speeds are the reference's at those arc lengths.
     """
     dts = np.asarray(dts, dtype=float)
     tau = np.concatenate([[0.0], np.cumsum(dts)])
@@ -169,13 +166,7 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: floa
         t0 = float(np.interp(s0, s, t_ref))
         start_time = float(getattr(ref, "start_time", math.nan))
         if t_now is not None and math.isfinite(start_time):
-            clock = t_now - start_time
-            if hold_waits:  # (a wait: a point at speed 0, lasting until the next point's time stamp)
-                ends = np.append(t_ref[1:], math.inf)
-                waiting = np.nonzero((speed <= 1e-6) & (ends > clock))[0]
-                if waiting.size:
-                    t0 = min(t0, max(float(t_ref[waiting[0]]), clock))
-            t0 = max(t0, clock)
+            t0 = max(t0, t_now - start_time)
         tk = t0 + tau
         out = np.interp(tk, t_ref, s)
         past = tk > t_ref[-1]
@@ -183,10 +174,7 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: floa
         if s0 < s[0]:
             out += s0 - s[0]  # before the start: ride the start's timing from where we are
         s_k = np.maximum(out, s0)
-        v = np.interp(s_k, s, speed)
-        if hold_waits:  # held behind the vehicle: the plan's speed at that time (0 in the wait)
-            v = np.where(out < s0 - 1e-9, np.interp(tk, t_ref, speed), v)
-        return s_k, v
+        return s_k, np.interp(s_k, s, speed)
     out = np.empty(len(dts) + 1)
     out[0] = s0
     for k, dt in enumerate(dts):
@@ -200,8 +188,3 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0, t_now: floa
 def reference_speed_ahead(ref, s0: float, preview: float) -> float:
     """The reference speed [m/s] where the reference's timing puts the vehicle ``preview`` s after s0 [m]."""
     return float(horizon(ref, s0, np.array([preview]))[1][-1])
-
-
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi

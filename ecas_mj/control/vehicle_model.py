@@ -45,7 +45,6 @@ import numpy as np
 
 NX = 10  # state size
 NU = 2  # input size
-STATE_NAMES = ("x", "y", "yaw", "v", "xi", "xid", "eta", "a", "dcmd", "acmd")
 IX, IY, IYAW, IV, IXI, IXID, IETA, IA, IDCMD, IACMD = range(NX)
 NC = 8  # the continuous states x .. a (the demands are held, not integrated)
 

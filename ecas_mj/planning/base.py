@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ecas_mj import geometry
+from ecas_mj.data import DT
 
 SPEED_LIMIT = 20.0 / 3.6  # m/s, 20 km/h: the e-scooter's legal top speed, a cap on every reference
 
@@ -182,7 +183,7 @@ class StraightConfig:
     """The straight baseline: the segment start -> goal, no avoidance."""
 
     step_m: float = 0.25  # m, spacing of the sampled segment
-    prediction_dt_s: float = 0.4  # s, accepted for interface parity (unused)
+    prediction_dt_s: float = DT  # s, accepted for interface parity (unused)
 
 
 def plan_straight(start, goal, prediction, bounds, static_obstacles=None, config: StraightConfig | None = None,

@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from ecas_mj import geometry
+from ecas_mj.data import DT
 from ecas_mj.planning import potential
 from ecas_mj.planning.base import PlanInputs, PlanResult, check_inputs, densify
 
@@ -71,7 +72,7 @@ class APFConfig:
     escape_growth: float = 1.5  # each new escape near the last indirect point scales the lengths by this
     escape_limit_m: float = 10.0  # m, the longest a grown perturbation gets
     # --- predictions
-    prediction_dt_s: float = 0.4  # s between predicted steps (the predictor's output rate)
+    prediction_dt_s: float = DT  # s between predicted steps (the predictor's output rate, the data step)
 
     def __post_init__(self) -> None:
         positive = ("resolution_m", "attractive_gain", "boundary_alpha_m", "boundary_influence_m",

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.data import DT
 from ecas_mj.planning.base import SPEED_LIMIT, check_prediction, predicted_positions, resample
 from ecas_mj.planning.speed import (SpeedPlan, SpeedPlanConfig, plan_speed, profile_on_path, speed_profile, time_stamps,
                                     wait_points)
@@ -29,7 +30,7 @@ class ReferenceConfig:
     stop_distance_m: float = 0.8  # m, at or below this distance the speed is min_speed_mps
     min_speed_mps: float = 0.8  # m/s, the slowest the profile goes between its ends
     stop_at_goal: bool = True  # end at rest on the last point
-    prediction_dt_s: float = 0.4  # s between predicted steps, step k at (k + 1) dt
+    prediction_dt_s: float = DT  # s between predicted steps, step k at (k + 1) dt (the data step)
     # how pedestrians set the speed: "proximity" slows where the path passes near where they are
     # predicted (slow/stop distances above, never below min_speed_mps), "timed" plans the speed over
     # time among them (``ecas_mj.planning.speed``: yield, wait or go first), "constant" ignores them

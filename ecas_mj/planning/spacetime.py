@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from ecas_mj import geometry
+from ecas_mj.data import DT
 from ecas_mj.planning.base import SPEED_LIMIT, predicted_positions
 from ecas_mj.planning.speed import SpeedPlanConfig
 
@@ -42,7 +43,7 @@ from ecas_mj.planning.speed import SpeedPlanConfig
 class SpaceTimeConfig:
     """The lattice and what the speed plan's weights do not cover (SI units, angles in degrees)."""
 
-    dt_s: float = 0.4  # s, a stage (the prediction's step: pedestrians on their predicted points)
+    dt_s: float = DT  # s, a stage (the prediction's step: pedestrians on their predicted points)
     horizon_s: float = 6.0  # s
     ds_m: float = 0.4  # m, along the axis
     dl_m: float = 0.4  # m, across it

@@ -16,22 +16,20 @@ The cost of a trajectory is the sum over its stages k = 0..K of::
              + w_accel a_k^2                                          comfort
              + w_clear max(0, d_soft - d(s_k, t_k))^2                keep clear
              + w_crawl [0 < v_k < crawl_speed] ]                      ride or stop, do not creep
-        + C(t_k) D(d, d_hard + foot_clearance) I(v_k)  if d(s_k, t_k) < d_hard(t_k) + foot_clearance
+        + C(t_k) D(d, d_hard + foot_clearance)  if d(s_k, t_k) < d_hard(t_k) + foot_clearance
                                                     and v_k < foot_speed   (a foot down)
-        + C(t_k) D(d, d_hard) I(v_k)  if d(s_k, t_k) < d_hard(t_k)    (a forbidden state)
+        + C(t_k) D(d, d_hard)  if d(s_k, t_k) < d_hard(t_k)    (a forbidden state)
         + collision_cost   if v_k > v_cap(s_k)                        (too fast: curve, end, limit)
-        + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard + t_r v_k]   (the kerbs)
+        + dt w_edge max(0, e_soft - e(s_k))^2 + collision_cost [e(s_k) < e_hard]   (the kerbs)
 
 with d(s, t) the smallest centre distance between the scooter's footprint points (the path points
 ``footprint_m`` ahead of the rear axle at s) and any pedestrian where the prediction puts them at t
-(linear between predicted steps, constant velocity past the last), d_hard(t) = min(hard_clearance_m +
-clearance_growth_mps t, clearance_cap_m) (the prediction is less certain further ahead), and v_cap the caller's
+(linear between predicted steps, constant velocity past the last), d_hard(t) = hard_clearance_m +
+clearance_growth_mps t (the prediction is less certain further ahead), and v_cap the caller's
 speed cap along the path (the reference speed, the lateral-acceleration limit in curves, a stop),
 C(t) = collision_cost exp(-t / forbidden_decay_s) (a conflict soon is worse than one far ahead,
 which the prediction is less sure of and a later re-plan can still avoid), D(d, h) = 1 + w_depth
-(1 - d / h) how deep inside (``forbidden_depth_weight``; 1 with it 0), I(v) = 1 + w_impact v how
-fast it is ridden into (``forbidden_speed_weight``; 1 with it 0), t_r = ``edge_reaction_s``,
-and e(s) the distance
+(1 - d / h) how deep inside (``forbidden_depth_weight``; 1 with it 0), and e(s) the distance
 from the wheels (``edge_points_m``) to the drivable area's edges, a property of the path alone: a
 candidate path that runs the scooter into a kerb costs for it, whatever the speed. The value
 function on the grid,
@@ -53,6 +51,7 @@ import numpy as np
 from numba import njit
 
 from ecas_mj import geometry
+from ecas_mj.data import DT
 from ecas_mj.planning.base import SPEED_LIMIT, predicted_positions
 
 
@@ -70,8 +69,6 @@ class SpeedPlanConfig:
     # from rest, 0.5 m/s after 1 s, then about 0.9 m/s^2)
     hard_clearance_m: float = 0.95  # m, centre distance footprint point - pedestrian that is forbidden
     clearance_growth_mps: float = 0.05  # m/s, the forbidden distance grows by this per second ahead ...
-    clearance_cap_m: float = math.inf  # m ... up to this (inf: no cap; the prediction's error grows about 0.3 m/s
-    # at its 90th percentile, benchmarks/prediction_horizon.py)
     soft_clearance_m: float = 1.8  # m, below this centre distance the clearance term costs
     footprint_m: tuple[float, ...] = (0.2, 0.67)  # m, points along the path ahead of the rear axle: with
     # hard_clearance_m round each, they cover the scooter from 0.6 m behind the rear axle to 0.5 m
@@ -92,29 +89,19 @@ class SpeedPlanConfig:
     forbidden_depth_weight: float = 3.0  # a forbidden stage costs (1 + this x (d_hard - d) / d_hard) times
     # C(t): where no plan keeps clear, the one that keeps further off wins (0: how deep does not count;
     # 197 closed-loop rides: 0 -> 3 took SR-LSTM 173 -> 173, oracle 170 -> 174 successes, falls 20/19 -> 20/14)
-    forbidden_speed_weight: float = 0.0  # per m/s: a forbidden stage costs (1 + this x v) times more at speed v
-    # (where no plan keeps clear, ride into the conflict slowly or stand: the time spent inside is shorter
-    # at speed, which without this favours riding through a pedestrian fast). Measured on 200 tuning rides
-    # (SR-LSTM 174 successes at 0): 1 -> 172, 3 -> 171 (more contacts while standing, more falls)
     standing_is_safe: bool = False  # at rest the pedestrians' clearance does not forbid (nor cost): they do
     # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
     # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
     # into the least bad conflict. With those pedestrians (and 0.7 m, no foot margin, stops held): no contact
     # in 154 rides (4 rides in 200 on the tuning set), 5-10% of them out of time in dense flows (BENCHMARKS.md,
     # Closed loop, "late night")
-    walkers_step_aside_below_mps: float = 0.0  # > 0, with standing_is_safe: up to this speed only the pedestrians
-    # predicted to stand (slower than 0.3 m/s at that stage) bind the clearance; walking ones step round a
-    # crawling scooter as they do round one at rest (RunConfig.yielding). Against the frozen scooter in a flow:
-    # 0.75 (w_crawl 0.5) on 20 dense windows took 15 -> 16 successes, no time limits, but 4 contacts where none
-    prediction_dt_s: float = 0.4  # s between predicted steps, step j at (j + 1) dt
+    prediction_dt_s: float = DT  # s between predicted steps, step j at (j + 1) dt (the data step)
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle
     edge_hard_m: float = 0.6  # m, closer than this to an edge is forbidden (a foot put down, the tracking error:
     # at 0.45 / 0.9 m the closed loop touched a kerb in 4% of the rides, two of them ending in a fall)
     edge_soft_m: float = 1.2  # m, closer than this costs w_edge per m^2 per s
     w_edge: float = 20.0
-    edge_reaction_s: float = 0.0  # s: the forbidden distance to an edge grows by this times the speed (the
-    # braking lag: a scooter riding at a kerb needs room to stop in, one riding along it does not)
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "horizon_s", "ds_m", "dv_mps", "prediction_dt_s"):
@@ -124,17 +111,12 @@ class SpeedPlanConfig:
         for a in self.accelerations_mps2:
             if abs(a / unit - round(a / unit)) > 1e-9:
                 raise ValueError(f"SpeedPlanConfig: acceleration {a} m/s^2 is not a multiple of dv/dt = {unit} m/s^2")
-        if not self.forbidden_speed_weight >= 0:
-            raise ValueError(f"SpeedPlanConfig.forbidden_speed_weight must be >= 0, got {self.forbidden_speed_weight}")
         if not (0 <= self.hard_clearance_m < self.soft_clearance_m):
             raise ValueError("SpeedPlanConfig: 0 <= hard_clearance_m < soft_clearance_m required")
-        if not self.clearance_cap_m >= self.hard_clearance_m:
-            raise ValueError(f"SpeedPlanConfig.clearance_cap_m must be >= hard_clearance_m = {self.hard_clearance_m} m, "
-                             f"got {self.clearance_cap_m}")
 
     def forbidden_distance(self, times: np.ndarray) -> np.ndarray:
-        """m, d_hard(t) at ``times`` s ahead: hard_clearance_m + clearance_growth_mps t, at most clearance_cap_m."""
-        return np.minimum(self.hard_clearance_m + self.clearance_growth_mps * times, self.clearance_cap_m)
+        """m, d_hard(t) at ``times`` s ahead: hard_clearance_m + clearance_growth_mps t."""
+        return self.hard_clearance_m + self.clearance_growth_mps * times
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,20 +146,14 @@ def path_points(xy: np.ndarray, s: np.ndarray, s_query: np.ndarray) -> np.ndarra
     return np.stack([x, y], axis=-1)
 
 
-STANDING_SPEED_MPS = 0.3  # m/s, a predicted pedestrian slower than this at a stage stands there
-
 
 def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np.ndarray,
-                    prediction: np.ndarray, cfg: SpeedPlanConfig, standing_only: bool = False) -> np.ndarray:
-    """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)
-    (``standing_only``: counting each pedestrian only at the stages they are predicted to stand)."""
+                    prediction: np.ndarray, cfg: SpeedPlanConfig) -> np.ndarray:
+    """(K+1, S) m: d(s, t), the closest centre distance footprint - pedestrian at each grid (t, s)."""
     if prediction.shape[0] == 0:
         return np.full((times.size, grid_s.size), np.inf)
     foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
     peds = predicted_positions(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
-    if standing_only and times.size > 1:  # a walking pedestrian counts nowhere at the stages they walk
-        speed = np.hypot(*np.gradient(peds, times, axis=1).transpose(2, 0, 1))  # (N, K+1) m/s
-        peds = np.where((speed > STANDING_SPEED_MPS)[..., None], 1e6, peds)
     # only pedestrians that come within the soft clearance of the path's reach matter
     lo, hi = foot.min(axis=0) - cfg.soft_clearance_m, foot.max(axis=0) + cfg.soft_clearance_m
     near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
@@ -260,9 +236,8 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
     remaining = np.maximum(length - grid_s, 0.0)  # (S,)
     edge = edge_clearance(xy, s, grid_s, bounds, cfg, edge_until_s)  # (S,)
-    edge_limit = cfg.edge_hard_m + cfg.edge_reaction_s * grid_v  # (V,) m
     edge_cost = (dt * cfg.w_edge * np.maximum(cfg.edge_soft_m - edge, 0.0) ** 2)[:, None] \
-        + cfg.collision_cost * (edge[:, None] < edge_limit[None, :])  # (S, V)
+        + cfg.collision_cost * (edge < cfg.edge_hard_m)[:, None]  # (S, 1)
 
     # the stage cost's parts that do not change with the stage: progress, kerbs, crawling, speed caps
     crawl = dt * cfg.w_crawl * ((grid_v > 1e-9) & (grid_v < cfg.crawl_speed_mps - 1e-9))
@@ -271,7 +246,6 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     foot_down = grid_v[None, :] < cfg.foot_speed_mps  # (1, V)
 
     forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
-    impact = 1.0 + cfg.forbidden_speed_weight * grid_v  # (V,): a conflict ridden into is worse than one stood in
 
     # the stage costs of every (k, s, v), without the input's (K+1, S, V)
     dh = d_hard[:, None]
@@ -283,16 +257,11 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
         # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
         foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
             * foot_down[None]
-        return (dt * cfg.w_clear * short ** 2)[:, :, None], forbid[:, None, None] * (inside[:, :, None] + foot) * impact[None, None, :]
+        return (dt * cfg.w_clear * short ** 2)[:, :, None], forbid[:, None, None] * (inside[:, :, None] + foot)
 
-    crawl_v = cfg.walkers_step_aside_below_mps if cfg.standing_is_safe else 0.0
-    if cfg.standing_is_safe:  # the clearance binds only the moving nodes (and at a crawl, standing pedestrians)
+    if cfg.standing_is_safe:  # the clearance binds only the moving nodes
         moving = grid_v > 1e-9
         terms = sum(clearance_cost(clear)) * moving[None, None, :]
-        if crawl_v > 0:
-            clear_standing = clearance_table(xy, s, grid_s, times, prediction, cfg, standing_only=True)
-            slow = moving & (grid_v <= crawl_v + 1e-9)
-            terms = np.where(slow[None, None, :], sum(clearance_cost(clear_standing)), terms)
         stage = static_cost[None] + terms
     else:
         soft, hard = clearance_cost(clear)
@@ -311,11 +280,9 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
     d_roll = clear[np.arange(at.size), at]
     e_roll = edge[at]
     too_fast = vs_arr > np.interp(ss_arr, grid_s, v_cap) + cfg.dv_mps
-    if cfg.standing_is_safe:  # at rest nobody binds; at a crawl, the pedestrians who stand
+    if cfg.standing_is_safe:  # at rest nobody binds
         d_roll = np.where(vs_arr <= 1e-9, np.inf, d_roll)
-        if crawl_v > 0:
-            d_roll = np.where((vs_arr > 1e-9) & (vs_arr <= crawl_v + 1e-9), clear_standing[np.arange(at.size), at], d_roll)
-    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m + cfg.edge_reaction_s * vs_arr) or np.any(too_fast))
+    forbidden = bool(np.any(d_roll < d_hard) or np.any(e_roll < cfg.edge_hard_m) or np.any(too_fast))
     total = float(_interp2(value[0], 0.0, float(v0) / cfg.dv_mps))
     return SpeedPlan(t=ts, s=ss_arr, v=vs_arr, a=a_arr,
                      min_clearance_m=float(d_roll.min()) if np.isfinite(d_roll).any() else math.inf,

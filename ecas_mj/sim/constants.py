@@ -44,7 +44,5 @@ FOOT_RADIUS = 0.04  # m
 RIDER_HINGE_HEIGHT = 0.16  # m, rider frame origin (deck top) above the ground, upright
 
 # contact bits (contype/conaffinity): who touches whom
-BIT_GROUND = 1  # floor and kerbs
-BIT_SCOOTER = 2
-BIT_RIDER = 4
+BIT_GROUND = 1  # floor and kerbs (the scooter and rider geoms carry their own bits in scooter.xml)
 BIT_PEDESTRIAN = 8

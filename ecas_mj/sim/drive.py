@@ -10,7 +10,6 @@ the pedestrians: contacts are counted, not prevented.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -176,6 +175,3 @@ def run_drive(cfg: DriveConfig, progress=None) -> DriveResult:
         video=str(Path(cfg.video)) if cfg.video else None,
     )
 
-
-def default_data_dir() -> str | None:
-    return os.environ.get("ECAS_MJ_DATA")
