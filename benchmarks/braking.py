@@ -10,8 +10,7 @@ straight timed reference like the speed plan's, by the clock as in the closed lo
     back to V, ride on 10 m
 
 for (V, D) in {(3, 2), (3, 3), (4.5, 3)} (m/s, m/s^2), for each tracker configuration given
-(default: the MPC as shipped; the MPC holding waits it has rolled past, ``MPCConfig.hold_waits``,
-with the shipped weights and with a lighter acceleration-rate and heavier speed weight; pure
+(default: the MPC as shipped; with a lighter acceleration-rate and heavier speed weight; pure
 pursuit). Per run: the
 braking lag (how much later than the plan the speed passes half of V), the overshoot (how far past
 the stop point it comes to rest; negative: short of it), the distance still rolled when the plan
@@ -39,10 +38,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from ecas_mj.control.base import load_tracker  # noqa: E402
+from ecas_mj.control.registry import load_tracker  # noqa: E402
 from ecas_mj.control.mpc import MPCConfig  # noqa: E402
-from ecas_mj.control.tracking import make_plant  # noqa: E402
-from ecas_mj.planning.reference import Reference, time_stamps  # noqa: E402
+from ecas_mj.testbench.tracking import make_plant  # noqa: E402
+from ecas_mj.planning.speed import time_stamps  # noqa: E402
+from ecas_mj.types import Reference  # noqa: E402
 from ecas_mj.planning.speed import WAIT_STEP_M  # noqa: E402
 
 LEAD_S = 3.0  # s of riding at V before the braking starts
@@ -50,7 +50,7 @@ WAIT_S = 2.0  # s at rest at the stop point
 RESTART_ACCEL = 1.0  # m/s^2, moving off
 RUN_OUT_M = 10.0  # m ridden at V after the restart
 CONTROL_DT = 0.05  # s
-DEFAULT_ROWS = ["hold_waits=true", "hold_waits=true,w_jerk=0.5,w_speed=15", "hold_waits=true,w_jerk=0.2"]
+DEFAULT_ROWS = ["w_jerk=0.5,w_speed=15", "w_jerk=0.2"]
 REST_MPS = 0.1  # m/s, "at rest" (the wheels roll a little while the rider stands on a foot)
 
 

@@ -168,7 +168,7 @@ def _run(args: argparse.Namespace) -> int:
 
 # --- predict ---------------------------------------------------------------------------------------
 def _register_predict(sub) -> None:
-    from ecas_mj.prediction.data import SPLITS
+    from ecas_mj.data import SPLITS
 
     models = ["cv", "cv-avg2", "cv-avg3", "lstm", "sr-lstm"]
     predict = sub.add_parser("predict", help="pedestrian trajectory prediction")
@@ -198,7 +198,7 @@ def _predict_eval(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from ecas_mj.prediction.data import SPLITS
+    from ecas_mj.data import SPLITS
     from ecas_mj.prediction.evaluate import evaluate
 
     if args.json:
@@ -264,7 +264,7 @@ def _plan(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from ecas_mj.config import RunConfig
-    from ecas_mj.planning.base import default_config
+    from ecas_mj.planning.registry import default_config
     from ecas_mj.planning.evaluate import plan_scenario
     from ecas_mj.scenarios import get_scenario, load_scenario_file
 
@@ -340,7 +340,7 @@ def _track(args: argparse.Namespace) -> int:
 
     from ecas_mj.config import ControlConfig, RunConfig
     from ecas_mj.control.mpc import load_mpc_config
-    from ecas_mj.control.tracking import track
+    from ecas_mj.testbench.tracking import track
 
     if not 0 < args.speed <= SPEED_LIMIT + 1e-9:
         raise ValueError(f"--speed must be in (0, {SPEED_LIMIT:.2f}] m/s (20 km/h), got {args.speed}")
@@ -358,7 +358,7 @@ def _track(args: argparse.Namespace) -> int:
     path = args.path or args.path_file
     with console.status(f"tracking {path} with {args.controller} at {args.speed} m/s on the {args.plant} plant ..."):
         if args.video:
-            from ecas_mj.control.video import track_with_video
+            from ecas_mj.testbench.video import track_with_video
 
             result = track_with_video(path, args.controller, args.speed, config, args.video)
         else:

@@ -25,12 +25,12 @@ from typing import Any
 from ecas_mj.control.mpc import MPCConfig
 from ecas_mj.control.pure_pursuit import PurePursuitConfig
 from ecas_mj.control.stanley import StanleyConfig
-from ecas_mj.control.low_level import LowLevelConfig
 from ecas_mj.perception import PerceptionConfig
 from ecas_mj.planning.candidates import PlanningConfig
-from ecas_mj.prediction.data import DT as DATA_DT
-from ecas_mj.replay_scenarios import ScenarioSpec
+from ecas_mj.data import DT
+from ecas_mj.scenarios import ScenarioSpec
 from ecas_mj.sim.render import RenderConfig
+from ecas_mj.sim.rider import LowLevelConfig
 from ecas_mj.sim.world import WorldConfig
 from ecas_mj.sim.yielding import YieldConfig
 
@@ -45,7 +45,7 @@ class RatesConfig:
 
     physics_dt: float = 0.002  # s, MuJoCo's timestep
     control_dt: float = 0.05  # s, the tracker's period (20 Hz)
-    perception_dt: float = DATA_DT  # s, the data's rate: the step of the observed history and of the prediction
+    perception_dt: float = DT  # s, the data's rate: the step of the observed history and of the prediction
     replan_dt: float | None = None  # s, observe + predict + re-plan period; None = perception_dt. Shorter
     # (a divisor of perception_dt): the history is still sampled every perception_dt back from now
     pedestrian_dt: float = 0.01  # s, the mocap pedestrians are re-posed and contacts checked this often

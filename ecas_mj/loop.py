@@ -27,15 +27,15 @@ from pathlib import Path
 import numpy as np
 
 from ecas_mj.config import RunConfig
-from ecas_mj.control.base import load_tracker
+from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.progress import project
 from ecas_mj.metrics import compute_metrics
 from ecas_mj.perception import Observation, Perception
 from ecas_mj.planning.candidates import PlanningStage
-from ecas_mj.prediction.base import load_predictor
-from ecas_mj.prediction.data import OBS_LEN, PRED_LEN
+from ecas_mj.data import OBS_LEN, PRED_LEN
+from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.prediction.oracle import FromHistory, Oracle
-from ecas_mj.replay_scenarios import Setup, build_setup, default_time_limit
+from ecas_mj.scenarios import Setup, build_setup, default_time_limit
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.render import Overlay, SceneRenderer, VideoWriter
 from ecas_mj.sim.sidewalk import SidewalkPlant

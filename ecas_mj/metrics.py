@@ -7,10 +7,9 @@ import math
 import numpy as np
 
 from ecas_mj.config import RunConfig
-from ecas_mj.sim.world import PedestrianConfig
+from ecas_mj.types import PEDESTRIAN_RADIUS
 
 SCOOTER_RADIUS = 0.45  # m, half the scooter's length: the circle the centre-distance check uses
-PEDESTRIAN_RADIUS = PedestrianConfig.radius  # m, the mocap pedestrians' body radius
 
 
 def _stats(values) -> dict:

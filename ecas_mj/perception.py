@@ -29,7 +29,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ecas_mj.prediction.data import OBS_LEN
+from ecas_mj.data import OBS_LEN
 
 
 @dataclass(frozen=True)

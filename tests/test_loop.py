@@ -12,7 +12,10 @@ from ecas_mj.config import RunConfig, from_dict, to_dict, with_overrides
 from ecas_mj.evaluation import run_to_dir
 from ecas_mj.loop import Episode, run
 from ecas_mj.perception import Perception, PerceptionConfig
-from ecas_mj.replay_scenarios import ScenarioSpec, build_setup
+from ecas_mj.data import SceneTracks
+from ecas_mj.scenarios import ScenarioSpec, build_setup
+from ecas_mj.sim.crowd import ReplayCrowd
+from ecas_mj.sim.replay import PedestrianReplay
 from ecas_mj.sim.constants import WHEELBASE
 
 
@@ -190,10 +193,6 @@ def test_a_run_can_be_rerun_from_its_config_json(tmp_path):
 
 
 def test_walk_in_ends_on_the_first_annotation():
-    from ecas_mj.prediction.data import SceneTracks
-    from ecas_mj.sim.crowd import ReplayCrowd
-    from ecas_mj.sim.replay import PedestrianReplay
-
     # pedestrian 7 is there from the start; pedestrian 9 steps into view at step 10 walking +x at 1 m/s
     pos = np.full((30, 2, 2), np.nan)
     pos[:, 0] = np.column_stack([np.full(30, 2.0), np.linspace(0.0, 2.9, 30)])
@@ -219,10 +218,6 @@ def test_walk_in_ends_on_the_first_annotation():
 
 
 def test_a_pedestrian_back_from_a_gap_walks_from_where_they_were_last_seen():
-    from ecas_mj.prediction.data import SceneTracks
-    from ecas_mj.sim.crowd import ReplayCrowd
-    from ecas_mj.sim.replay import PedestrianReplay
-
     pos = np.full((30, 1, 2), np.nan)
     pos[:5, 0] = [0.0, 0.0]  # seen standing at the origin until step 4 (1.6 s) ...
     pos[15:, 0] = np.column_stack([4.0 + 0.4 * np.arange(15), np.zeros(15)])  # ... back at step 15 (6.0 s), 4 m on
@@ -237,10 +232,6 @@ def test_a_pedestrian_back_from_a_gap_walks_from_where_they_were_last_seen():
 def test_a_standing_pedestrian_whose_track_starts_late_was_there_before():
     """A track that starts standing (the annotation began late) stands on its first point from the
     start, instead of appearing out of nothing (beside the scooter, as likely as anywhere)."""
-    from ecas_mj.prediction.data import SceneTracks
-    from ecas_mj.sim.crowd import ReplayCrowd
-    from ecas_mj.sim.replay import PedestrianReplay
-
     pos = np.full((30, 2, 2), np.nan)
     pos[:, 0] = np.column_stack([np.full(30, 2.0), np.linspace(0.0, 2.9, 30)])  # walking all along
     pos[10:, 1] = [8.0, 3.0]  # pedestrian 11 annotated from step 10 (4.0 s), standing

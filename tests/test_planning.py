@@ -14,9 +14,12 @@ from ecas_mj.planning import make_planner
 from ecas_mj.planning.base import check_inputs, plan_straight, timed_clearance
 from ecas_mj.planning.descent import APFConfig, plan_paper
 from ecas_mj.planning.evaluate import plan_scenario
-from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_temporal, predicted_positions,
+from ecas_mj.planning.base import predicted_positions
+from ecas_mj.planning.temporal import (TemporalConfig, TimedPedestrians, plan_temporal,
                                        remove_loops, walk_gradient)
+from ecas_mj import geometry
 from ecas_mj.planning import potential
+from ecas_mj.data import DT, PRED_LEN
 from ecas_mj.scenarios import get_scenario
 
 PLANNERS = {"paper": plan_paper, "temporal": plan_temporal}
@@ -31,8 +34,8 @@ def _check_path(path: np.ndarray, start, goal, bounds, reached: bool, max_step: 
         np.testing.assert_allclose(path[-1], goal, atol=1e-9)
     steps = np.hypot(*np.diff(path, axis=0).T)
     assert steps.max() <= max_step + 1e-9
-    normals, offsets = potential.halfplanes(potential.convex_polygon(bounds))
-    assert potential.inside(path, normals, offsets, -1e-9).all()
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+    assert geometry.inside(path, normals, offsets, -1e-9).all()
 
 
 @pytest.mark.parametrize("scenario", ["parallel", "crossing"])
@@ -134,7 +137,7 @@ def test_a_grid_too_large_for_memory_is_refused_before_allocation():
 @pytest.mark.parametrize("planner", ["paper", "temporal"])
 def test_a_missing_pedestrian_is_ignored_and_the_seed_fixes_the_plan(planner):
     sc = get_scenario("crossing")
-    pred = sc.prediction(0.0)
+    pred = sc.prediction(0.0, PRED_LEN, DT)
     with_gap = np.concatenate([pred[:3], np.full((1, 12, 2), np.nan), pred[3:]])
     plan = PLANNERS[planner]
     a = plan(sc.start, sc.goal, pred, sc.bounds, rng=np.random.default_rng(7), speed=sc.speed)
@@ -169,14 +172,13 @@ def test_predicted_positions_interpolate_and_extrapolate_in_time():
     pred = np.stack([0.4 * np.arange(1, 13), np.zeros(12)], axis=1)[None] * np.array([2.0, 1.0])  # x = 2 t
     t = np.array([0.0, 0.2, 1.0, 4.8, 6.0])
     np.testing.assert_allclose(predicted_positions(pred, t, 0.4)[0, :, 0], 2 * t, atol=1e-12)
-    np.testing.assert_allclose(predicted_positions(pred, t, 0.4, extrapolate=False)[0, :, 0], [0, 0.4, 2, 9.6, 9.6], atol=1e-12)
 
 
 def test_walk_gradient_is_the_gradient_of_the_time_indexed_potential():
     sc = get_scenario("crossing")
     cfg = TemporalConfig()
     static = np.array([[8.0, 6.0], [8.3, 6.2]])
-    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0), sc.bounds, static, cfg.static_obstacle_radius_m)
+    inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0, PRED_LEN, DT), sc.bounds, static, cfg.static_obstacle_radius_m)
     peds = TimedPedestrians(inp.prediction, cfg, 20.0)
     grad = walk_gradient(inp, peds, cfg, sc.speed)
 

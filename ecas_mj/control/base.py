@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from ecas_mj.types import Command, EgoState
+from ecas_mj.types import SPEED_LIMIT, Command, EgoState
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class ControlStatus:
 class Tracker(Protocol):
     """Follows a reference path: ``step(ego, reference) -> Command`` once per control period.
 
-    ``reference`` has the fields of ``ecas_mj.planning.reference.Reference`` (xy, yaw, speed, s,
+    ``reference`` has the fields of ``ecas_mj.types.Reference`` (xy, yaw, speed, s,
     ...); ``status`` describes the last step; ``reset()`` forgets all internal state.
     """
 
@@ -46,7 +46,7 @@ class ActuationLimits:
     max_steer_rate: float = 0.8  # rad/s, |rate of change of the steering demand|
     max_accel: float = 1.5  # m/s^2, strongest acceleration demand
     max_decel: float = 3.5  # m/s^2, strongest braking demand (the eKFV asks at least 3.5 m/s^2 of the brakes)
-    max_speed: float = 20 / 3.6  # m/s, the eKFV's 20 km/h
+    max_speed: float = SPEED_LIMIT  # m/s, the eKFV's 20 km/h
     max_lateral_accel: float = 4.0  # m/s^2, |v^2 tan(steer) / L|: a 22 deg lean, inside the rider model's 0.45 rad
     wheelbase: float = 0.87  # m, for the lateral-acceleration limit (the scooter's, sim/constants.py)
 
@@ -86,32 +86,3 @@ def checked_command(command: Command, last_steer: float, limits: ActuationLimits
     if speed is not None:
         speed = clip(speed, 0.0, limits.max_speed) if math.isfinite(speed) else 0.0
     return Command(accel=float(accel), steer=float(steer), speed=None if speed is None else float(speed))
-
-
-def available_trackers() -> list[str]:
-    return ["mpc", "pure-pursuit", "stanley"]
-
-
-def load_tracker(name: str, params=None, config=None, control_dt: float = 0.05, schedule=None) -> Tracker:
-    """A tracker by name; ``config`` its own config.
-
-    ``params`` the VehicleParams, ``schedule`` the MPC's OperatingSchedule; with ``params``
-    None both are the identified ones (vehicle_params.json).
-    """
-    from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
-
-    if params is None:
-        params, schedule = load_vehicle_params(), load_schedule()
-    if name == "mpc":
-        from ecas_mj.control.mpc import MPCConfig, MPCController
-
-        return MPCController(params, config or MPCConfig(), control_dt=control_dt, schedule=schedule)
-    if name == "pure-pursuit":
-        from ecas_mj.control.pure_pursuit import PurePursuit, PurePursuitConfig
-
-        return PurePursuit(params, config or PurePursuitConfig(), control_dt=control_dt)
-    if name == "stanley":
-        from ecas_mj.control.stanley import Stanley, StanleyConfig
-
-        return Stanley(params, config or StanleyConfig(), control_dt=control_dt)
-    raise ValueError(f"unknown controller {name!r}; choose from {available_trackers()}")

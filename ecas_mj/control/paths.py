@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.planning.reference import Reference
+from ecas_mj.types import SPEED_LIMIT, Reference
 
 PATHS = ("straight", "lane-change", "s-curve", "circle", "figure8")
 DS = 0.05  # m, sampling step of the built-in paths and of resampled CSV paths
@@ -162,8 +162,8 @@ def read_path_csv(path: str | Path, default_speed: float) -> Reference:
                 raise ValueError(f"{path}:{lineno}: expected 2 or 3 comma-separated columns (x,y[,speed]), got {len(values)}")
             if not all(math.isfinite(v) for v in values):
                 raise ValueError(f"{path}:{lineno}: non-finite value in {','.join(cells)!r}")
-            if len(values) == 3 and not 0 <= values[2] <= 20 / 3.6 + 1e-9:
-                raise ValueError(f"{path}:{lineno}: speed {values[2]} m/s outside [0, {20 / 3.6:.2f}] (20 km/h)")
+            if len(values) == 3 and not 0 <= values[2] <= SPEED_LIMIT + 1e-9:
+                raise ValueError(f"{path}:{lineno}: speed {values[2]} m/s outside [0, {SPEED_LIMIT:.2f}] (20 km/h)")
             points.append(values[:2])
             speeds.append(values[2] if len(values) == 3 else default_speed)
     if len(points) < 2:

@@ -23,16 +23,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ecas_mj.planning import potential
-from ecas_mj.planning.base import PlanResult, make_planner
+from ecas_mj import geometry
+from ecas_mj.planning.base import PlanResult
 from ecas_mj.planning.descent import APFConfig
 from ecas_mj.planning.lanes import lane_shift_paths
-from ecas_mj.planning.reference import (Reference, ReferenceConfig, blend_heading, build_reference_plan,
-                                        choose_reference)
+from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
+from ecas_mj.planning.registry import make_planner
 from ecas_mj.planning.rideable import RideableConfig, rideable_paths
 from ecas_mj.planning.speed import SpeedPlan
 from ecas_mj.planning.temporal import TemporalConfig
-from ecas_mj.types import EgoState
+from ecas_mj.types import EgoState, Reference
 
 PLANNERS = ("temporal", "paper", "straight")
 
@@ -115,7 +115,7 @@ class PlanningStage:
         self.axis = (self.goal - self.start) / max(float(np.hypot(*(self.goal - self.start))), 1e-9)
         self.planner = make_planner("straight" if config.planner == "straight" else config.planner,
                                     config.planner_config())
-        self.normals, self.offsets = potential.halfplanes(potential.convex_polygon(self.bounds))
+        self.normals, self.offsets = geometry.halfplanes(geometry.convex_polygon(self.bounds))
         self.previous_path: np.ndarray | None = None  # the path the scooter follows (a candidate of the next plan)
 
     def step(self, ego: EgoState, prediction: np.ndarray, t: float, rng: np.random.Generator) -> Plan:
@@ -167,8 +167,8 @@ class PlanningStage:
     def plan_start(self, ego: EgoState) -> np.ndarray:
         """Where the new plan starts: the rear axle, pulled inside the drivable area if it is outside."""
         q = ego.position()
-        if (potential.edge_distances(q, self.normals, self.offsets) < 0.05).any():
-            q = potential.project_inside(q, self.normals, self.offsets, 0.05)
+        if (geometry.edge_distances(q, self.normals, self.offsets) < 0.05).any():
+            q = geometry.project_inside(q, self.normals, self.offsets, 0.05)
         return q
 
     def _to_goal(self, path: np.ndarray) -> np.ndarray:

@@ -32,6 +32,8 @@ from typing import Callable
 
 import numpy as np
 
+from ecas_mj import geometry
+from ecas_mj.data import DT
 from ecas_mj.planning import potential
 from ecas_mj.planning.base import PlanInputs, PlanResult, check_inputs, densify
 
@@ -70,7 +72,7 @@ class APFConfig:
     escape_growth: float = 1.5  # each new escape near the last indirect point scales the lengths by this
     escape_limit_m: float = 10.0  # m, the longest a grown perturbation gets
     # --- predictions
-    prediction_dt_s: float = 0.4  # s between predicted steps (the predictor's output rate)
+    prediction_dt_s: float = DT  # s between predicted steps (the predictor's output rate, the data step)
 
     def __post_init__(self) -> None:
         positive = ("resolution_m", "attractive_gain", "boundary_alpha_m", "boundary_influence_m",
@@ -222,7 +224,7 @@ def gradient_walk(inp: PlanInputs, gradient_at: GradientFn, cfg: APFConfig, rng:
         if not stuck:
             nx_, ny_ = x - step * gx / norm, y - step * gy / norm
             if not inside(nx_, ny_):
-                q = potential.project_inside(np.array([nx_, ny_]), normals, offsets, margin)
+                q = geometry.project_inside(np.array([nx_, ny_]), normals, offsets, margin)
                 nx_, ny_ = float(q[0]), float(q[1])
             s.append(s[-1] + math.hypot(nx_ - x, ny_ - y))
             px.append(nx_)

@@ -10,14 +10,13 @@ the pedestrians: contacts are counted, not prevented.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.constants import WHEELBASE
 from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
 from ecas_mj.sim.replay import load_replay
@@ -176,6 +175,3 @@ def run_drive(cfg: DriveConfig, progress=None) -> DriveResult:
         video=str(Path(cfg.video)) if cfg.video else None,
     )
 
-
-def default_data_dir() -> str | None:
-    return os.environ.get("ECAS_MJ_DATA")

@@ -17,8 +17,8 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from ecas_mj.control.low_level import LowLevelConfig, LowLevelController
 from ecas_mj.sim import constants as C
+from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.world import World, WorldConfig, build_world
 from ecas_mj.types import Command, EgoState
 

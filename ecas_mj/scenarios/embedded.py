@@ -1,4 +1,4 @@
-"""Planning scenarios: the paper's two embedded ones, JSON scenario files, random sidewalks, and pedestrians at any time.
+"""Planning scenarios: the paper's two embedded ones, JSON scenario files and random sidewalks.
 
 A scenario is a convex drivable polygon, a start, a goal, a reference speed and pedestrians given
 as timed tracks ``[t, x, y]`` (their positions over time, the planner's input in place of
@@ -16,81 +16,16 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ecas_mj.planning import potential
-from ecas_mj.planning.base import SPEED_LIMIT
+from ecas_mj import geometry
+from ecas_mj.data import DT
+from ecas_mj.types import SPEED_LIMIT, Scenario
 
-PREDICTION_DT = 0.4  # s between predicted steps, the ETH/UCY annotation rate
-PREDICTION_STEPS = 12  # predicted steps (4.8 s), as the predictors output
 FIELDS = ("name", "description", "bounds", "start", "goal", "speed", "pedestrians")
-
-
-@dataclass(frozen=True, eq=False)
-class Scenario:
-    """One planning scenario (world frame, SI units)."""
-
-    name: str
-    bounds: np.ndarray  # (K, 2) m, convex drivable polygon, counter-clockwise
-    start: np.ndarray  # (2,) m
-    goal: np.ndarray  # (2,) m
-    speed: float  # m/s, reference speed of the scooter
-    pedestrians: tuple[np.ndarray, ...]  # N tracks, each (T_i, 3): [t s, x m, y m], t strictly increasing
-    description: str = ""
-    static_obstacles: np.ndarray | None = field(default=None)  # (K, 2) m points, or None
-
-    @property
-    def n_pedestrians(self) -> int:
-        return len(self.pedestrians)
-
-    def positions_at(self, times: np.ndarray) -> np.ndarray:
-        """(M, N, 2) m: every pedestrian at ``times`` (M,) s, linear between rows, NaN outside its track."""
-        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        out = np.full((times.size, self.n_pedestrians, 2), np.nan)
-        for i, track in enumerate(self.pedestrians):
-            out[:, i, 0] = np.interp(times, track[:, 0], track[:, 1], left=np.nan, right=np.nan)
-            out[:, i, 1] = np.interp(times, track[:, 0], track[:, 2], left=np.nan, right=np.nan)
-        return out
-
-    def positions(self, t: float) -> np.ndarray:
-        """(N, 2) m: every pedestrian at time ``t`` s, NaN for those absent then."""
-        return self.positions_at(np.array([t]))[0]
-
-    def prediction(self, t: float = 0.0, steps: int = PREDICTION_STEPS, dt: float = PREDICTION_DT) -> np.ndarray:
-        """(N, steps, 2) m: the ground-truth "prediction" made at time ``t``: each pedestrian at
-        ``t + (k + 1) dt``, k = 0..steps-1 (the predictors' convention). A pedestrian absent at ``t``
-        is a whole row of NaN (not perceived yet, or gone); one whose track ends inside the horizon
-        is continued at its last velocity, as a predictor would."""
-        times = t + dt * np.arange(1, steps + 1)
-        out = np.full((self.n_pedestrians, steps, 2), np.nan)
-        for i, track in enumerate(self.pedestrians):
-            if not (track[0, 0] <= t <= track[-1, 0]):
-                continue
-            for c in (1, 2):
-                vals = np.interp(times, track[:, 0], track[:, c])
-                rate = (track[-1, c] - track[-2, c]) / (track[-1, 0] - track[-2, 0])
-                late = times > track[-1, 0]
-                vals[late] = track[-1, c] + rate * (times[late] - track[-1, 0])
-                out[i, :, c - 1] = vals
-        return out
-
-    def to_dict(self) -> dict[str, Any]:
-        """The scenario in the JSON file format."""
-        data: dict[str, Any] = {"name": self.name}
-        if self.description:
-            data["description"] = self.description
-        data.update({
-            "bounds": self.bounds.tolist(),
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "speed": self.speed,
-            "pedestrians": [track.tolist() for track in self.pedestrians],
-        })
-        return data
 
 
 # ----------------------------------------------------------------------------------------------
@@ -143,7 +78,7 @@ def _bounds(value: Any, where: _Where) -> np.ndarray:
     if isinstance(value, (list, tuple)):
         poly = np.array([_xy(v, where[k]) for k, v in enumerate(value)]).reshape(-1, 2)
         try:
-            return potential.convex_polygon(poly, "bounds")
+            return geometry.convex_polygon(poly, "bounds")
         except ValueError as err:
             raise where.error(str(err).removeprefix("bounds: ")) from None
     raise where.error(f'expected {{"x": [x0, x1], "y": [y0, y1]}} or a list of [x, y] vertices, got {type(value).__name__}')
@@ -177,11 +112,11 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
         if name not in data:
             raise top.error(f"missing field {name!r}")
     bounds = _bounds(data["bounds"], top.dot("bounds"))
-    normals, offsets = potential.halfplanes(bounds)
+    normals, offsets = geometry.halfplanes(bounds)
     points = {}
     for name in ("start", "goal"):
         q = _xy(data[name], top.dot(name))
-        if not potential.inside(q, normals, offsets, -1e-9):
+        if not geometry.inside(q, normals, offsets, -1e-9):
             raise top.dot(name).error(f"{q.tolist()} lies outside the bounds")
         points[name] = q
     speed = _number(data["speed"], top.dot("speed"))
@@ -229,7 +164,7 @@ EMBEDDED_SPEED = 4.5  # m/s (16 km/h): the straight ride takes 4.4 s, inside the
 
 
 def _straight_walk(start: tuple[float, float], speed: float, heading_deg: float, t0: float = 0.0,
-                   duration: float = TRACK_DURATION, dt: float = PREDICTION_DT) -> np.ndarray:
+                   duration: float = TRACK_DURATION, dt: float = DT) -> np.ndarray:
     """(T, 3) [t, x, y]: a walk from ``start`` m at ``speed`` m/s along ``heading_deg`` (from +x)."""
     t = t0 + dt * np.arange(int(round(duration / dt)) + 1)
     h = math.radians(heading_deg)
@@ -320,7 +255,7 @@ def random_sidewalk(rng: np.random.Generator, length: float = 30.0, width: float
     speed = float(rng.uniform(*ride_speed))
     line = goal - start
     ride_time = float(np.hypot(*line)) / speed
-    t = PREDICTION_DT * np.arange(int(math.ceil((ride_time + 6.0) / PREDICTION_DT)) + 1)
+    t = DT * np.arange(int(math.ceil((ride_time + 6.0) / DT)) + 1)
     tracks = []
     n = int(rng.integers(n_pedestrians[0], n_pedestrians[1] + 1))
     while len(tracks) < n:

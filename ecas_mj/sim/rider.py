@@ -69,7 +69,7 @@ import math
 from dataclasses import dataclass
 
 from ecas_mj.sim import constants as C
-from ecas_mj.types import Command
+from ecas_mj.types import SPEED_LIMIT, Command
 
 G = 9.81  # m/s^2
 
@@ -89,7 +89,7 @@ class LowLevelConfig:
     wheel_radius: float = C.WHEEL_RADIUS  # m
     com_height: float = 0.99  # m, centre of mass of scooter + rider above the ground
     # motor controller
-    v_max: float = 20.0 / 3.6  # m/s, firmware speed cap (German eKFV: 20 km/h)
+    v_max: float = SPEED_LIMIT  # m/s, firmware speed cap (German eKFV: 20 km/h)
     governor_band: float = 0.2  # m/s, motor torque fades from full at v_max - band/2 to zero at v_max + band/2
     motor_torque_max: float = 16.0  # N m at the rear wheel (hub motor peak)
     motor_power_max: float = 500.0  # W, hub motor peak electrical-limited power
