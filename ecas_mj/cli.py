@@ -301,9 +301,10 @@ def _plan(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(summary, indent=1) + "\n")
         console.print(f"wrote {args.json}")
     if args.plot:
+        from ecas_mj.data import DT, PRED_LEN
         from ecas_mj.planning.plot import plot_plan
 
-        plot_plan(scenario, result, args.planner, config or default_config(args.planner), scenario.prediction(0.0),
+        plot_plan(scenario, result, args.planner, config or default_config(args.planner), scenario.prediction(0.0, PRED_LEN, DT),
                   args.plot, seed=args.seed)
         console.print(f"wrote {args.plot}")
     return 0

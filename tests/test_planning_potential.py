@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ecas_mj import geometry as G
 from ecas_mj.planning import potential as P
 
 RECT = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 6.0], [0.0, 6.0]])
@@ -20,22 +21,22 @@ def test_attractive_is_gain_times_euclidean_distance():
 
 
 def test_convex_polygon_orders_counter_clockwise_and_rejects_bad_shapes():
-    np.testing.assert_allclose(P.convex_polygon(RECT[::-1]), RECT[::-1][::-1])
+    np.testing.assert_allclose(G.convex_polygon(RECT[::-1]), RECT[::-1][::-1])
     with pytest.raises(ValueError, match="not convex"):
-        P.convex_polygon(np.array([[0, 0], [4, 0], [1, 1], [0, 4]], dtype=float))
+        G.convex_polygon(np.array([[0, 0], [4, 0], [1, 1], [0, 4]], dtype=float))
     with pytest.raises(ValueError, match="zero area"):
-        P.convex_polygon(np.array([[0, 0], [1, 1], [2, 2]], dtype=float))
+        G.convex_polygon(np.array([[0, 0], [1, 1], [2, 2]], dtype=float))
     with pytest.raises(ValueError, match=r"\(K >= 3, 2\)"):
-        P.convex_polygon(np.zeros((2, 2)))
+        G.convex_polygon(np.zeros((2, 2)))
 
 
 def test_halfplanes_give_signed_distances_positive_inside():
-    normals, offsets = P.halfplanes(RECT)
-    d = P.edge_distances(np.array([2.0, 1.0]), normals, offsets)
+    normals, offsets = G.halfplanes(RECT)
+    d = G.edge_distances(np.array([2.0, 1.0]), normals, offsets)
     np.testing.assert_allclose(np.sort(d), [1.0, 2.0, 5.0, 8.0], atol=1e-12)
-    assert P.inside(np.array([2.0, 1.0]), normals, offsets)
-    assert not P.inside(np.array([2.0, -0.1]), normals, offsets)
-    q = P.project_inside(np.array([[12.0, -3.0], [5.0, 3.0]]), normals, offsets, 0.1)
+    assert G.inside(np.array([2.0, 1.0]), normals, offsets)
+    assert not G.inside(np.array([2.0, -0.1]), normals, offsets)
+    q = G.project_inside(np.array([[12.0, -3.0], [5.0, 3.0]]), normals, offsets, 0.1)
     np.testing.assert_allclose(q, [[9.9, 0.1], [5.0, 3.0]], atol=1e-12)
 
 
@@ -58,7 +59,7 @@ def test_boundary_barrier_rises_toward_and_past_the_edge_and_is_smooth():
 
 
 def test_boundary_gradient_points_out_and_matches_finite_differences():
-    normals, offsets = P.halfplanes(RECT)
+    normals, offsets = G.halfplanes(RECT)
     q = np.array([[5.0, 0.5], [0.7, 3.0], [5.0, 3.0], [5.0, -0.3]])
     g = P.boundary_gradient(q, normals, offsets, 1.0, 0.25, 1.5)
     h = 1e-6

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ecas_mj.planning.base import SPEED_LIMIT
+from ecas_mj.types import SPEED_LIMIT
 from ecas_mj.planning.evaluate import plan_scenario
 from ecas_mj.planning.reference import ReferenceConfig, build_reference, smooth
 from ecas_mj.types import Reference

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ecas_mj.config import YieldConfig
-from ecas_mj.types import Scenario
 from ecas_mj.sim.crowd import ScenarioCrowd
-from ecas_mj.sim.yielding import YieldingCrowd
+from ecas_mj.sim.yielding import YieldConfig, YieldingCrowd
+from ecas_mj.types import Scenario
 
 DT = 0.05  # s, the control period at which the loop calls react
 
@@ -18,7 +17,7 @@ def crowd_of(tracks, **cfg) -> tuple[ScenarioCrowd, YieldingCrowd]:
                         start=np.array([1.0, 5.0]), goal=np.array([19.0, 5.0]), speed=3.0,
                         pedestrians=[np.asarray(tr, float) for tr in tracks])
     base = ScenarioCrowd(scenario, walk_on=0.0)
-    return base, YieldingCrowd(ScenarioCrowd(scenario, walk_on=0.0), YieldConfig(enabled=True, **cfg), t_end=20.0)
+    return base, YieldingCrowd(ScenarioCrowd(scenario, walk_on=0.0), YieldConfig(**cfg), t_end=20.0)
 
 
 def ride(crowd: YieldingCrowd, pose, t_end: float, t0: float = 0.0) -> float:
