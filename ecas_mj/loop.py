@@ -37,8 +37,8 @@ from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.prediction.oracle import FromHistory, Oracle
 from ecas_mj.scenarios import Setup, build_setup, default_time_limit
 from ecas_mj.sim.crowd import future_positions
-from ecas_mj.sim.render import Overlay, SceneRenderer, VideoWriter
-from ecas_mj.sim.sidewalk import SidewalkPlant
+from ecas_mj.sim.render import Overlay, VideoRecorder
+from ecas_mj.sim.plant import ScooterPlant
 from ecas_mj.sim.yielding import YieldingCrowd
 from ecas_mj.types import Command, EgoState
 
@@ -83,7 +83,7 @@ class Episode:
         self.start, self.goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
         self.axis = (self.goal - self.start) / max(float(np.hypot(*(self.goal - self.start))), 1e-9)
         self.rng = np.random.default_rng(cfg.seed)  # the perception's noise and misses, the planner's perturbations
-        self.plant = SidewalkPlant(setup.bounds, setup.crowd, rates.physics_dt, cfg.world.model, cfg.world.rider,
+        self.plant = ScooterPlant(setup.bounds, setup.crowd, rates.physics_dt, cfg.world.model, cfg.world.rider,
                                    moving_speed=cfg.episode.moving_speed)
         self.tracker = load_tracker(cfg.control.tracker, config=cfg.control.tracker_config(), control_dt=rates.control_dt)
         self.predictor = self._predictor()
@@ -105,7 +105,7 @@ class Episode:
     def start_ride(self) -> None:
         """The scooter at the start, heading for the goal at the start speed; perception's history filled."""
         v_start = self.setup.speed if self.cfg.scenario.start_speed is None else float(self.cfg.scenario.start_speed)
-        self.plant.reset(self.start, math.atan2(self.axis[1], self.axis[0]), v_start)
+        self.plant.reset(*self.start, math.atan2(self.axis[1], self.axis[0]), v_start)
         self.perception.warm_up(self.setup.crowd, self.start, self.cfg.rates.replan_period)
 
     def replan(self, t: float, ego: EgoState):
@@ -153,7 +153,7 @@ def run(cfg: RunConfig, video_path: str | Path | None = None) -> RunResult:
         t = k * rates.physics_dt
         control_step, plan_step = k % every_ctrl == 0, k % every_plan == 0
         if control_step or plan_step:  # the scooter's state, read once: nothing moves it before the physics step
-            ego = plant.state()
+            ego = plant.ego_state()
         if control_step:  # pedestrians who react look where the scooter is
             plant.react(t, ego)
         if k % every_ped == 0:
@@ -164,16 +164,17 @@ def run(cfg: RunConfig, video_path: str | Path | None = None) -> RunResult:
             recorder.overlay(prediction, reference)
         if control_step:
             command = ep.control(ego, reference)
+            plant.apply(command)
             recorder.record(ego, command, reference, *plant.nearest(ego), ep.tracker.status.mode)
             if ep.at_goal(ego) or plant.fallen():
                 outcome = "goal" if ep.at_goal(ego) else "fallen"
                 break
-        plant.step(command)
+        plant.step()
         if k % every_ped == 0:
             plant.detect_contacts(t)
         recorder.frame(k)
     wall, cpu = time.perf_counter() - wall0 - recorder.video_time, time.process_time() - cpu0 - recorder.video_cpu
-    recorder.close()
+    recorder.close()  # (the encoder's flush counts as video time, not loop time)
     result = RunResult(cfg, ep.setup, recorder.arrays(), plant.contacts, ep.log, ep.timings, outcome,
                        sim_time=plant.time, wall_time=wall, video_time=recorder.video_time,
                        kerb_contacts=plant.kerb_contacts, cpu_time=cpu)
@@ -195,16 +196,21 @@ class Recorder:
     def __init__(self, ep: Episode, video_path: str | Path | None):
         self.rows: dict[str, list] = {name: [] for name in RECORDED}
         self.plant, self.goal = ep.plant, ep.goal
-        self.video_time = self.video_cpu = 0.0
         self.state = {"prediction": np.zeros((0, PRED_LEN, 2)), "path": None}
-        self.renderer = self.writer = None
+        self.video = None
         if video_path is not None:
             render = ep.cfg.video.render
-            self.renderer = SceneRenderer(self.plant.model, render)
-            self.writer = VideoWriter(Path(video_path), *self.renderer.frame_size(), render.fps)
-            self.writer.__enter__()
+            self.video = VideoRecorder(self.plant.model, render, Path(video_path))
             self.every = ep.cfg.rates.every(1.0 / render.fps)
             self.plant.colours = True  # in the video, a pedestrian keeps their colour when they change slot
+
+    @property
+    def video_time(self) -> float:
+        return self.video.wall_s if self.video is not None else 0.0
+
+    @property
+    def video_cpu(self) -> float:
+        return self.video.cpu_s if self.video is not None else 0.0
 
     def record(self, ego: EgoState, command: Command, reference, body_d: float, centre_d: float, mode: str) -> None:
         """t [s], rear axle x, y [m], yaw [rad], speed [m/s], roll, steer [rad], the command (m/s^2, rad), the
@@ -218,26 +224,19 @@ class Recorder:
         self.state = {"prediction": prediction, "path": reference.xy if reference is not None else None}
 
     def frame(self, k: int) -> None:
-        if self.writer is None or k % self.every:
+        if self.video is None or k % self.every:
             return
-        t_vid, c_vid = time.perf_counter(), time.process_time()
         overlay = Overlay()
         overlay.add_goal(self.goal)
         if self.state["path"] is not None:
             overlay.add_path(self.state["path"])
         for traj in self.state["prediction"]:
             overlay.add_points(traj, radius=0.05)
-        self.writer.add(self.renderer.render(self.plant.data, overlay=overlay, ego=self.plant.state()))
-        self.video_time += time.perf_counter() - t_vid
-        self.video_cpu += time.process_time() - c_vid
+        self.video.frame(self.plant.data, overlay=overlay, ego=self.plant.ego_state())
 
     def close(self) -> None:
-        if self.writer is not None:
-            t_vid = time.perf_counter()
-            self.writer.__exit__(None, None, None)
-            self.renderer.close()
-            self.writer = None
-            self.video_time += time.perf_counter() - t_vid
+        if self.video is not None:
+            self.video.close()
 
     def arrays(self) -> dict:
         return {name: np.asarray(values) for name, values in self.rows.items()}

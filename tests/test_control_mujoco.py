@@ -32,13 +32,12 @@ def test_mpc_follows_the_lane_change_on_the_mujoco_scooter():
 
 
 def test_forced_solver_failure_replays_the_plan_then_stops_the_scooter(monkeypatch):
-    from ecas_mj.sim.plant import MujocoPlant
-
     from ecas_mj.control.mpc import MPCConfig
+    from ecas_mj.sim.plant import TRACKING_AREA, ScooterPlant
 
     # no wall-clock deadline: on a loaded machine a slow solve would count as a failure before fail_from
     tracker = load_tracker("mpc", config=MPCConfig(timeout_clock="none"))
-    plant = MujocoPlant()
+    plant = ScooterPlant(TRACKING_AREA)
     fail_from = 2.0  # s: from this control step on, every solver call crashes
     real_solver = tracker._solver
     broken = {"now": False}

@@ -16,11 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.constants import WHEELBASE
-from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
+from ecas_mj.sim.crowd import ReplayCrowd
+from ecas_mj.sim.plant import ScooterPlant
+from ecas_mj.sim.render import Overlay, RenderConfig, VideoRecorder
 from ecas_mj.sim.replay import load_replay
-from ecas_mj.sim.world import WorldConfig, build_world
+from ecas_mj.sim.rider import LowLevelConfig
+from ecas_mj.sim.world import WorldConfig
 from ecas_mj.types import Command
 
 
@@ -111,65 +113,59 @@ def run_drive(cfg: DriveConfig, progress=None) -> DriveResult:
     area = (min(lo[0] - cfg.area_margin, x_start - 2.0), min(lo[1] - cfg.area_margin, lane_y - 2.0),
             max(hi[0] + cfg.area_margin, x_start + ride + stop_room), max(hi[1] + cfg.area_margin, lane_y + 2.0))
     m = cfg.area_margin
-    world = build_world(area, replay.n_slots, cfg.world, top_view=(lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
-    world.reset_scooter(x_start, lane_y, 0.0, speed=cfg.speed)
-    ctrl = LowLevelController(cfg.controller)
-    dt = cfg.world.physics_dt
+    crowd = ReplayCrowd(replay)
+    plant = ScooterPlant(area, crowd, cfg.world.physics_dt, cfg.world, cfg.controller,
+                         top_view=(lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
+    plant.reset(x_start, lane_y, 0.0, cfg.speed)
+    dt = plant.physics_dt
     n_steps = int(round(cfg.duration / dt))
     ctrl_every = max(1, int(round(cfg.control_dt / dt)))
     ped_every = max(1, int(round(cfg.pedestrian_dt / dt)))
     frame_dt = 1.0 / cfg.render.fps
-    renderer = writer = None
-    if cfg.video:
-        renderer = SceneRenderer(world.model, cfg.render)
-        width, height = renderer.frame_size()
-        writer = VideoWriter(cfg.video, width, height, cfg.render.fps, cfg.render.crf)
-        writer.__enter__()
+    video = VideoRecorder(plant.model, cfg.render, cfg.video) if cfg.video else None
     seen: set[int] = set()
     touched: set[int] = set()
     min_dist = math.inf
     speeds, max_roll, fallen = [], 0.0, False
-    command = Command(accel=0.0, steer=0.0, speed=cfg.speed)
     next_frame = 0.0
     start = time.perf_counter()
     try:
         for i in range(n_steps):
             t = i * dt
             if i % ped_every == 0:
-                xy, yaw, visible = replay.poses(t)
-                world.set_pedestrians(xy, yaw, visible)
+                plant.pose_pedestrians(t)
             if i % ctrl_every == 0:
-                ego = world.ego_state()
+                ego = plant.ego_state()
                 look = max(2.0, cfg.lookahead_time * max(ego.speed, 0.0))
                 kappa = pure_pursuit_curvature(ego.x, ego.y, ego.yaw, ego.x + look, lane_y)
-                command = Command(accel=0.0, steer=math.atan(WHEELBASE * kappa), speed=cfg.speed)
+                plant.apply(Command(accel=0.0, steer=math.atan(WHEELBASE * kappa), speed=cfg.speed))
                 speeds.append(ego.speed)
                 max_roll = max(max_roll, abs(ego.roll))
                 ids = replay.ped_ids(t)
                 seen.update(int(p) for p in ids[ids >= 0])
+                visible = plant.visible
                 if visible.any():
+                    xy = replay.poses(t)[0]
                     mid = np.array([ego.x + 0.43 * math.cos(ego.yaw), ego.y + 0.43 * math.sin(ego.yaw)])
                     min_dist = min(min_dist, float(np.min(np.linalg.norm(xy[visible] - mid, axis=1))))
-                fallen = fallen or world.fallen()
+                fallen = fallen or plant.fallen()
                 if progress is not None:
                     progress(t, cfg.duration)
-            ctrl.apply(world, command)
-            world.step()
-            if world.data.ncon > 2 and i % ped_every == 0:  # more than the two tyres on the floor
-                hits = world.pedestrian_contacts()
+            plant.step()
+            if plant.data.ncon > 2 and i % ped_every == 0:  # more than the two tyres on the floor
+                hits = plant.world.pedestrian_contacts()
                 if hits.size:
                     ids = replay.ped_ids(t)
                     touched.update(int(ids[s]) for s in hits if ids[s] >= 0)
-            if writer is not None and t + dt >= next_frame:
-                writer.add(renderer.render(world.data, overlay=Overlay(), ego=world.ego_state()))
+            if video is not None and t + dt >= next_frame:
+                video.frame(plant.data, overlay=Overlay(), ego=plant.ego_state())
                 next_frame += frame_dt
     finally:
-        if writer is not None:
-            writer.__exit__(None, None, None)
-            renderer.close()
+        if video is not None:
+            video.close()
     return DriveResult(
         scene=cfg.scene, lane_y=lane_y, sim_time=n_steps * dt, wall_time=time.perf_counter() - start,
-        frames=writer.frames if writer is not None else 0, n_slots=replay.n_slots,
+        frames=video.frames if video is not None else 0, n_slots=replay.n_slots,
         pedestrians_seen=len(seen), contacts=len(touched), min_distance=min_dist,
         mean_speed=float(np.mean(speeds)) if speeds else 0.0, max_abs_roll=max_roll, fallen=fallen,
         video=str(Path(cfg.video)) if cfg.video else None,

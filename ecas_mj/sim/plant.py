@@ -1,38 +1,170 @@
-"""The MuJoCo scooter with rider and its low-level layer, behind the tracking loop's Plant interface."""
+"""The MuJoCo plant: the sidewalk world with the scooter, its rider's low-level control and the crowd's
+mocap pedestrians; contact events and body-to-body distances. The one MuJoCo stepping path of the
+closed loop (``ecas_mj.loop``), the tracking runs (``control.tracking.run_tracking``, no crowd) and the
+replay drive (``sim.drive``).
+
+One call per rate:
+
+    every control step       ``apply(command)`` (held), ``ego_state()`` -> EgoState, ``nearest()``
+    every physics step       ``step()``: the rider's balance / speed / foot control on the held command, mj_step
+    every pedestrian step    ``pose_pedestrians(t)`` before the step, ``detect_contacts(t)`` after it
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from ecas_mj.sim import constants as C
 from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
-from ecas_mj.sim.world import WorldConfig, box_area, build_world
+from ecas_mj.sim.world import World, WorldConfig, box_area, build_world
 from ecas_mj.types import Command, EgoState
+
 
 # m, (xmin, ymin, xmax, ymax) of the open area the tracking runs ride in (every built-in path fits)
 TRACKING_AREA = (-30.0, -30.0, 90.0, 30.0)
 
 
-class MujocoPlant:
-    """``World`` + ``LowLevelController``: each ``step()`` applies the held Command, then one mj_step."""
+class Crowd(Protocol):
+    """The pedestrians as the plant needs them (``sim.crowd``, ``sim.yielding``)."""
 
-    def __init__(self, physics_dt: float = 0.002, area=TRACKING_AREA, low_level: LowLevelConfig = LowLevelConfig()):
-        self.world = build_world(box_area(*area) if len(area) == 4 else area, 0, WorldConfig(physics_dt=physics_dt))
+    n_slots: int
+
+    def poses(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def react(self, t: float, x: float, y: float, yaw: float) -> None: ...
+
+    def slot_colours(self) -> np.ndarray | None: ...
+
+
+class BodyDistance:
+    """Closest distance between the scooter-plus-rider's geoms and each pedestrian's (mj_geomDistance)."""
+
+    def __init__(self, world: World, candidate_radius: float = 3.0):
+        m = world.model
+        self.model, self.data = m, world.data
+        self.scooter_geoms = world.scooter_collision_geom_ids
+        self.ped_geoms = [world.pedestrian_geom_ids(i) for i in range(world.n_pedestrians)]
+        self.ped_body = [int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)]
+        self.candidate_radius = candidate_radius
+        self._fromto = np.zeros(6)
+
+    def nearest(self, centre: np.ndarray, visible: np.ndarray) -> tuple[float, float]:
+        """(body-to-body distance, centre distance) [m] to the nearest visible pedestrian (inf if none)."""
+        if not visible.any():
+            return math.inf, math.inf
+        xpos = self.data.xpos
+        ped_xy = np.array([xpos[b, :2] for b in self.ped_body])
+        centre_d = np.where(visible, np.hypot(*(ped_xy - centre).T), np.inf)
+        nearest_centre = float(centre_d.min())
+        best = math.inf
+        for i in np.nonzero(centre_d < self.candidate_radius)[0]:
+            for g2 in self.ped_geoms[i]:
+                for g1 in self.scooter_geoms:
+                    d = mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), best if best < 10 else 10.0,
+                                               self._fromto)
+                    best = min(best, d)
+        if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
+            best = nearest_centre - 1.0
+        return best, nearest_centre
+
+
+class ScooterPlant:
+    """The scooter with rider on the drivable ``area`` (a polygon, or a box (xmin, ymin, xmax, ymax)) among
+    ``crowd`` (None: nobody), stepped at ``physics_dt``; the module docstring lists its calls."""
+
+    def __init__(self, area, crowd: Crowd | None = None, physics_dt: float = 0.002, world: WorldConfig = WorldConfig(),
+                 rider: LowLevelConfig = LowLevelConfig(), moving_speed: float = 0.3, top_view=None):
+        area = box_area(*area) if len(area) == 4 and np.ndim(area) == 1 else area
+        self.crowd = crowd
+        n_slots = crowd.n_slots if crowd is not None else 0
+        self.world = build_world(area, n_slots, dataclasses.replace(world, physics_dt=physics_dt), top_view=top_view)
         self.physics_dt = float(self.world.model.opt.timestep)  # s
-        self.low_level = LowLevelController(low_level)
+        self.rider = LowLevelController(rider)
+        self.distance = BodyDistance(self.world)
+        self.moving_speed = moving_speed
+        self.colours = False  # keep every pedestrian's colour where the crowd reassigns slots (for a video)
+        self.visible = np.zeros(n_slots, bool)
+        self.contacts: list[dict] = []  # per contact event with a pedestrian: {"t", "slot", "speed_mps", "moving"}
+        self.kerb_contacts: list[dict] = []  # per contact event with a kerb: {"t", "speed_mps"}
+        self._touching: set = set()
+        self._on_kerb = False
         self._command = Command(accel=0.0, steer=0.0)
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.world.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self.world.data
 
     def reset(self, x: float, y: float, yaw: float, speed: float) -> None:
-        self.world.reset_scooter(x, y, yaw, speed)
-        self.low_level.reset()
+        """The scooter at (x, y) [m] heading ``yaw`` [rad] at ``speed`` [m/s] (a foot down near rest)."""
+        self.world.reset_scooter(float(x), float(y), float(yaw), speed=speed)
+        self.rider.reset()
         self._command = Command(accel=0.0, steer=0.0)
-
-    def apply(self, command: Command) -> None:
-        self._command = command
-
-    def step(self) -> None:
-        self.low_level.apply(self.world, self._command)
-        self.world.step()
 
     def ego_state(self) -> EgoState:
         return self.world.ego_state()
 
+    def apply(self, command: Command) -> None:
+        """Hold ``command`` for the physics steps until the next one."""
+        self._command = command
+
+    def step(self) -> None:
+        """One physics step: the rider's low-level control turns the held command into actuation, then mj_step."""
+        self.rider.apply(self.world, self._command)
+        mujoco.mj_step(self.world.model, self.world.data)
+
+    def react(self, t: float, ego: EgoState) -> None:
+        """The pedestrians look where the scooter is (a crowd that does not react ignores it)."""
+        if self.crowd is not None:
+            self.crowd.react(t, ego.x, ego.y, ego.yaw)
+
+    def pose_pedestrians(self, t: float, first: bool = False) -> None:
+        """The mocap bodies where the crowd is at t; ``first``: their geoms posed now (the first distance
+        sample comes before the first physics step)."""
+        if self.crowd is None:
+            return
+        xy, yaw, self.visible = self.crowd.poses(t)
+        self.world.set_pedestrians(xy, yaw, self.visible)
+        if self.colours:
+            colours = self.crowd.slot_colours()
+            if colours is not None:
+                self.world.set_pedestrian_colours(colours)
+        if first:
+            mujoco.mj_kinematics(self.world.model, self.world.data)
+
+    def detect_contacts(self, t: float) -> None:
+        """Record the contact events with pedestrians and kerbs that start now."""
+        now = set(self.world.pedestrian_contacts().tolist())
+        for i in sorted(now - self._touching):
+            v = self.world.ego_state().speed
+            self.contacts.append({"t": t, "slot": int(i), "speed_mps": float(v), "moving": bool(abs(v) > self.moving_speed)})
+        self._touching = now
+        hit = self.world.kerb_contact()
+        if hit and not self._on_kerb:
+            self.kerb_contacts.append({"t": t, "speed_mps": float(self.world.ego_state().speed)})
+        self._on_kerb = hit
+
+    def nearest(self, ego: EgoState) -> tuple[float, float]:
+        """(body-to-body, centre) distance [m] from the scooter to the nearest visible pedestrian."""
+        return self.distance.nearest(centre_of(ego), self.visible)
+
     def fallen(self) -> bool:
         return self.world.fallen()
+
+    @property
+    def time(self) -> float:
+        return float(self.world.data.time)
+
+
+def centre_of(ego: EgoState) -> np.ndarray:
+    """Midpoint of the wheelbase (the rider stands over it)."""
+    half = 0.5 * C.WHEELBASE
+    return np.array([ego.x + half * math.cos(ego.yaw), ego.y + half * math.sin(ego.yaw)])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -213,6 +214,42 @@ class VideoWriter:
 
     def __exit__(self, *exc) -> None:
         self._writer.__exit__(*exc)
+
+
+class VideoRecorder:
+    """The one video path of every command: a renderer and an MP4 writer, one ``frame`` per call, and the
+    wall and CPU time spent rendering and encoding (what the real-time factors leave out)."""
+
+    def __init__(self, model, config: RenderConfig, path: str | os.PathLike):
+        self.renderer = SceneRenderer(model, config)
+        width, height = self.renderer.frame_size()
+        self.writer = VideoWriter(path, width, height, config.fps, config.crf)
+        self.writer.__enter__()
+        self.path = self.writer.path
+        self.wall_s = self.cpu_s = 0.0
+        self.frames = 0  # written so far
+
+    def frame(self, data, overlay: "Overlay | None" = None, ego=None) -> None:
+        wall, cpu = time.perf_counter(), time.process_time()
+        self.writer.add(self.renderer.render(data, overlay=overlay, ego=ego))
+        self.frames += 1
+        self.wall_s += time.perf_counter() - wall
+        self.cpu_s += time.process_time() - cpu
+
+    def close(self) -> None:
+        if self.writer is None:
+            return
+        wall = time.perf_counter()
+        self.writer.__exit__(None, None, None)
+        self.renderer.close()
+        self.writer = None
+        self.wall_s += time.perf_counter() - wall
+
+    def __enter__(self) -> "VideoRecorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def write_video(path: str | os.PathLike, frames, fps: float, crf: int = 23) -> Path:

@@ -25,7 +25,7 @@ import numpy as np
 from ecas_mj.control.vehicle_model import (IDCMD, IX, IY, IYAW, NX, OperatingSchedule, VehicleParams, discrete_model,
                                            initial_state, settled_filters, simulate, steer_output)
 from ecas_mj.sim import constants as C
-from ecas_mj.sim.plant import MujocoPlant
+from ecas_mj.sim.plant import ScooterPlant
 from ecas_mj.types import Command
 
 CONTROL_DT = 0.05  # s, the tracker's period: demands are held this long
@@ -33,7 +33,7 @@ IDENT_AREA = (-400.0, -400.0, 400.0, 400.0)  # m, an open floor for the experime
 
 
 def _plant():
-    return MujocoPlant(area=IDENT_AREA)
+    return ScooterPlant(IDENT_AREA)
 
 
 def model_wheelbase() -> float:

@@ -9,7 +9,7 @@ from ecas_mj.control.kinematic_sim import KinematicSim
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
 from ecas_mj.control.tracking import Plant, TrackingConfig, TrackingResult, run_tracking
 from ecas_mj.control.vehicle_model import load_vehicle_params
-from ecas_mj.sim.plant import MujocoPlant
+from ecas_mj.sim.plant import TRACKING_AREA, ScooterPlant
 
 
 PLANTS = ("mujoco", "kinematic")
@@ -20,7 +20,7 @@ def make_plant(kind: str, params=None, physics_dt: float = 0.002) -> Plant:
     if kind == "kinematic":
         return KinematicSim(params if params is not None else load_vehicle_params(), physics_dt=physics_dt)
     if kind == "mujoco":
-        return MujocoPlant(physics_dt=physics_dt)
+        return ScooterPlant(TRACKING_AREA, physics_dt=physics_dt)
     raise ValueError(f"unknown plant {kind!r}; choose from {PLANTS}")
 
 

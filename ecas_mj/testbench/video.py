@@ -9,8 +9,8 @@ import numpy as np
 from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv
 from ecas_mj.control.tracking import TrackingConfig, TrackingResult, run_tracking
-from ecas_mj.sim.plant import MujocoPlant
-from ecas_mj.sim.render import Overlay, RenderConfig, SceneRenderer, VideoWriter
+from ecas_mj.sim.plant import TRACKING_AREA, ScooterPlant
+from ecas_mj.sim.render import Overlay, RenderConfig, VideoRecorder
 
 
 def track_with_video(path, controller: str, speed: float, controller_config, video: str | Path,
@@ -26,22 +26,20 @@ def track_with_video(path, controller: str, speed: float, controller_config, vid
         reference, name = read_path_csv(path, speed), Path(path).name
     config = TrackingConfig()
     tracker = load_tracker(controller, None, controller_config, control_dt=config.control_dt)
-    plant = MujocoPlant()
+    plant = ScooterPlant(TRACKING_AREA)
     every = max(int(round(1.0 / (fps * config.control_dt))), 1)
-    renderer = SceneRenderer(plant.world.model, RenderConfig(width=width, height=height, fps=fps, camera=camera, follow_elevation=-40.0,
-                                                               follow_distance=5.5))
-    w, h = renderer.frame_size()
+    render = RenderConfig(width=width, height=height, fps=fps, camera=camera, follow_elevation=-40.0, follow_distance=5.5)
     path_xy = np.asarray(reference.xy)[::4]
-    with renderer, VideoWriter(video, w, h, fps) as out:
+    with VideoRecorder(plant.model, render, video) as out:
         count = [0]
 
         def on_step(t, ego, command, trk):
             if count[0] % every == 0:
                 overlay = Overlay().add_path(path_xy)
-                plan = getattr(trk, "plan", None)
+                plan = getattr(trk, "plan", None)  # the MPC's predicted horizon (the other trackers have none)
                 if plan is not None:
                     overlay.add_points(plan.z[:, :2], rgba=(1.0, 0.45, 0.0, 0.95), radius=0.07)
-                out.add(renderer.render(plant.world.data, overlay=overlay, ego=plant.ego_state()))
+                out.frame(plant.data, overlay=overlay, ego=plant.ego_state())
             count[0] += 1
 
         return run_tracking(tracker, plant, reference, name, "mujoco", config, on_control_step=on_step)
