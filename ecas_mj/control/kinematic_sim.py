@@ -62,6 +62,10 @@ class KinematicSim:
         self._z = z
         self.t += h
 
+    def fallen(self) -> bool:
+        """A kinematic bicycle does not lean: it never falls."""
+        return False
+
     def ego_state(self) -> EgoState:
         z = self._z
         delta = float(steer_output(z, z[IDCMD], self.params))

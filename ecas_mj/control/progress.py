@@ -161,10 +161,10 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0,
     tau = np.concatenate([[0.0], np.cumsum(dts)])
     speed = np.asarray(ref.speed, dtype=float)
     s = np.asarray(ref.s, dtype=float)
-    t_ref = np.asarray(getattr(ref, "t", np.full(len(s), np.nan)), dtype=float)
+    t_ref = np.asarray(ref.t, dtype=float)
     if np.isfinite(t_ref).all() and np.all(np.diff(t_ref) > 0):
         t0 = float(np.interp(s0, s, t_ref))
-        start_time = float(getattr(ref, "start_time", math.nan))
+        start_time = float(ref.start_time)
         if t_now is not None and math.isfinite(start_time):
             t0 = max(t0, t_now - start_time)
         tk = t0 + tau

@@ -39,6 +39,8 @@ class Plant(Protocol):
 
     def step(self) -> None: ...
 
+    def fallen(self) -> bool: ...
+
     def ego_state(self) -> EgoState: ...
 
 
@@ -129,8 +131,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         if abs(proj.lateral) > config.max_offset:
             reason = f"left the path by {abs(proj.lateral):.2f} m at s = {proj.s:.1f} m"
             break
-        fallen = getattr(plant, "fallen", None)
-        if abs(ego.roll) > config.max_roll or (fallen is not None and fallen()):
+        if abs(ego.roll) > config.max_roll or plant.fallen():
             reason = f"fell (roll {ego.roll:.2f} rad) at s = {proj.s:.1f} m"
             break
         if t > t_limit:
@@ -139,7 +140,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         status = tracker.status
         if math.isfinite(status.solve_ms):
             solve.append(status.solve_ms)
-            solve_cpu.append(getattr(status, "solve_cpu_ms", float("nan")))
+            solve_cpu.append(status.solve_cpu_ms)
         if status.mode != "ok":
             fallback += 1
         steers.append(command.steer)

@@ -32,6 +32,18 @@ class Crowd(Protocol):
         """(S,) int: the pedestrian id in each mocap slot at run time t, -1 where the slot is empty."""
         ...
 
+    def poses_and_ids(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``poses`` and ``slot_ids`` at once."""
+        ...
+
+    def react(self, t: float, x: float, y: float, yaw: float) -> None:
+        """See where the scooter is (rear axle x, y [m], heading yaw [rad]); a replay ignores it."""
+        ...
+
+    def slot_colours(self) -> np.ndarray | None:
+        """(S, 4) RGBA per slot where the crowd reassigns slots (so each person keeps a colour), else None."""
+        ...
+
 
 class ScenarioCrowd:
     """The tracks of a Scenario; each walks on at its last velocity for ``walk_on`` s after its last row.
@@ -101,6 +113,10 @@ class ScenarioCrowd:
 
     def slot_ids(self, t: float) -> np.ndarray:
         return np.where(np.isnan(self._positions(t)[:, 0]), -1, self._rows)
+
+    def poses_and_ids(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``poses`` and ``slot_ids`` at once."""
+        return (*self.poses(t), self.slot_ids(t))
 
     def react(self, t: float, x: float, y: float, yaw: float) -> None:
         """A replay does not react to the scooter (``sim.yielding.YieldingCrowd`` does)."""

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Protocol
 
 import mujoco
 import numpy as np
 
 from ecas_mj.sim import constants as C
+from ecas_mj.sim.crowd import Crowd
 from ecas_mj.sim.rider import LowLevelConfig, LowLevelController
 from ecas_mj.sim.world import World, WorldConfig, box_area, build_world
 from ecas_mj.types import Command, EgoState
@@ -27,18 +27,6 @@ from ecas_mj.types import Command, EgoState
 
 # m, (xmin, ymin, xmax, ymax) of the open area the tracking runs ride in (every built-in path fits)
 TRACKING_AREA = (-30.0, -30.0, 90.0, 30.0)
-
-
-class Crowd(Protocol):
-    """The pedestrians as the plant needs them (``sim.crowd``, ``sim.yielding``)."""
-
-    n_slots: int
-
-    def poses(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
-
-    def react(self, t: float, x: float, y: float, yaw: float) -> None: ...
-
-    def slot_colours(self) -> np.ndarray | None: ...
 
 
 class BodyDistance:

@@ -152,9 +152,7 @@ class YieldingCrowd:
         self._tab_done = upto
 
     def _poses_and_ids(self, t: float):
-        if hasattr(self.base, "poses_and_ids"):
-            return self.base.poses_and_ids(t)
-        return (*self.base.poses(t), self.base.slot_ids(t))
+        return self.base.poses_and_ids(t)
 
     def _own(self, pids, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where the recording has each of ``pids`` (n,) at their own times ``tau`` (n, …) [s]:
