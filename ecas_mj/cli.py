@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -52,7 +53,7 @@ def _overridden(cfg, items: list[str]):
 
 def _writable(path: Path, what: str) -> None:
     """Fail now, not after the simulation, when ``path`` (a file or a directory to be) cannot be written."""
-    target = path if what == "directory" else path.parent
+    target = path.parent  # (a run directory is written beside itself first, then moved into place)
     try:
         target.mkdir(parents=True, exist_ok=True)
         probe = target / f".ecas-mj-write-test-{os.getpid()}"
@@ -127,7 +128,7 @@ def _run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from ecas_mj.evaluation import run_to_dir
+    from ecas_mj.evaluation import run_to_dir, write_json
 
     cfg = run_config(args)
     out = args.out or Path("runs") / cfg.label()
@@ -162,7 +163,7 @@ def _run(args: argparse.Namespace) -> int:
     Console().print(f"wrote {out}/ (metrics.json, config.json, trajectory.csv, summary.png"
                     f"{', video.mp4' if cfg.video.enabled else ''}) in {time.perf_counter() - start:.1f} s")
     if args.json:
-        args.json.write_text(json.dumps(m, indent=2) + "\n")
+        write_json(args.json, m)
     return 0
 
 
@@ -471,16 +472,27 @@ def _joined_points(argv: list[str]) -> list[str]:
     return out
 
 
+def _terminated(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     args = build_parser().parse_args(_joined_points(list(sys.argv[1:] if argv is None else argv)))
+    previous = signal.signal(signal.SIGTERM, _terminated)  # SIGTERM ends a run as Ctrl-C does (marked, not half-written)
     try:
         return int(args.func(args) or 0)
+    except KeyboardInterrupt as err:
+        print(f"ecas-mj: interrupted ({err or 'Ctrl-C'}); nothing was replaced, the partial output is marked INTERRUPTED",
+              file=sys.stderr)
+        return 130
     except (ValueError, FileNotFoundError, KeyError) as err:
         # errors of input (bad file, bad option, missing data): one clear line, no traceback
         message = str(err).strip("'\"") if isinstance(err, KeyError) else str(err)
         print(f"ecas-mj: error: {message}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

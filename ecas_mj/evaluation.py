@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import os
+import shutil
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Callable, Iterable
@@ -18,12 +19,74 @@ from ecas_mj.loop import RunResult, run
 # --- the run directory ------------------------------------------------------------------------
 def run_to_dir(cfg: RunConfig, out_dir: str | Path) -> RunResult:
     """One run written to its directory: video.mp4 (when ``cfg.video.enabled``), metrics.json, config.json,
-    trajectory.csv and summary.png."""
+    trajectory.csv and summary.png.
+
+    The directory is written as a whole: the run goes into a hidden sibling (``.DIR.partial-PID``) that
+    replaces DIR only once every file is in it, so DIR holds one run's files and no stale ones. A run
+    already writing DIR is refused (ValueError). An interrupted or failed run leaves DIR as it was and
+    the sibling with an INTERRUPTED file saying why."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    result = run(cfg, video_path=out / "video.mp4")
-    write_outputs(result, out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with _DirectoryLock(out):
+        partial = out.parent / f".{out.name}.partial-{os.getpid()}"
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir()
+        try:
+            result = run(cfg, video_path=partial / "video.mp4")
+            write_outputs(result, partial)
+        except BaseException as err:  # KeyboardInterrupt and SIGTERM (the CLI raises it) included
+            (partial / "INTERRUPTED").write_text(f"{type(err).__name__}: {err}\n")
+            raise
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            out.rename(old)
+            partial.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            partial.rename(out)
     return result
+
+
+class _DirectoryLock:
+    """``.DIR.lock`` beside DIR while a run writes it (holding the writer's pid; a dead writer's lock is taken over)."""
+
+    def __init__(self, out: Path):
+        self.out, self.path = out, out.parent / f".{out.name}.lock"
+
+    def __enter__(self) -> "_DirectoryLock":
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                if self._holder_alive():
+                    raise ValueError(f"{self.out}: another run (pid {self.path.read_text().strip()}) is writing it; "
+                                     f"choose another --out or wait") from None
+                self.path.unlink(missing_ok=True)  # its writer is gone
+                continue
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            return self
+        raise ValueError(f"{self.out}: cannot take the lock {self.path}")
+
+    def _holder_alive(self) -> bool:
+        try:
+            pid = int(self.path.read_text().strip())
+            os.kill(pid, 0)
+        except (ValueError, OSError):
+            return False
+        return True
+
+    def __exit__(self, *exc) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def write_json(path: str | Path, data) -> None:
+    """``data`` as JSON at ``path``, atomically (a reader sees the old file or the new one, never half)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    tmp.replace(path)
 
 
 def write_outputs(result: RunResult, out: Path) -> None:
