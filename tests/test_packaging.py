@@ -1,0 +1,38 @@
+"""The package as users get it: a wheel built from the checkout, installed elsewhere, runs from outside it."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_wheel_installed_outside_the_checkout_runs_and_tracks(tmp_path):
+    wheels, target, work = tmp_path / "wheels", tmp_path / "site", tmp_path / "work"
+    work.mkdir()
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                            str(wheels), str(ROOT)], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr[-2000:]
+    wheel = next(wheels.glob("ecas_mj-*.whl"))
+    install = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q", "--target",
+                              str(target), str(wheel)], capture_output=True, text=True)
+    assert install.returncode == 0, install.stderr[-2000:]
+    env = {**os.environ, "PYTHONPATH": str(target), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+    def ecas_mj(*args):
+        return subprocess.run([sys.executable, "-m", "ecas_mj.cli", *args], cwd=work, env=env, capture_output=True,
+                              text=True, timeout=600)
+
+    where = subprocess.run([sys.executable, "-c", "import ecas_mj; print(ecas_mj.__file__)"], cwd=work, env=env,
+                           capture_output=True, text=True)
+    assert Path(where.stdout.strip()).is_relative_to(target), where.stdout  # the wheel's copy, not the checkout
+    ran = ecas_mj("run", "--no-video", "--out", "run", "--json", "m.json")
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    assert json.loads((work / "m.json").read_text())["outcome"] == "goal"
+    tracked = ecas_mj("track", "--path", "lane-change", "--json", "t.json")
+    assert tracked.returncode == 0, tracked.stderr[-2000:]
+    assert json.loads((work / "t.json").read_text())["cross_track_rms_m"] < 0.05
