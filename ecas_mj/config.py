@@ -180,9 +180,18 @@ class RunConfig:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
     def label(self) -> str:
-        """scenario-predictor-planner-tracker, the default run directory's name."""
-        return (f"{self.scenario.label().replace('@', '-')}-{self.prediction.model}-{self.planning.planner}-"
-                f"{self.control.tracker}")
+        """The default run directory's name: scenario-predictor-planner-tracker, then what else differs from the
+        defaults among the usual flags (seed, speeds, perception noise and misses, tracks, a reacting crowd)."""
+        parts = [self.scenario.label().replace("@", "-"), self.prediction.model, self.planning.planner,
+                 self.control.tracker]
+        extras = (("seed", self.seed, 0), ("v", self.scenario.speed, None), ("v0", self.scenario.start_speed, None),
+                  ("noise", self.perception.noise_std, 0.0), ("miss", self.perception.miss_prob, 0.0))
+        parts += [f"{name}{value:g}" for name, value, default in extras if value != default]
+        if self.perception.tracks.enabled:
+            parts.append("tracks")
+        if self.world.crowd != "replay":
+            parts.append(self.world.crowd)
+        return "-".join(parts)
 
 
 # Fields a run sets from another one (override that one instead).

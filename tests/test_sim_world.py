@@ -207,3 +207,18 @@ def test_a_pedestrian_slot_can_take_another_slots_colour(world):
     with pytest.raises(ValueError, match="colour must be"):
         world.set_pedestrian_colours(np.zeros(n + 1, dtype=int))
     world.set_pedestrian_colours(np.arange(n))  # as built
+
+
+def test_a_large_crowd_fits_the_model():
+    """2000 mocap pedestrians (MuJoCo's default arena runs out in the collision broad phase near 1500)."""
+    import mujoco
+
+    from ecas_mj.sim.world import build_world
+
+    n = 2000
+    world = build_world((0.0, 0.0, 30.0, 30.0), n)
+    xy = np.random.default_rng(0).uniform(0.0, 30.0, (n, 2))
+    world.set_pedestrians(xy, np.zeros(n), np.ones(n, bool))
+    for _ in range(3):
+        mujoco.mj_step(world.model, world.data)
+    assert np.isfinite(world.data.qpos).all()

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from ecas_mj import geometry
-from ecas_mj.data import SCENE_AREAS, canonical_scene, split_of_scene
+from ecas_mj.data import SCENE_AREAS, canonical_scene, read_scene_file, scene_dt, scene_file, split_of_scene
 from ecas_mj.scenarios.embedded import get_scenario, load_scenario_file
 from ecas_mj.sim.crowd import Crowd, ReplayCrowd, ScenarioCrowd
-from ecas_mj.sim.replay import load_replay
+from ecas_mj.sim.replay import PedestrianReplay
 from ecas_mj.types import SPEED_LIMIT
 
 
@@ -116,10 +116,11 @@ def _replay_setup(spec: ScenarioSpec) -> Setup:
     speed = float(spec.speed if spec.speed is not None else REPLAY_SPEED)
     lead = min(LEAD, spec.t0)
     horizon = default_time_limit(start, goal, speed) + 6.0  # s of replay after the start
-    replay = load_replay(name, t0=spec.t0 - lead, duration=lead + horizon, data_dir=spec.data_dir)
-    recorded = (replay.tracks.n_steps - 1) * replay.dt  # s of the whole recording
+    tracks = read_scene_file(scene_file(name, "all", spec.data_dir))
+    recorded = (tracks.n_steps - 1) * scene_dt(name, real_time=True)  # s of the whole recording
     if spec.t0 >= recorded:
         raise ValueError(f"{spec.label()}: t0 {spec.t0:g} s is past the end of {name}'s recording ({recorded:.1f} s)")
+    replay = PedestrianReplay(tracks, scene_dt(name, real_time=True), spec.t0 - lead, lead + horizon)
     crowd = ReplayCrowd(replay, lead=lead, walk_in=spec.walk_in_s)
     _check_start_clear(crowd, start, spec.label())
     return Setup(spec.label(), bounds, start, goal, speed, crowd, split_of_scene(name))

@@ -30,6 +30,9 @@ from ecas_mj.sim import constants as C
 from ecas_mj.types import PEDESTRIAN_RADIUS, EgoState
 
 
+LARGE_CROWD = 300  # mocap pedestrians above which the model's arena is sized for the crowd (MuJoCo's default: 15 MiB)
+
+
 @dataclass(frozen=True)
 class PedestrianConfig:
     """Shape of one mocap pedestrian (a standing adult)."""
@@ -116,6 +119,8 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), to
     getattr(arena.visual, "global").offwidth = int(cfg.offscreen_size[0])
     getattr(arena.visual, "global").offheight = int(cfg.offscreen_size[1])
     arena.visual.quality.offsamples = 0  # no multisampling: about 10x faster on a CPU renderer
+    if n_pedestrians > LARGE_CROWD:  # the collision broad phase needs room that grows with the geom count squared
+        arena.size.memory = f"{16 + (16 * n_pedestrians ** 2) // 2 ** 20}M"
     arena.visual.map.znear = 0.01
     arena.visual.map.zfar = 200.0
 
