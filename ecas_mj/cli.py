@@ -88,7 +88,8 @@ def _register_run(sub) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--noise", type=float, default=None, help="perception noise std [m]")
     p.add_argument("--miss", type=float, default=None, help="probability of a missed detection per pedestrian and step")
-    p.add_argument("--track", action="store_true", help="filter the detections per pedestrian (Kalman) and coast missed ones")
+    p.add_argument("--track", action=argparse.BooleanOptionalAction, default=None,
+                   help="filter the detections per pedestrian (Kalman) and coast missed ones (default: on with --noise or --miss)")
     p.add_argument("--out", type=Path, default=None, help="run directory (default: runs/<scenario>-<predictor>-<planner>-<controller>)")
     p.add_argument("--no-video", action="store_true", help="skip video.mp4 (the loop runs faster)")
     p.add_argument("--json", type=Path, default=None, help="also write the metrics here")
@@ -118,7 +119,7 @@ def run_config(args: argparse.Namespace):
     overrides = {"prediction.model": args.predictor, "planning.planner": args.planner,
                  "control.tracker": args.controller, "planning.reference.speed_mode": args.speed_mode,
                  "world.crowd": args.pedestrians, "seed": args.seed, "perception.noise_std": args.noise,
-                 "perception.miss_prob": args.miss, "perception.tracks.enabled": True if args.track else None,
+                 "perception.miss_prob": args.miss, "perception.tracks.enabled": args.track,
                  "video.enabled": False if args.no_video else None}
     cfg = with_overrides(dataclasses.replace(cfg, scenario=spec), {k: v for k, v in overrides.items() if v is not None})
     return _overridden(cfg, args.overrides)

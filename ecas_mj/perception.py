@@ -36,8 +36,9 @@ from ecas_mj.data import OBS_LEN
 class TrackFilterConfig:
     """The filter's noise model and how long a missed pedestrian is kept (SI units)."""
 
-    enabled: bool = False  # filter the detections per pedestrian and coast a missed one; off: the predictor
-    # reads the raw detections and forgets whoever was missed at that step
+    enabled: bool | None = None  # filter the detections per pedestrian and coast a missed one; None: on whenever the
+    # perception has noise or misses (on noisy detections it wins back about half of what the noise costs), off on
+    # perfect perception; False: the predictor reads the raw detections and forgets whoever was missed at that step
 
     measurement_std: float | None = None  # m, std of a detected coordinate; None: the perception's noise_std
     # (0: a detection is taken as it is, and the filter only estimates the velocity a missed one is coasted on)
@@ -171,7 +172,8 @@ class Perception:
         self.every = int(replans_per_step)
         self.frames: deque = deque(maxlen=(OBS_LEN - 1) * self.every + 1)
         tracks = config.tracks
-        self.filter = TrackFilter(tracks, measurement_std=config.noise_std) if tracks.enabled else None
+        on = tracks.enabled if tracks.enabled is not None else (config.noise_std > 0 or config.miss_prob > 0)
+        self.filter = TrackFilter(tracks, measurement_std=config.noise_std) if on else None
 
     def detect(self, crowd: Observable, t: float, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """ids and observed positions at t: within range, with the configured noise and misses (and tracks)."""

@@ -90,3 +90,16 @@ def test_a_pedestrian_seen_once_is_not_coasted():
     tracker.update(3 * DT, np.array([1]), walker(3 * DT)[:1])
     ids, xy = tracker.update(4 * DT, np.zeros(0, int), np.zeros((0, 2)))
     assert ids.tolist() == [1] and np.hypot(*(xy[0] - walker(4 * DT)[0])) < 0.05
+
+
+def test_tracks_are_on_by_default_exactly_when_the_perception_is_imperfect():
+    from ecas_mj.perception import Perception
+
+    rng = np.random.default_rng(0)
+    assert Perception(PerceptionConfig(), rng).filter is None  # perfect perception: the detections as they are
+    assert Perception(PerceptionConfig(noise_std=0.1), rng).filter is not None
+    assert Perception(PerceptionConfig(miss_prob=0.2), rng).filter is not None
+    off = PerceptionConfig(noise_std=0.1, tracks=TrackFilterConfig(enabled=False))
+    assert Perception(off, rng).filter is None
+    on = PerceptionConfig(tracks=TrackFilterConfig(enabled=True))
+    assert Perception(on, rng).filter is not None
