@@ -21,7 +21,8 @@ def readme_command(marker: str) -> str:
 def test_ci_runs_the_readme_test_command():
     ci = (REPO / ".ci" / "run").read_text()
     assert "test-command" in ci  # CI reads the command from README.md rather than restating it
-    assert readme_command("test-command").startswith("python -m pytest")
+    command = readme_command("test-command")
+    assert command.split(" && ") == ["lint-imports", "python -m pytest -q"]  # the layering contracts, then the suite
 
 
 def test_install_command_pins_the_cpu_torch():
