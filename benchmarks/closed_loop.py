@@ -110,20 +110,23 @@ def main() -> None:
     metrics = run_many(configs, workers=args.workers, on_result=report)
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
     print("| configuration (planner+predictor+controller+speed) | runs | success | success, contacts while standing forgiven | collision | collisions moving/standing "
+          "| at fault | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "
           "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
           "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
           "| time limit | pedestrians' lost time mean [s] |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("|" + " --- |" * 21)
     table = {}
     for combo in args.configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed | | | | | | | | | | | | | |")
+            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 19)
             continue
         print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
               f"{100 * s['success_rate']:.0f}% | {100 * s['success_moving_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
-              f"{s['collisions_moving']}/{s['collisions_standing']} | {100 * s['fall_rate']:.0f}% | "
+              f"{s['collisions_moving']}/{s['collisions_standing']} | {100 * s['at_fault_rate']:.0f}% | "
+              f"{100 * s['success_no_at_fault_rate']:.0f}% | {100 * s['ttc_violation_rate']:.0f}% | {s['min_ttc_p5_s']:.2f} | "
+              f"{s['uncomfortable_mean_s']:.1f} | {100 * s['fall_rate']:.0f}% | "
               f"{100 * s['kerb_rate']:.0f}% | "
               f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "

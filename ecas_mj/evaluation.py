@@ -226,6 +226,12 @@ def summarise(metrics: list[dict]) -> dict:
         "errors": len(metrics) - len(ok),
         "success_rate": float(np.mean([m["success"] for m in ok])),
         "collision_rate": float(np.mean([m["collision"] for m in ok])),
+        # nuPlan-style (metrics.py): rides with an at-fault contact, success without one, TTC under its bound
+        "at_fault_rate": float(np.mean([m["at_fault"] for m in ok])),
+        "success_no_at_fault_rate": float(np.mean([m["success_no_at_fault"] for m in ok])),
+        "ttc_violation_rate": float(np.mean([not m["ttc_within_bound"] for m in ok])),
+        "min_ttc_p5_s": float(np.percentile([m["min_ttc_s"] if m["min_ttc_s"] is not None else np.inf for m in ok], 5)),
+        "uncomfortable_mean_s": float(np.mean([m["comfort"]["uncomfortable_s"] for m in ok])),
         "collisions_moving": int(sum(m["n_collisions_moving"] for m in ok)),
         "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
         "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),

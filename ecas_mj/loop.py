@@ -44,6 +44,7 @@ from ecas_mj.types import Command, EgoState
 
 RECORDED = ("t", "x", "y", "yaw", "speed", "roll", "steer", "accel_cmd", "steer_cmd", "cross_track", "min_distance",
             "nearest_centre", "tracker_mode")  # per control step (units: see Recorder.record)
+CONTACT_MARK_S = 1.0  # s a contact stays marked (red) in the video
 TIMINGS = ("predict_ms", "plan_ms", "speed_ms", "solve_ms", "solve_cpu_ms", "control_ms")
 
 
@@ -232,6 +233,10 @@ class Recorder:
             overlay.add_path(self.state["path"])
         for traj in self.state["prediction"]:
             overlay.add_points(traj, radius=0.05)
+        now = self.plant.time
+        marks = [c["point"] for c in self.plant.contacts if now - c["t"] < CONTACT_MARK_S]
+        if marks:  # where a contact happened, for a second
+            overlay.add_points(np.asarray(marks), rgba=(1.0, 0.0, 0.0, 0.9), radius=0.18)
         self.video.frame(self.plant.data, overlay=overlay, ego=self.plant.ego_state())
 
     def close(self) -> None:

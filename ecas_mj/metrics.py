@@ -1,4 +1,23 @@
-"""The metrics of one closed-loop run (metrics.json): outcome, contacts, distances, comfort, timing."""
+"""The metrics of one closed-loop run (metrics.json): outcome, contacts, distances, comfort, timing.
+
+Contacts are scored the way nuPlan scores collisions (``../shared/EVALUATION_NOTES.md``), read for a
+sidewalk: every contact event (its first instant) is classed from the contact point on the scooter's
+footprint capsule (``types.FOOTPRINT_*``) and both speeds at that instant:
+
+    stopped-scooter      the scooter slower than ``episode.moving_speed``: someone walked into it (not at fault)
+    stopped-pedestrian   the pedestrian slower than that: the scooter rode into a standing person (at fault)
+    active-front         both moving, the contact on the footprint's front cap (at fault)
+    active-rear          both moving, on its rear cap: walked into from behind (not at fault)
+    active-lateral       both moving, on its side: at fault while the scooter steers or moves sideways into
+                         them (the contact point's own velocity towards them over 0.1 m/s; nuPlan's "while
+                         not in one lane" has no lane on a sidewalk)
+
+each with its energy, the relative speed at the contact point. The raw contacts stay beside them.
+Time to collision follows nuPlan's bound: every 0.1 s while the scooter moves, its capsule and every
+pedestrian projected at constant velocity in 0.1 s steps up to 5 s; the first overlap is the TTC
+(pedestrians already touching it are left out); the ride's minimum is within bound at 0.95 s or more.
+Comfort uses limits for a standing rider, not nuPlan's for car passengers (COMFORT).
+"""
 
 from __future__ import annotations
 
@@ -7,9 +26,131 @@ import math
 import numpy as np
 
 from ecas_mj.config import RunConfig
-from ecas_mj.types import PEDESTRIAN_RADIUS
+from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
 
 SCOOTER_RADIUS = 0.45  # m, half the scooter's length: the circle the centre-distance check uses
+
+
+AT_FAULT = ("stopped-pedestrian", "active-front", "active-lateral")  # the classes counted against the scooter
+SIDEWAYS_MPS = 0.1  # m/s, the contact point moving towards the pedestrian faster than this: steering into them
+TTC_STEP_S, TTC_HORIZON_S, TTC_BOUND_S = 0.1, 5.0, 0.95  # s, nuPlan's projection and bound
+# Comfort limits for a standing rider holding a handlebar: longitudinal acceleration and jerk as for standing
+# passengers (Hoberock 1977, "A survey of longitudinal acceleration comfort studies in ground transportation
+# vehicles", J. Dyn. Sys. Meas. Control 99(2): 0.11-0.15 g and 0.3 g/s; Powell & Palacin 2015, Urban Rail
+# Transit 1(2): 95-103); lateral: the planner's own turn limit (planning.reference.lateral_accel_mps2).
+COMFORT = {"accel_mps2": 1.5, "decel_mps2": 1.5, "jerk_mps3": 3.0, "lateral_mps2": 1.5}
+
+
+def classify_contact(point, scooter: dict, pedestrian_velocity, stopped_mps: float) -> dict:
+    """The class of one contact event (module docstring): ``point`` (x, y) m where they touch, ``scooter``
+    {x, y, yaw, speed, yaw_rate} (rear axle, m, rad, m/s, rad/s), ``pedestrian_velocity`` (vx, vy) m/s.
+    Returns {"class", "at_fault", "energy_mps", "where"} ("where": front, rear or side of the footprint)."""
+    heading = np.array([math.cos(scooter["yaw"]), math.sin(scooter["yaw"])])
+    left = np.array([-heading[1], heading[0]])
+    rel = np.asarray(point, float) - np.array([scooter["x"], scooter["y"]])
+    along, across = float(rel @ heading), float(rel @ left)
+    rear_end, front_end = FOOTPRINT_EXTENT_M
+    where = ("front" if along >= front_end - FOOTPRINT_RADIUS_M else
+             "rear" if along <= rear_end + FOOTPRINT_RADIUS_M else "side")
+    # the scooter's velocity at the contact point: riding along the heading, turning about the rear axle
+    v_point = scooter["speed"] * heading + scooter["yaw_rate"] * np.array([-rel[1], rel[0]])
+    v_ped = np.asarray(pedestrian_velocity, float)
+    energy = float(np.hypot(*(v_point - v_ped)))
+    if abs(scooter["speed"]) <= stopped_mps:
+        kind = "stopped-scooter"
+    elif float(np.hypot(*v_ped)) <= stopped_mps:
+        kind = "stopped-pedestrian"
+    else:
+        kind = {"front": "active-front", "rear": "active-rear", "side": "active-lateral"}[where]
+    at_fault = kind in AT_FAULT
+    if kind == "active-lateral":  # only while its side moves towards them
+        at_fault = float(v_point @ (left if across >= 0 else -left)) > SIDEWAYS_MPS
+    return {"class": kind, "at_fault": bool(at_fault), "energy_mps": energy, "where": where}
+
+
+def _velocity(crowd, pid: int, t: float, h: float = 0.05) -> np.ndarray:
+    """m/s, a pedestrian's velocity at t (central difference of the crowd's true positions; one-sided at an end)."""
+    def at(tt):
+        ids, xy = crowd.observe(tt)
+        hit = np.nonzero(ids == pid)[0]
+        return xy[hit[0]] if hit.size else None
+
+    before, after = at(t - h), at(t + h)
+    if before is not None and after is not None:
+        return (after - before) / (2 * h)
+    now = at(t)
+    if now is not None and after is not None:
+        return (after - now) / h
+    if now is not None and before is not None:
+        return (now - before) / h
+    return np.zeros(2)
+
+
+def contact_classes(contacts: list[dict], crowd, stopped_mps: float) -> list[dict]:
+    """Each contact event with its class (``classify_contact``)."""
+    out = []
+    for c in contacts:
+        v_ped = _velocity(crowd, c["pedestrian"], c["t"]) if c.get("pedestrian", -1) >= 0 else np.zeros(2)
+        out.append({**c, "pedestrian_velocity_mps": [float(v) for v in v_ped],
+                    **classify_contact(c["point"], c["scooter"], v_ped, stopped_mps)})
+    return out
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (...,) from points p (..., 2) to segments a -> b (..., 2)."""
+    ab = b - a
+    u = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
+    return np.hypot(*np.moveaxis(p - (a + u[..., None] * ab), -1, 0))
+
+
+def min_time_to_collision(records: dict, crowd, stopped_mps: float) -> float:
+    """s, the ride's least time to collision (module docstring); inf where no projection ever overlaps."""
+    t_rec = np.asarray(records["t"], float)
+    if t_rec.size == 0:
+        return math.inf
+    taus = np.arange(0.0, TTC_HORIZON_S + 1e-9, TTC_STEP_S)  # (K,)
+    reach = FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS
+    best = math.inf
+    for t in np.arange(t_rec[0], t_rec[-1] + 1e-9, TTC_STEP_S):
+        k = min(int(np.searchsorted(t_rec, t - 1e-9)), t_rec.size - 1)
+        v = float(records["speed"][k])
+        if abs(v) <= stopped_mps:
+            continue
+        ids, xy = crowd.observe(float(t))
+        if not len(ids):
+            continue
+        ids0, xy0 = crowd.observe(float(t) - TTC_STEP_S)
+        before = {int(i): p for i, p in zip(ids0, xy0)}
+        vel = np.array([(p - before[int(i)]) / TTC_STEP_S if int(i) in before else np.zeros(2) for i, p in zip(ids, xy)])
+        h = np.array([math.cos(records["yaw"][k]), math.sin(records["yaw"][k])])
+        rear = np.array([records["x"][k], records["y"][k]]) + v * taus[:, None] * h  # (K, 2)
+        a, b = rear + FOOTPRINT_EXTENT_M[0] * h, rear + FOOTPRINT_EXTENT_M[1] * h
+        peds = xy[:, None, :] + vel[:, None, :] * taus[None, :, None]  # (N, K, 2)
+        overlap = _segment_distance(peds, a[None], b[None]) < reach  # (N, K)
+        overlap = overlap[~overlap[:, 0]]  # already touching: not a collision to come
+        hits = overlap.any(axis=1)
+        if hits.any():
+            best = min(best, float(taus[np.argmax(overlap[hits], axis=1)].min()))
+    return best
+
+
+def comfort(speed: np.ndarray, yaw: np.ndarray, dt: float) -> dict:
+    """The largest longitudinal acceleration and deceleration [m/s^2], jerk [m/s^3] and lateral acceleration
+    [m/s^2] of a ride (0.25 s moving averages against wheel-contact chatter), and the time [s] any of them
+    is over its COMFORT limit."""
+    if len(speed) < 3:
+        return {"max_accel_mps2": 0.0, "max_decel_mps2": 0.0, "max_jerk_mps3": 0.0, "jerk_rms": 0.0,
+                "max_lateral_mps2": 0.0, "uncomfortable_s": 0.0}
+    v = _smooth(np.asarray(speed, float), 5)
+    accel = np.gradient(v, dt)
+    jerk = np.gradient(_smooth(accel, 5), dt)
+    lateral = np.abs(v * np.gradient(_smooth(np.unwrap(np.asarray(yaw, float)), 5), dt))
+    over = ((accel > COMFORT["accel_mps2"]) | (-accel > COMFORT["decel_mps2"]) | (np.abs(jerk) > COMFORT["jerk_mps3"])
+            | (lateral > COMFORT["lateral_mps2"]))
+    return {"max_accel_mps2": float(max(0.0, accel.max())), "max_decel_mps2": float(max(0.0, -accel.min())),
+            "max_jerk_mps3": float(np.abs(jerk).max()), "jerk_rms": float(np.sqrt(np.mean(jerk ** 2))),
+            "max_lateral_mps2": float(lateral.max()),
+            "uncomfortable_s": float(over.sum() * dt)}
 
 
 def _stats(values) -> dict:
@@ -42,13 +183,13 @@ def compute_metrics(result) -> dict:
     overlap = np.asarray(r["nearest_centre"]) < SCOOTER_RADIUS + PEDESTRIAN_RADIUS
     onsets = np.nonzero(overlap & ~np.r_[False, overlap[:-1]])[0] if len(overlap) else np.zeros(0, int)
     speed = np.asarray(r["speed"], float)
-    v_s = _smooth(speed, 5)  # 0.25 s moving average against wheel-contact chatter
-    accel = np.gradient(v_s, dt) if len(v_s) > 2 else np.zeros_like(v_s)
-    jerk = np.gradient(_smooth(accel, 5), dt) if len(accel) > 2 else np.zeros_like(accel)
     body = np.asarray(r["min_distance"], float)
     finite_body = body[np.isfinite(body)]
-    collisions = result.contacts
     crowd = result.setup.crowd
+    collisions = contact_classes(result.contacts, crowd, cfg.episode.moving_speed)
+    at_fault = [c for c in collisions if c["at_fault"]]
+    ttc = min_time_to_collision(r, crowd, cfg.episode.moving_speed)
+    ride_comfort = comfort(speed, r["yaw"], dt)
     yielding = cfg.world.crowd == "yielding"
     collided = len(collisions) > 0
     reached = result.outcome == "goal"
@@ -67,6 +208,14 @@ def compute_metrics(result) -> dict:
         "collisions": collisions,
         "n_collisions_moving": int(sum(c["moving"] for c in collisions)),
         "n_collisions_standing": int(sum(not c["moving"] for c in collisions)),
+        # nuPlan's classes (module docstring): the raw contacts above stay beside them
+        "n_at_fault": len(at_fault),
+        "at_fault": bool(at_fault),
+        "contact_classes": {k: sum(c["class"] == k for c in collisions) for k in
+                            ("stopped-scooter", "stopped-pedestrian", "active-front", "active-lateral", "active-rear")},
+        "success_no_at_fault": bool(reached and not at_fault),
+        "min_ttc_s": ttc if math.isfinite(ttc) else None,  # None: no projection ever overlapped
+        "ttc_within_bound": bool(ttc >= TTC_BOUND_S),
         "n_centre_overlaps": int(len(onsets)),
         # pedestrians who do not walk into the scooter (RunConfig.yielding): how many stepped off their path
         # for it, how many waited for it, and the time they lost together (None: a pure replay, in which
@@ -79,12 +228,14 @@ def compute_metrics(result) -> dict:
         "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),
                              "moving": bool(abs(speed[i]) > cfg.episode.moving_speed)} for i in onsets],
         "min_distance_m": float(finite_body.min()) if finite_body.size else None,
-        "intrusion_s": float(np.sum(body < cfg.episode.intrusion_distance) * dt),
+        "intrusion_s": float(np.sum(body < cfg.episode.intrusion_distance) * dt),  # the near-miss time: s within
+        # episode.intrusion_distance (0.5 m) body to body
         "time_to_goal_s": float(r["t"][-1]) if reached else None,
         "path_length_ratio": driven / straight if straight > 0 else None,
         "cross_track_rms_m": float(np.sqrt(np.mean(ct**2))) if ct.size else None,
-        "max_decel_mps2": float(max(0.0, -accel.min())) if accel.size else 0.0,
-        "jerk_rms": float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+        "max_decel_mps2": ride_comfort["max_decel_mps2"],
+        "jerk_rms": ride_comfort["jerk_rms"],
+        "comfort": ride_comfort,  # maxima and the time over the COMFORT limits of a standing rider
         "predict_ms": _stats(result.timings["predict_ms"]),
         "plan_ms": _stats(result.timings["plan_ms"]),
         "speed_plan_ms": _stats(result.timings["speed_ms"]),

@@ -9,6 +9,9 @@ from typing import Any
 import numpy as np
 
 SPEED_LIMIT = 20.0 / 3.6  # m/s, 20 km/h: the German eKFV's top speed for e-scooters, a cap on every reference
+FOOTPRINT_EXTENT_M = (-0.1, 1.0)  # m, the scooter and its rider as a capsule from 0.1 m behind the rear axle to
+# 1.0 m ahead of it along the heading (the front wheel's front at 0.98 m) ...
+FOOTPRINT_RADIUS_M = 0.35  # m ... of this radius (the rider's shoulders and the handlebar)
 PEDESTRIAN_RADIUS = 0.27  # m, a pedestrian's body as a vertical capsule (the simulator's mocap pedestrians, the
 # yielding crowd's and the metrics' body-to-body distances)
 

@@ -77,7 +77,8 @@ class ScooterPlant:
         self.moving_speed = moving_speed
         self.colours = False  # keep every pedestrian's colour where the crowd reassigns slots (for a video)
         self.visible = np.zeros(n_slots, bool)
-        self.contacts: list[dict] = []  # per contact event with a pedestrian: {"t", "slot", "speed_mps", "moving"}
+        self.contacts: list[dict] = []  # per contact event with a pedestrian: {"t", "slot", "pedestrian", "speed_mps",
+        # "moving", "point" (x, y) m where they touch, "scooter" {x, y, yaw, speed, yaw_rate} then}
         self.kerb_contacts: list[dict] = []  # per contact event with a kerb: {"t", "speed_mps"}
         self._touching: set = set()
         self._on_kerb = False
@@ -131,14 +132,31 @@ class ScooterPlant:
     def detect_contacts(self, t: float) -> None:
         """Record the contact events with pedestrians and kerbs that start now."""
         now = set(self.world.pedestrian_contacts().tolist())
-        for i in sorted(now - self._touching):
-            v = self.world.ego_state().speed
-            self.contacts.append({"t": t, "slot": int(i), "speed_mps": float(v), "moving": bool(abs(v) > self.moving_speed)})
+        new = sorted(now - self._touching)
+        if new:
+            ego = self.world.ego_state()
+            ids = self.crowd.slot_ids(t)
+            for i in new:
+                self.contacts.append({"t": t, "slot": int(i), "pedestrian": int(ids[i]), "speed_mps": float(ego.speed),
+                                      "moving": bool(abs(ego.speed) > self.moving_speed),
+                                      "point": self._contact_point(int(i)),
+                                      "scooter": {"x": ego.x, "y": ego.y, "yaw": ego.yaw, "speed": ego.speed,
+                                                  "yaw_rate": ego.yaw_rate}})
         self._touching = now
         hit = self.world.kerb_contact()
         if hit and not self._on_kerb:
             self.kerb_contacts.append({"t": t, "speed_mps": float(self.world.ego_state().speed)})
         self._on_kerb = hit
+
+    def _contact_point(self, slot: int) -> list[float]:
+        """(x, y) m of a MuJoCo contact between the scooter or rider and pedestrian ``slot`` (the deepest)."""
+        d, world = self.world.data, self.world
+        geoms = d.contact.geom[:d.ncon]
+        ped, ours = world.geom_pedestrian, world.scooter_geom_mask
+        pair = ((ped[geoms[:, 0]] == slot) & ours[geoms[:, 1]]) | ((ped[geoms[:, 1]] == slot) & ours[geoms[:, 0]])
+        k = np.nonzero(pair)[0]
+        k = k[np.argmin(d.contact.dist[k])]
+        return [float(d.contact.pos[k, 0]), float(d.contact.pos[k, 1])]
 
     def nearest(self, ego: EgoState) -> tuple[float, float]:
         """(body-to-body, centre) distance [m] from the scooter to the nearest visible pedestrian."""

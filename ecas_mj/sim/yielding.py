@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ecas_mj.types import PEDESTRIAN_RADIUS
+from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
 
 _SAMPLES_SIDE = 10  # points along the longer of the two look-aheads at which the path is checked
 SIDESTEP_STEP = 0.25  # m, the shifts across their path a pedestrian considers
@@ -68,8 +68,8 @@ class YieldConfig:
     sidestep_look_ahead_s: float = 2.0  # s of their path ahead that a pedestrian checks to step aside in time
     max_sidestep_m: float = 1.5  # m, how far off their path a pedestrian steps to pass the scooter (0: they only wait)
     sidestep_speed_mps: float = 0.6  # m/s, how fast they move across their path doing so (and back)
-    scooter_radius_m: float = 0.35  # m, the scooter and rider as a capsule of this radius ...
-    scooter_extent_m: tuple[float, float] = (-0.1, 1.0)  # m ... along the heading from the rear axle
+    scooter_radius_m: float = FOOTPRINT_RADIUS_M  # m, the scooter and rider as a capsule of this radius ...
+    scooter_extent_m: tuple[float, float] = FOOTPRINT_EXTENT_M  # m ... along the heading from the rear axle
     pedestrian_radius_m: float = PEDESTRIAN_RADIUS  # m, a pedestrian's body (the mocap capsule)
     extra_slots: int = 24  # mocap bodies kept for pedestrians whose clock has fallen behind the replay's
 

@@ -1,0 +1,90 @@
+"""nuPlan-style scoring of contacts, time to collision and comfort (ecas_mj.metrics)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ecas_mj.metrics import COMFORT, classify_contact, comfort, min_time_to_collision
+from test_loop import small_config  # (tests/ is on the path)
+from ecas_mj.loop import run
+
+STOP = 0.3  # m/s, episode.moving_speed
+EAST = {"x": 0.0, "y": 0.0, "yaw": 0.0, "speed": 3.0, "yaw_rate": 0.0}  # rear axle at the origin, riding +x
+
+
+def scooter(**kw):
+    return {**EAST, **kw}
+
+
+@pytest.mark.parametrize("point, state, v_ped, kind, at_fault", [
+    ((0.5, 0.35), scooter(speed=0.0), (0.0, -1.2), "stopped-scooter", False),  # walked into a standing scooter
+    ((1.2, 0.0), scooter(), (0.0, 0.0), "stopped-pedestrian", True),  # rode into someone standing
+    ((1.2, 0.1), scooter(), (-1.0, 0.0), "active-front", True),  # head-on, both moving
+    ((-0.3, 0.0), scooter(speed=1.0), (2.0, 0.0), "active-rear", False),  # caught up from behind
+    ((0.5, 0.35), scooter(), (0.0, -1.2), "active-lateral", False),  # walked into its side, it rode straight
+    ((0.5, 0.35), scooter(yaw_rate=0.6), (1.0, 0.0), "active-lateral", True),  # it turned into them (left)
+    ((0.5, -0.35), scooter(yaw_rate=0.6), (1.0, 0.0), "active-lateral", False),  # turning away from them
+])
+def test_contacts_are_classed_by_where_they_touch_and_who_moves(point, state, v_ped, kind, at_fault):
+    c = classify_contact(point, state, v_ped, STOP)
+    assert (c["class"], c["at_fault"]) == (kind, at_fault)
+    heading = np.array([math.cos(state["yaw"]), math.sin(state["yaw"])])
+    rel = np.asarray(point) - [state["x"], state["y"]]
+    v_point = state["speed"] * heading + state["yaw_rate"] * np.array([-rel[1], rel[0]])
+    assert c["energy_mps"] == pytest.approx(float(np.hypot(*(v_point - np.asarray(v_ped)))))
+
+
+def test_the_classes_turn_with_the_scooter():
+    north = scooter(yaw=math.pi / 2, x=2.0, y=1.0)
+    assert classify_contact((2.0, 2.2), north, (0.0, -1.0), STOP)["class"] == "active-front"
+    assert classify_contact((2.35, 1.5), north, (0.0, -1.0), STOP)["class"] == "active-lateral"
+
+
+class Walkers:
+    """A crowd of pedestrians walking at constant velocity: observe(t) -> ids, positions."""
+
+    def __init__(self, starts, velocities):
+        self.p0, self.v = np.asarray(starts, float), np.asarray(velocities, float)
+
+    def observe(self, t):
+        return np.arange(len(self.p0)), self.p0 + self.v * t
+
+
+def ride(speed=3.0, n=41, dt=0.05):
+    t = np.arange(n) * dt
+    return {"t": t, "x": speed * t, "y": np.zeros(n), "yaw": np.zeros(n), "speed": np.full(n, speed)}
+
+
+def test_time_to_collision_is_the_first_overlap_of_the_projections():
+    # a pedestrian standing on the line 10 m ahead of the rear axle: the capsule's front (1.0 m + 0.35 m)
+    # reaches their body (0.27 m) when the axle has ridden 10 - 1.62 m at 3 m/s, 2.79 s at t = 0
+    crowd = Walkers([[10.0, 0.0]], [[0.0, 0.0]])
+    ttc = min_time_to_collision(ride(), crowd, STOP)
+    assert ttc == pytest.approx(2.79 - 2.0, abs=0.11)  # the least over the ride: at its last sample, t = 2 s
+    beside = Walkers([[10.0, 3.0]], [[0.0, 0.0]])  # 3 m to the side: never
+    assert math.isinf(min_time_to_collision(ride(), beside, STOP))
+    standing = ride(speed=0.0)  # a scooter at rest has no time to collision
+    assert math.isinf(min_time_to_collision(standing, crowd, STOP))
+
+
+def test_comfort_counts_the_time_over_the_standing_rider_limits():
+    dt = 0.05
+    gentle = comfort(np.linspace(3.0, 2.0, 60), np.zeros(60), dt)  # 1 m/s in 3 s
+    assert gentle["uncomfortable_s"] == 0.0 and gentle["max_decel_mps2"] == pytest.approx(1 / 2.95, rel=0.05)
+    hard = comfort(np.r_[np.full(20, 4.0), np.linspace(4.0, 0.0, 15), np.zeros(25)], np.zeros(60), dt)
+    assert hard["max_decel_mps2"] > COMFORT["decel_mps2"] and hard["uncomfortable_s"] > 0.3
+
+
+def test_a_run_reports_at_fault_contacts_beside_the_raw_ones(tmp_path):
+    # the scooter rides straight at someone standing on its line: a contact, the scooter's fault
+    cfg = small_config(tmp_path, [[[0.0, 7.0, 3.0], [20.0, 7.0, 3.02]]], planner="straight", time_limit=4.0,
+                       planning__reference__speed_mode="constant")
+    m = run(cfg).metrics
+    assert m["n_collisions"] >= 1 and m["n_at_fault"] >= 1
+    first = m["collisions"][0]
+    assert first["class"] == "stopped-pedestrian" and first["at_fault"] and first["energy_mps"] > 1.0
+    assert sum(m["contact_classes"].values()) == m["n_collisions"] and not m["success_no_at_fault"]
+    assert m["min_ttc_s"] is not None and m["min_ttc_s"] < 0.95 and not m["ttc_within_bound"]
