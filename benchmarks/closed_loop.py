@@ -51,7 +51,10 @@ def main() -> None:
                         help="draw the windows with each of these seeds and ride them all (e.g. 1 2: a set the "
                              "defaults were not tuned on)")
     parser.add_argument("--data-dir", default=None)
-    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--json", type=Path, default=None, help="write the summary, every ride's metrics and the windows here")
+    parser.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl",
+                        help="stream every ride's metrics to this JSON-lines file as it finishes; rerun with the same "
+                             "file to ride only what is not in it yet (an interrupted batch resumes)")
     parser.add_argument("--against", type=Path, default=None, metavar="BASE.json",
                         help="an earlier run's --json: pair the rides and list what this run won and lost")
     args = parser.parse_args()
@@ -107,10 +110,10 @@ def main() -> None:
             print(f"  {done[0]}/{len(configs)} runs, {time.perf_counter() - t0:.0f} s"
                   + (f"  ERROR {m['scenario']}: {m['error']}" if "error" in m else ""), flush=True)
 
-    metrics = run_many(configs, workers=args.workers, on_result=report)
+    metrics = run_many(configs, workers=args.workers, on_result=report, results_path=args.results)
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
-    print("| configuration (planner+predictor+controller+speed) | runs | success | success, contacts while standing forgiven | collision | collisions moving/standing "
-          "| at fault | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "
+    print("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
+          "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "
           "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
           "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
           "| time limit | pedestrians' lost time mean [s] |")
@@ -123,8 +126,9 @@ def main() -> None:
             print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 19)
             continue
         print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
-              f"{100 * s['success_rate']:.0f}% | {100 * s['success_moving_rate']:.0f}% | {100 * s['collision_rate']:.0f}% | "
-              f"{s['collisions_moving']}/{s['collisions_standing']} | {100 * s['at_fault_rate']:.0f}% | "
+              f"{_rate(s['success_rate'], s['success_interval'])} | {100 * s['success_moving_rate']:.0f}% | "
+              f"{_rate(s['collision_rate'], s['collision_interval'])} | "
+              f"{s['collisions_moving']}/{s['collisions_standing']} | {_rate(s['at_fault_rate'], s['at_fault_interval'])} | "
               f"{100 * s['success_no_at_fault_rate']:.0f}% | {100 * s['ttc_violation_rate']:.0f}% | {s['min_ttc_p5_s']:.2f} | "
               f"{s['uncomfortable_mean_s']:.1f} | {100 * s['fall_rate']:.0f}% | "
               f"{100 * s['kerb_rate']:.0f}% | "
@@ -142,6 +146,11 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"summary": table, "runs": metrics,
                                          "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+
+
+def _rate(rate: float, interval) -> str:
+    """A rate with its 95% Wilson interval, in percent."""
+    return f"{100 * rate:.0f}% [{100 * interval[0]:.0f}-{100 * interval[1]:.0f}]"
 
 
 def per_scene_table(metrics: list[dict], keys: list[str], configs: list[str]) -> str:

@@ -7,7 +7,8 @@ import json
 import math
 import os
 import shutil
-from concurrent.futures import ProcessPoolExecutor
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -186,30 +187,118 @@ def _run_one(cfg_dict: dict) -> dict:
                 "error": f"{type(err).__name__}: {err}"}
 
 
-def run_many(configs: Iterable[RunConfig], workers: int = 2,
-             on_result: Callable[[int, dict], None] | None = None) -> list[dict]:
+def run_key(cfg_dict: dict) -> str:
+    """A run's identity in a results file: its whole configuration, as canonical JSON."""
+    return json.dumps(cfg_dict, sort_keys=True, separators=(",", ":"))
+
+
+def run_many(configs: Iterable[RunConfig], workers: int = 2, on_result: Callable[[int, dict], None] | None = None,
+             results_path: str | Path | None = None, progress: bool | None = None) -> list[dict]:
     """Run configs in parallel processes and return their metrics in order.
 
-    The only coupling to the executor is this function: a distributed executor with the same
-    ``map`` of ``_run_one`` over JSON-able config dicts can replace the process pool."""
+    ``results_path``: a JSON-lines file each ride is appended to as it finishes ({"key", "metrics"}, one line
+    each, flushed), so an interrupted batch loses nothing; a rerun with the same file rides only what is not
+    in it yet (a run is the same when its whole configuration is). ``progress``: a progress bar (rides done,
+    successes so far, time left) on stderr; None: when stderr is a terminal. The only coupling to the
+    executor is this function: a distributed executor mapping ``_run_one`` over the config dicts can
+    replace the process pool."""
     dicts = [to_dict(c) for c in configs]
+    keys = [run_key(d) for d in dicts]
     results: list[dict | None] = [None] * len(dicts)
-    if workers <= 1:
-        for i, d in enumerate(dicts):
-            results[i] = _run_one(d)
-            if on_result:
-                on_result(i, results[i])
-        return results  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(_run_one, d): i for i, d in enumerate(dicts)}
-        from concurrent.futures import as_completed
+    done = _read_results(results_path) if results_path is not None else {}
+    todo = []
+    for i, key in enumerate(keys):
+        if key in done:
+            results[i] = done[key]
+        else:
+            todo.append(i)
+    sink = None
+    if results_path is not None:
+        Path(results_path).parent.mkdir(parents=True, exist_ok=True)
+        sink = Path(results_path).open("a")
+    bar = _Progress(len(dicts), len(dicts) - len(todo), sum(bool(r and r.get("success")) for r in results),
+                    progress if progress is not None else sys.stderr.isatty())
 
-        for fut in as_completed(futures):
-            i = futures[fut]
-            results[i] = fut.result()
-            if on_result:
-                on_result(i, results[i])
+    def finished(i: int, metrics: dict) -> None:
+        results[i] = metrics
+        if sink is not None:
+            sink.write(json.dumps({"key": keys[i], "metrics": metrics}, default=str) + "\n")
+            sink.flush()
+        bar.advance(metrics)
+        if on_result:
+            on_result(i, metrics)
+
+    try:
+        with bar:
+            if workers <= 1 or len(todo) <= 1:
+                for i in todo:
+                    finished(i, _run_one(dicts[i]))
+            else:
+                with ProcessPoolExecutor(max_workers=workers) as pool:
+                    futures = {pool.submit(_run_one, dicts[i]): i for i in todo}
+                    for fut in as_completed(futures):
+                        finished(futures[fut], fut.result())
+    finally:
+        if sink is not None:
+            sink.close()
     return results  # type: ignore[return-value]
+
+
+def _read_results(path: str | Path) -> dict[str, dict]:
+    """key -> metrics of a results file (a missing file: none; a torn last line, from a kill, is skipped)."""
+    path = Path(path)
+    if not path.exists():
+        return {}
+    out = {}
+    lines = path.read_text().splitlines()
+    for n, line in enumerate(lines, 1):
+        try:
+            row = json.loads(line)
+            out[row["key"]] = row["metrics"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            if n < len(lines):
+                raise ValueError(f"{path}:{n}: not a results line (expected {{\"key\", \"metrics\"}})") from None
+    return out
+
+
+class _Progress:
+    """rich's progress bar over a batch: rides done, successes so far, time left (quiet when not shown)."""
+
+    def __init__(self, total: int, done: int, successes: int, show: bool):
+        self.total, self.successes, self.show = total, successes, show
+        self.done = done
+        self._bar = None
+        if show:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(TextColumn("rides"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[ok]} ok"), TimeRemainingColumn(), transient=False)
+            self._task = self._bar.add_task("rides", total=total, completed=done, ok=successes)
+
+    def __enter__(self) -> "_Progress":
+        if self._bar is not None:
+            self._bar.start()
+        return self
+
+    def advance(self, metrics: dict) -> None:
+        self.done += 1
+        self.successes += bool(metrics.get("success"))
+        if self._bar is not None:
+            self._bar.update(self._task, advance=1, ok=self.successes)
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95% Wilson score interval of a rate (successes of n)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def summarise(metrics: list[dict]) -> dict:
@@ -225,6 +314,9 @@ def summarise(metrics: list[dict]) -> dict:
         "runs": len(metrics),
         "errors": len(metrics) - len(ok),
         "success_rate": float(np.mean([m["success"] for m in ok])),
+        "success_interval": wilson(sum(bool(m["success"]) for m in ok), len(ok)),  # 95% Wilson
+        "collision_interval": wilson(sum(bool(m["collision"]) for m in ok), len(ok)),
+        "at_fault_interval": wilson(sum(bool(m["at_fault"]) for m in ok), len(ok)),
         "collision_rate": float(np.mean([m["collision"] for m in ok])),
         # nuPlan-style (metrics.py): rides with an at-fault contact, success without one, TTC under its bound
         "at_fault_rate": float(np.mean([m["at_fault"] for m in ok])),
