@@ -6,7 +6,8 @@ two scenarios, for several predictor / planner / controller configurations; one 
 
 Windows are those in which the straight ride from start to goal passes within 1 m of a pedestrian
 (``ecas_mj.scenarios.benchmark_windows``, seeded); every configuration rides the same ones.
-Runs go through ``ecas_mj.evaluation.run_many`` (a process pool; swap in a distributed executor there).
+Runs go through ``ecas_mj.evaluation.run_many``: a local process pool, or Ray (``--backend ray [--address
+ADDR]``, on one machine or a cluster); ``--results FILE.jsonl`` streams every ride as it finishes and resumes.
 """
 
 from __future__ import annotations
@@ -45,7 +46,11 @@ def main() -> None:
     parser.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                         help="ride only these scenes' windows (scene file names, e.g. students003; 'paper' = the two "
                              "embedded scenarios); default all")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="parallel rides (pool processes, or Ray CPUs locally)")
+    parser.add_argument("--backend", choices=["pool", "ray"], default="pool",
+                        help="a local process pool (default) or Ray tasks (pip install -e '.[ray]')")
+    parser.add_argument("--address", default=None,
+                        help="with --backend ray: the cluster (auto, ray://HEAD:10001; default: a local Ray)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the runs and (without --window-seeds) the windows")
     parser.add_argument("--window-seeds", nargs="+", type=int, default=None, metavar="N",
                         help="draw the windows with each of these seeds and ride them all (e.g. 1 2: a set the "
@@ -110,7 +115,8 @@ def main() -> None:
             print(f"  {done[0]}/{len(configs)} runs, {time.perf_counter() - t0:.0f} s"
                   + (f"  ERROR {m['scenario']}: {m['error']}" if "error" in m else ""), flush=True)
 
-    metrics = run_many(configs, workers=args.workers, on_result=report, results_path=args.results)
+    metrics = run_many(configs, workers=args.workers, on_result=report, results_path=args.results,
+                       backend=args.backend, address=args.address)
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
     print("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
           "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "

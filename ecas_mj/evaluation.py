@@ -192,16 +192,24 @@ def run_key(cfg_dict: dict) -> str:
     return json.dumps(cfg_dict, sort_keys=True, separators=(",", ":"))
 
 
+BACKENDS = ("pool", "ray")
+
+
 def run_many(configs: Iterable[RunConfig], workers: int = 2, on_result: Callable[[int, dict], None] | None = None,
-             results_path: str | Path | None = None, progress: bool | None = None) -> list[dict]:
-    """Run configs in parallel processes and return their metrics in order.
+             results_path: str | Path | None = None, progress: bool | None = None, backend: str = "pool",
+             address: str | None = None) -> list[dict]:
+    """Run configs in parallel and return their metrics in order.
+
+    ``backend``: "pool", a local process pool of ``workers``; "ray", tasks on a Ray cluster (``address``, e.g.
+    "auto" or "ray://head:10001"; None: a Ray started here with ``workers`` CPUs). Ray is an optional extra (``pip install -e ".[ray]"``); both give
+    the same metrics for the same configs.
 
     ``results_path``: a JSON-lines file each ride is appended to as it finishes ({"key", "metrics"}, one line
     each, flushed), so an interrupted batch loses nothing; a rerun with the same file rides only what is not
     in it yet (a run is the same when its whole configuration is). ``progress``: a progress bar (rides done,
-    successes so far, time left) on stderr; None: when stderr is a terminal. The only coupling to the
-    executor is this function: a distributed executor mapping ``_run_one`` over the config dicts can
-    replace the process pool."""
+    successes so far, time left) on stderr; None: when stderr is a terminal."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     dicts = [to_dict(c) for c in configs]
     keys = [run_key(d) for d in dicts]
     results: list[dict | None] = [None] * len(dicts)
@@ -230,7 +238,9 @@ def run_many(configs: Iterable[RunConfig], workers: int = 2, on_result: Callable
 
     try:
         with bar:
-            if workers <= 1 or len(todo) <= 1:
+            if backend == "ray":
+                _run_on_ray([dicts[i] for i in todo], todo, workers, address, finished)
+            elif workers <= 1 or len(todo) <= 1:
                 for i in todo:
                     finished(i, _run_one(dicts[i]))
             else:
@@ -242,6 +252,25 @@ def run_many(configs: Iterable[RunConfig], workers: int = 2, on_result: Callable
         if sink is not None:
             sink.close()
     return results  # type: ignore[return-value]
+
+
+def _run_on_ray(dicts: list[dict], indices: list[int], workers: int, address: str | None, finished) -> None:
+    """Each config a Ray task of one CPU; results handed to ``finished(index, metrics)`` as they arrive."""
+    try:
+        import ray  # an optional extra: imported only when asked for
+    except ImportError:
+        raise ValueError('backend "ray" needs Ray: pip install -e ".[ray]"') from None
+    if not ray.is_initialized():
+        if address is None:
+            ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(_run_one)
+    pending = {task.remote(d): i for d, i in zip(dicts, indices)}
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            finished(pending.pop(ref), ray.get(ref))
 
 
 def _read_results(path: str | Path) -> dict[str, dict]:

@@ -40,3 +40,21 @@ def test_wilson_intervals():
     lo, hi = evaluation.wilson(48, 52)
     assert lo == pytest.approx(0.8182, abs=1e-3) and hi == pytest.approx(0.9697, abs=1e-3)
     assert evaluation.wilson(0, 10)[0] == 0.0 and evaluation.wilson(10, 10)[1] == 1.0
+
+
+TIMING = ("_ms", "time", "realtime")
+
+
+def same_rides(a: list[dict], b: list[dict]) -> bool:
+    strip = lambda m: {k: v for k, v in m.items() if not any(t in k for t in TIMING)}  # noqa: E731
+    return [strip(m) for m in a] == [strip(m) for m in b]
+
+
+def test_ray_gives_the_same_rides_as_the_pool(tmp_path):
+    pytest.importorskip("ray")
+    cfgs = configs(tmp_path)[:2]
+    pool = evaluation.run_many(cfgs, workers=1, progress=False)  # (in this process: the same code path per ride)
+    on_ray = evaluation.run_many(cfgs, workers=2, progress=False, backend="ray", results_path=tmp_path / "ray.jsonl")
+    assert same_rides(pool, on_ray) and len((tmp_path / "ray.jsonl").read_text().splitlines()) == 2
+    with pytest.raises(ValueError, match="backend must be one of"):
+        evaluation.run_many(cfgs, backend="spark")
