@@ -37,10 +37,10 @@ from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.prediction.oracle import FromHistory, Oracle
 from ecas_mj.scenarios import Setup, build_setup, default_time_limit
 from ecas_mj.sim.crowd import future_positions
-from ecas_mj.sim.render import Overlay, VideoRecorder
+from ecas_mj.sim.render import Overlay, VideoRecorder, draw_hud
 from ecas_mj.sim.plant import ScooterPlant
 from ecas_mj.sim.yielding import YieldingCrowd
-from ecas_mj.types import Command, EgoState
+from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, Command, EgoState
 
 RECORDED = ("t", "x", "y", "yaw", "speed", "roll", "steer", "accel_cmd", "steer_cmd", "cross_track", "min_distance",
             "nearest_centre", "tracker_mode")  # per control step (units: see Recorder.record)
@@ -183,6 +183,17 @@ def run(cfg: RunConfig, video_path: str | Path | None = None) -> RunResult:
     return result
 
 
+def footprint_outline(ego: EgoState, n: int = 24) -> np.ndarray:
+    """(2n + 1, 2) m, the outline of the scooter's footprint capsule (types.FOOTPRINT_*) at its pose."""
+    h = np.array([math.cos(ego.yaw), math.sin(ego.yaw)])
+    left = np.array([-h[1], h[0]])
+    rear = np.array([ego.x, ego.y])
+    a, b = rear + FOOTPRINT_EXTENT_M[0] * h, rear + FOOTPRINT_EXTENT_M[1] * h
+    front = [b + FOOTPRINT_RADIUS_M * (math.cos(u) * h + math.sin(u) * left) for u in np.linspace(-np.pi / 2, np.pi / 2, n)]
+    back = [a + FOOTPRINT_RADIUS_M * (math.cos(u) * h + math.sin(u) * left) for u in np.linspace(np.pi / 2, 3 * np.pi / 2, n)]
+    return np.array(front + back + front[:1])
+
+
 def _log_entry(obs: Observation, prediction: np.ndarray, plan) -> dict:
     sp = plan.speed_plan
     return {"t": obs.t, "ids": obs.ids.tolist(), "history": obs.history, "prediction": prediction, "path": plan.path,
@@ -204,6 +215,7 @@ class Recorder:
             self.video = VideoRecorder(self.plant.model, render, Path(video_path))
             self.every = ep.cfg.rates.every(1.0 / render.fps)
             self.plant.colours = True  # in the video, a pedestrian keeps their colour when they change slot
+        self.near_miss_m = ep.cfg.episode.intrusion_distance  # body to body: the video marks a near miss
 
     @property
     def video_time(self) -> float:
@@ -227,17 +239,26 @@ class Recorder:
     def frame(self, k: int) -> None:
         if self.video is None or k % self.every:
             return
+        self.video.begin()
+        ego = self.plant.ego_state()
         overlay = Overlay()
         overlay.add_goal(self.goal)
         if self.state["path"] is not None:
             overlay.add_path(self.state["path"])
         for traj in self.state["prediction"]:
             overlay.add_points(traj, radius=0.05)
+        overlay.add_path(footprint_outline(ego), rgba=(0.9, 0.1, 0.9, 0.9), width=0.08)  # legible from the top
         now = self.plant.time
         marks = [c["point"] for c in self.plant.contacts if now - c["t"] < CONTACT_MARK_S]
         if marks:  # where a contact happened, for a second
             overlay.add_points(np.asarray(marks), rgba=(1.0, 0.0, 0.0, 0.9), radius=0.18)
-        self.video.frame(self.plant.data, overlay=overlay, ego=self.plant.ego_state())
+        body = self.rows["min_distance"][-1] if self.rows["min_distance"] else math.inf
+        alert = "contact" if marks else ("near miss" if body < self.near_miss_m else None)
+        lines = [f"t {now:5.2f} s   {ego.speed * 3.6:4.1f} km/h ({ego.speed:.2f} m/s)",
+                 f"closest body {body:.2f} m" if math.isfinite(body) else "closest body -",
+                 f"contacts {len(self.plant.contacts)}"]
+        frame = self.video.renderer.render(self.plant.data, overlay=overlay, ego=ego)
+        self.video.add(draw_hud(frame, lines, alert))
 
     def close(self) -> None:
         if self.video is not None:

@@ -185,6 +185,43 @@ class SceneRenderer:
         self.close()
 
 
+LEGEND = (("plan", (0.1, 0.4, 1.0)), ("predictions", (1.0, 0.5, 0.0)), ("footprint", (0.9, 0.1, 0.9)),
+          ("goal", (0.1, 0.8, 0.2)), ("contact", (1.0, 0.0, 0.0)))  # the overlay colours (Overlay calls in the loop)
+
+
+def draw_hud(frame: np.ndarray, lines: list[str], alert: str | None = None, legend=LEGEND) -> np.ndarray:
+    """The frame with text drawn on it: ``lines`` top left, the legend bottom left, and, with ``alert``
+    ("contact" or "near miss"), a red (contact) or amber border and the word top right."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    size = max(12, frame.shape[0] // 24)
+    try:
+        font = ImageFont.truetype("DejaVuSans.ttf", size)
+    except OSError:
+        font = ImageFont.load_default()
+    x, y = 8, 6
+    for line in lines:
+        draw.text((x, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+        y += size + 4
+    y = frame.shape[0] - (size + 6) * len(legend) - 4
+    for name, rgb in legend:
+        colour = tuple(int(255 * c) for c in rgb)
+        draw.rectangle((x, y + 2, x + size - 2, y + size), fill=colour, outline=(0, 0, 0))
+        draw.text((x + size + 4, y), name, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+        y += size + 6
+    if alert is not None:
+        colour = (255, 0, 0) if alert == "contact" else (255, 170, 0)
+        w, h = image.size
+        for k in range(4):
+            draw.rectangle((k, k, w - 1 - k, h - 1 - k), outline=colour)
+        label = alert.upper()
+        box = draw.textbbox((0, 0), label, font=font)
+        draw.text((w - (box[2] - box[0]) - 10, 6), label, fill=colour, font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+    return np.asarray(image)
+
+
 def _use_bundled_ffmpeg() -> None:
     import imageio_ffmpeg
     import mediapy
@@ -230,11 +267,23 @@ class VideoRecorder:
         self.frames = 0  # written so far
 
     def frame(self, data, overlay: "Overlay | None" = None, ego=None) -> None:
+        """Render one frame and write it."""
         wall, cpu = time.perf_counter(), time.process_time()
         self.writer.add(self.renderer.render(data, overlay=overlay, ego=ego))
         self.frames += 1
         self.wall_s += time.perf_counter() - wall
         self.cpu_s += time.process_time() - cpu
+
+    def add(self, image: np.ndarray) -> None:
+        """Write a frame rendered (and drawn on) by the caller; its time counts from the last ``begin``."""
+        self.writer.add(image)
+        self.frames += 1
+        self.wall_s += time.perf_counter() - self._wall
+        self.cpu_s += time.process_time() - self._cpu
+
+    def begin(self) -> None:
+        """Start the clock of a frame the caller renders itself (``renderer.render``, then ``add``)."""
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
 
     def close(self) -> None:
         if self.writer is None:
