@@ -139,8 +139,13 @@ def _run(args: argparse.Namespace) -> int:
     console = Console(stderr=not sys.stdout.isatty())
     what = f"{cfg.prediction.model} + {cfg.planning.planner} + {cfg.control.tracker}"
     start = time.perf_counter()
-    with console.status(f"riding {cfg.scenario.label()} with {what} ..."):
-        result = run_to_dir(cfg, out)
+    with _progress(console, unit="s simulated") as bar:
+        task = bar.add_task(f"riding {cfg.scenario.label()} with {what}", total=None)
+
+        def ridden(t, limit):
+            bar.update(task, completed=round(t, 1), total=round(limit, 1))
+
+        result = run_to_dir(cfg, out, progress=ridden)
     m = result.metrics
     table = Table(title=f"{cfg.scenario.label()}: {what}")
     table.add_column("metric")
@@ -166,6 +171,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, m)
     return 0
+
+
+def _progress(console, unit: str = "done"):
+    """A rich progress bar on ``console`` (what is done of how much, elapsed and left); quiet when not a terminal."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn(unit),
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, disable=not console.is_terminal)
 
 
 # --- predict ---------------------------------------------------------------------------------------
@@ -207,8 +220,15 @@ def _predict_eval(args: argparse.Namespace) -> int:
         _writable(args.json, "file")
     splits = list(SPLITS) if args.split == "all" else [args.split]
     console = Console()
-    with console.status(f"evaluating {args.model} on {', '.join(splits)} ..."):
-        result = evaluate(args.model, splits, min_agents=args.min_agents, data_dir=args.data_dir, part=args.part)
+    with _progress(console) as bar:
+        task = bar.add_task(f"{args.model} on {', '.join(splits)}", total=len(splits))
+
+        def done(split, score):
+            bar.console.print(f"  {split}: ADE/FDE {score['ade']:.3f} / {score['fde']:.3f} m ({score['n']} agents)")
+            bar.advance(task)
+
+        result = evaluate(args.model, splits, min_agents=args.min_agents, data_dir=args.data_dir, part=args.part,
+                          on_split=done)
     table = Table(title=f"{args.model}: ADE/FDE \\[m], {args.part} windows with >= {args.min_agents} agents")
     for col in ("split", "ADE", "FDE", "n", "time [s]"):
         table.add_column(col, justify="left" if col == "split" else "right")

@@ -18,7 +18,7 @@ from ecas_mj.config import RunConfig, from_dict, to_dict
 from ecas_mj.loop import RunResult, run
 
 # --- the run directory ------------------------------------------------------------------------
-def run_to_dir(cfg: RunConfig, out_dir: str | Path) -> RunResult:
+def run_to_dir(cfg: RunConfig, out_dir: str | Path, progress=None) -> RunResult:
     """One run written to its directory: video.mp4 (when ``cfg.video.enabled``), metrics.json, config.json,
     trajectory.csv and summary.png.
 
@@ -33,7 +33,7 @@ def run_to_dir(cfg: RunConfig, out_dir: str | Path) -> RunResult:
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir()
         try:
-            result = run(cfg, video_path=partial / "video.mp4")
+            result = run(cfg, video_path=partial / "video.mp4", progress=progress)
             write_outputs(result, partial)
         except BaseException as err:  # KeyboardInterrupt and SIGTERM (the CLI raises it) included
             (partial / "INTERRUPTED").write_text(f"{type(err).__name__}: {err}\n")

@@ -140,8 +140,9 @@ class Episode:
         return self.cfg.episode.goal_mode == "line" and float(rel @ self.axis) >= 0.0
 
 
-def run(cfg: RunConfig, video_path: str | Path | None = None) -> RunResult:
-    """One closed-loop run (with ``video_path`` and ``cfg.video.enabled``, its video streamed there)."""
+def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> RunResult:
+    """One closed-loop run (with ``video_path`` and ``cfg.video.enabled``, its video streamed there);
+    ``progress(t, time_limit)`` [s] is called at every re-plan."""
     ep = Episode(cfg)
     plant, rates = ep.plant, cfg.rates
     ep.start_ride()
@@ -163,6 +164,8 @@ def run(cfg: RunConfig, video_path: str | Path | None = None) -> RunResult:
             new_reference, prediction = ep.replan(t, ego)
             reference = new_reference or reference
             recorder.overlay(prediction, reference)
+            if progress is not None:
+                progress(t, ep.time_limit)
         if control_step:
             command = ep.control(ego, reference)
             plant.apply(command)

@@ -32,7 +32,7 @@ def test_an_interrupted_run_leaves_the_old_directory_and_marks_the_partial_one(t
     evaluation.run_to_dir(quick(tmp_path), out)
     before = (out / "metrics.json").read_text()
 
-    def interrupted(cfg, video_path=None):
+    def interrupted(cfg, video_path=None, progress=None):
         (video_path.parent / "video.mp4").write_bytes(b"half a video")
         raise KeyboardInterrupt("signal SIGTERM")
 

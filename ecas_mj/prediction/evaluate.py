@@ -36,11 +36,13 @@ def evaluate(
     min_agents: int = 2,
     data_dir: str | os.PathLike | None = None,
     part: str = "test",
+    on_split=None,
 ) -> dict:
     """Score ``model`` on each split; returns ``{"splits": {name: {...}}, "avg": {...}}``.
 
     The average is the unweighted mean over the splits, as the field reports it. Each split loads
-    the model trained for it (constant velocity needs none).
+    the model trained for it (constant velocity needs none). ``on_split(name, score)`` is called as each
+    split is done (progress).
     """
     results: dict[str, dict] = {}
     for split in splits:
@@ -51,6 +53,8 @@ def evaluate(
             raise ValueError(f"split {split}: no {part} windows with at least {min_agents} agents")
         a, f = score_batch(predictor, batch)
         results[split] = asdict(SplitScore(float(a.mean()), float(f.mean()), int(a.size), time.perf_counter() - start))
+        if on_split is not None:
+            on_split(split, results[split])
     avg = {
         "ade": float(np.mean([r["ade"] for r in results.values()])),
         "fde": float(np.mean([r["fde"] for r in results.values()])),
