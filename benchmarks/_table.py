@@ -12,3 +12,15 @@ def fmt(v, nd: int = 2) -> str:
     if isinstance(v, float):
         return f"{v:.{nd}f}"
     return str(v)
+
+
+def progress(items, description: str, total: int | None = None):
+    """``items``, with a progress bar on stderr (done of total, time left) when stderr is a terminal."""
+    import sys
+
+    from rich.console import Console
+    from rich.progress import track
+
+    console = Console(stderr=True)
+    return track(items, description=description, total=total, console=console, disable=not sys.stderr.isatty(),
+                 transient=True)

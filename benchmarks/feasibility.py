@@ -29,6 +29,7 @@ import numpy as np
 from ecas_mj.planning.spacetime import SpaceTimeConfig, plan_spacetime
 from ecas_mj.planning.speed import SpeedPlanConfig
 from ecas_mj.scenarios import build_setup, benchmark_windows
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DT = 0.4  # s, the data's rate
 
@@ -90,7 +91,7 @@ def main() -> None:
                 windows.append(w)
     t0 = time.perf_counter()
     rows = []
-    for i, w in enumerate(windows):
+    for i, w in enumerate(progress(windows, "windows")):
         rows.append(feasibility(w, args.contact_m, args.foot_m, args.headings, args.max_curvature))
         if (i + 1) % 20 == 0:
             print(f"  {i + 1}/{len(windows)} windows, {time.perf_counter() - t0:.0f} s", flush=True)

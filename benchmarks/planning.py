@@ -43,6 +43,7 @@ from ecas_mj.planning.descent import APFConfig, make_grid, paper_field  # noqa: 
 from ecas_mj.planning.evaluate import CLEARANCE_TARGET, path_length  # noqa: E402
 from ecas_mj.data import DT, PRED_LEN  # noqa: E402
 from ecas_mj.scenarios import random_sidewalk  # noqa: E402
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 PLANNERS = ("straight", "paper", "temporal")
 HORIZON = DT * PRED_LEN  # s, 4.8
@@ -51,7 +52,7 @@ HORIZON = DT * PRED_LEN  # s, 4.8
 def run_random(n: int, first_seed: int) -> dict[str, dict[str, float]]:
     rows: dict[str, list[tuple[float, ...]]] = {p: [] for p in PLANNERS}
     planners = {p: make_planner(p) for p in PLANNERS}
-    for seed in range(first_seed, first_seed + n):
+    for seed in progress(range(first_seed, first_seed + n), "random sidewalks"):
         sc = random_sidewalk(np.random.default_rng(seed))
         pred = sc.prediction(0.0, PRED_LEN, DT)
         straight = float(np.hypot(*(sc.goal - sc.start)))

@@ -20,6 +20,7 @@ import torch
 from ecas_mj.prediction.registry import available_predictors
 from ecas_mj.data import SPLITS
 from ecas_mj.prediction.evaluate import evaluate
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 # published reference rows (PAPER_NOTES.md / SR_LSTM_NOTES.md), ADE/FDE [m]
 REFERENCE = {
@@ -55,7 +56,7 @@ def main() -> None:
         print(f"\n### {label}\n")
         print("| model | " + " | ".join(s.upper() for s in SPLITS) + " | AVG | n | time [s] |")
         print("| --- |" + " --- |" * (len(SPLITS) + 3))
-        for model in args.models:
+        for model in progress(args.models, f"models (>= {min_agents} agents)"):
             r = evaluate(model, min_agents=min_agents, data_dir=args.data_dir)
             results[f"{model}@{min_agents}"] = r
             cells = {s: (v["ade"], v["fde"]) for s, v in r["splits"].items()}

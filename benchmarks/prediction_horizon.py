@@ -27,6 +27,7 @@ from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.data import SPLITS, split_test_dt
 from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.metrics import displacement
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 STEPS = (0, 1, 2, 4, 7, 11)  # horizon steps printed (0-based): 0.4, 0.8, 1.2, 2.0, 3.2, 4.8 s at 0.4 s
 QUANTILES = (0.9, 0.99)
@@ -67,7 +68,7 @@ def main() -> None:
     print("| --- | --- | --- |" + " --- |" * len(STEPS))
     pooled: dict[str, list[np.ndarray]] = {m: [] for m in args.models}
     results: dict = {}
-    for split in args.splits:
+    for split in progress(args.splits, "splits"):
         dt = split_test_dt(split)
         name = split if abs(dt - 0.4) < 1e-9 else f"{split} (steps of {dt:.3g} s)"
         for model in args.models:

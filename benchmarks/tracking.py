@@ -29,6 +29,7 @@ from ecas_mj.control.paths import PATHS, builtin_path
 from ecas_mj.control.tracking import TrackingConfig, run_tracking
 from ecas_mj.testbench.tracking import make_plant
 from ecas_mj.control.vehicle_model import load_schedule, load_vehicle_params
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 CONTROLLERS = ("mpc", "pure-pursuit", "stanley")
 SPEEDS = (3.0, 5.0)
@@ -144,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     best_ok = []
     traces = {}
-    for path in ([] if args.only_solvers else args.paths):
+    for path in progress([] if args.only_solvers else args.paths, "paths"):
         for speed in SPEEDS:
             row = {}
             for controller in CONTROLLERS:
