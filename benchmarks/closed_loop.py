@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
-from ecas_mj.evaluation import format_pairing, pair_runs, run_many, summarise
+from ecas_mj.evaluation import config_key, format_pairing, pair_runs, run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
 
 DEFAULT_CONFIGS = (
@@ -60,10 +60,20 @@ def main() -> None:
     parser.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl",
                         help="stream every ride's metrics to this JSON-lines file as it finishes; rerun with the same "
                              "file to ride only what is not in it yet (an interrupted batch resumes)")
+    parser.add_argument("--table-from", type=Path, default=None, metavar="RUN.json",
+                        help="print the tables of an earlier run's --json (the columns of this version) and stop")
     parser.add_argument("--against", type=Path, default=None, metavar="BASE.json",
                         help="an earlier run's --json: pair the rides and list what this run won and lost")
     args = parser.parse_args()
 
+    if args.table_from is not None:
+        from compare_runs import load_runs  # (benchmarks/compare_runs.py)
+
+        runs = load_runs(args.table_from)
+        keys = [config_key(m) if "error" not in m else "error" for m in runs]
+        order = list(dict.fromkeys(k for k in keys if k != "error"))
+        print(summary_table(runs, keys, order)[0] + "\n\n" + per_scene_table(runs, keys, order))
+        return
     if args.against is not None:  # read it now: a bad file should not wait for the whole benchmark
         from compare_runs import load_runs  # (benchmarks/compare_runs.py)
 
@@ -118,20 +128,36 @@ def main() -> None:
     metrics = run_many(configs, workers=args.workers, on_result=report, results_path=args.results,
                        backend=args.backend, address=args.address)
     print(f"\nall runs: {time.perf_counter() - t0:.0f} s\n")
-    print("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
+    text, table = summary_table(metrics, keys, list(args.configs))
+    print(text)
+    print()
+    print(per_scene_table(metrics, keys, list(args.configs)))
+    if args.against is not None:
+        print(f"\nRide by ride against {args.against}:\n")
+        print(format_pairing(pair_runs(against, metrics), args.against.stem, "this run"))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"summary": table, "runs": metrics,
+                                         "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+
+
+def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> tuple[str, dict]:
+    """The benchmark's main table (markdown) and its summaries per configuration."""
+    lines: list[str] = []
+    lines.append("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
           "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "
           "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
           "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
           "| time limit | pedestrians' lost time mean [s] |")
-    print("|" + " --- |" * 21)
+    lines.append("|" + " --- |" * 21)
     table = {}
-    for combo in args.configs:
+    for combo in configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            print(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 19)
+            lines.append(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 19)
             continue
-        print(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
+        lines.append(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
               f"{_rate(s['success_rate'], s['success_interval'])} | {100 * s['success_moving_rate']:.0f}% | "
               f"{_rate(s['collision_rate'], s['collision_interval'])} | "
               f"{s['collisions_moving']}/{s['collisions_standing']} | {_rate(s['at_fault_rate'], s['at_fault_interval'])} | "
@@ -143,15 +169,7 @@ def main() -> None:
               f"{s['realtime_factor_cpu_median']:.1f} / {s['realtime_factor_cpu_min']:.1f} | "
               f"{s['solves_over_deadline_cpu']} of {s['solves']} | {100 * s['time_limit_rate']:.0f}% | "
               f"{'-' if s['pedestrian_delay_mean_s'] is None else format(s['pedestrian_delay_mean_s'], '.1f')} |")
-    print()
-    print(per_scene_table(metrics, keys, list(args.configs)))
-    if args.against is not None:
-        print(f"\nRide by ride against {args.against}:\n")
-        print(format_pairing(pair_runs(against, metrics), args.against.stem, "this run"))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"summary": table, "runs": metrics,
-                                         "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+    return "\n".join(lines), table
 
 
 def _rate(rate: float, interval) -> str:
