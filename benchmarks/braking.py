@@ -44,6 +44,7 @@ from ecas_mj.testbench.tracking import make_plant  # noqa: E402
 from ecas_mj.planning.speed import time_stamps  # noqa: E402
 from ecas_mj.types import Reference  # noqa: E402
 from ecas_mj.planning.speed import WAIT_STEP_M  # noqa: E402
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 LEAD_S = 3.0  # s of riding at V before the braking starts
 WAIT_S = 2.0  # s at rest at the stop point
@@ -164,7 +165,7 @@ def main(argv=None) -> int:
           "| slowest in the wait [m/s] | moving-off lag [s] | decel reached [m/s^2] | jerk RMS [m/s^3] | falls |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     out = []
-    for name, label, cfg in variants:
+    for name, label, cfg in progress(variants, "tracker variants"):
         for v, decel in cases:
             m = ride(name, cfg, v, decel)
             m.update({"tracker": name, "variant": label})

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from ecas_mj.prediction import load_predictor
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 
 def scene(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -42,7 +43,7 @@ def main() -> None:
     print("| model | pedestrians | median [ms] | p95 [ms] |")
     print("| --- | --- | --- | --- |")
     scenes = {n: scene(n, rng) for n in (10, 20, 50, 70)}
-    for name in args.models:
+    for name in progress(args.models, "models"):
         model = load_predictor(name, split=args.split)
         calls = {name: model.predict}
         if name == "sr-lstm" and not args.no_edges:  # each path at every size, for comparison

@@ -25,6 +25,7 @@ import torch
 from ecas_mj.data import split_test_dt
 from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.train import WindowTensors, evaluate_model, load_model
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 SPLITS = ("eth", "hotel", "univ", "zara1", "zara2")
 RULE = ("lower val ADE on the split's val files at the test scene's time step "
@@ -46,7 +47,7 @@ def main() -> None:
     print(f"val files only; ADE/FDE [m]; date {time.strftime('%Y-%m-%d %H:%M %Z')}\n")
     print("| model | split | val windows (agents) | old, at test dt | new, at test dt | chosen | old, own steps | new, own steps |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    for split in args.splits:
+    for split in progress(args.splits, "splits"):
         at_dt = WindowTensors.from_batch(load_split(split, "val", args.data_dir, 2, (1.0,), split_test_dt(split)))
         own = WindowTensors.from_batch(load_split(split, "val", args.data_dir, 2, (1.0,), None))
         for name in args.models:

@@ -26,6 +26,7 @@ from ecas_mj.prediction.windows import load_split
 from ecas_mj.prediction.metrics import ade, fde
 from ecas_mj.prediction.sr_lstm import SRLSTMPredictor
 from ecas_mj.prediction.train import TrainConfig, load_model, train
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 OLD = dict(time_stretch=(1.0,), window_stride=2, val_at_test_dt=False)  # the recipe of the first weights
 VARIANTS = {  # name -> TrainConfig overrides (the shipped recipe is TrainConfig())
@@ -60,7 +61,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     models: dict[str, Path] = {str(p): p for p in args.weights}
-    for name in args.train:
+    for name in progress(args.train, "variants trained"):
         over = dict(VARIANTS[name])
         mc = over.pop("model_config", {})
         cfg = TrainConfig(split=args.split, **over)

@@ -21,6 +21,7 @@ import ecas_mj.planning.reference as reference
 from ecas_mj.config import RunConfig, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.scenarios import benchmark_windows
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 
 def main() -> None:
@@ -54,7 +55,7 @@ def main() -> None:
 
     original(*calls[0][0], **calls[0][1])  # compiled / warmed up before timing
     per_call = []
-    for _ in range(args.repeats):
+    for _ in progress(range(args.repeats), "timing rounds"):
         for a, kw in calls:
             t0 = time.perf_counter()
             original(*a, **kw)

@@ -44,6 +44,7 @@ from ecas_mj.sim.rider import LowLevelController  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
 from ecas_mj.types import Command  # noqa: E402
 
+from _table import progress  # noqa: E402
 from _table import fmt as _fmt  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DT = 0.002  # s, physics step
@@ -213,10 +214,11 @@ def run_all(seeds: int) -> dict:
     open_area = build_world((-150.0, -150.0, 150.0, 150.0))
     res: dict = {}
     res["start"] = {"no_noise": start_from_rest(open_area, np.random.default_rng(0), 0.0),
-                    "noise": [start_from_rest(open_area, np.random.default_rng(s), 0.05) for s in range(seeds)]}
+                    "noise": [start_from_rest(open_area, np.random.default_rng(s), 0.05)
+                              for s in progress(range(seeds), "noisy starts")]}
     res["stand_up"] = stand_up_time(open_area)
     res["stop_in_turn"] = [stop_in_turn(open_area, s) for s in (0.3, -0.3, 0.2, -0.2, 0.1, -0.1, 0.0)]
-    res["stop_and_go"] = [stop_and_go(open_area, np.random.default_rng(1000 + s)) for s in range(seeds)]
+    res["stop_and_go"] = [stop_and_go(open_area, np.random.default_rng(1000 + s)) for s in progress(range(seeds), "stop-and-go cycles")]
     res["wall_s"] = time.perf_counter() - t0
     return res
 

@@ -39,6 +39,7 @@ from ecas_mj.sim.drive import pure_pursuit_curvature  # noqa: E402
 from ecas_mj.sim.world import build_world  # noqa: E402
 from ecas_mj.types import Command  # noqa: E402
 
+from _table import progress  # noqa: E402
 from _table import fmt as _fmt  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DT = 0.002  # s
@@ -547,7 +548,8 @@ def main(argv=None) -> int:
     res: dict = {}
     res["accel"] = acceleration_and_top_speed(flat)
     res["brake"] = [braking(flat, d) for d in (3.5, LowLevelConfig().max_decel)]
-    res["turns"] = [steady_turn(flat, v, R) for v, R in ((2.0, 4.0), (2.0, 8.0), (4.0, 8.0), (4.0, 16.0), (5.5, 12.0), (5.5, 24.0))]
+    res["turns"] = [steady_turn(flat, v, R) for v, R in progress(((2.0, 4.0), (2.0, 8.0), (4.0, 8.0), (4.0, 16.0), (5.5, 12.0),
+                                                                   (5.5, 24.0)), "steady turns")]
     res["held"] = [held_handlebar(flat, v) for v in (2.0, 4.0, 5.5)]
     res["coast"] = coast_down(flat)
     lane = build_world((-10.0, -0.75, 260.0, 0.75))  # a 1.5 m lane between kerbs
@@ -557,7 +559,8 @@ def main(argv=None) -> int:
     # 1.0 s: a tracker-gain demonstration (too fast for the rider's roll loop), also with a
     # rider-like 1 or 0.5 rad/s limit on the lean demand's rate; 1.25 s: near the stability edge
     res["slalom"] = [path_ride(corridor, 4.0, 40.0, slalom_y, lt, 2.0, False, rng, limit)
-                     for lt, limit in ((1.0, None), (1.0, 1.0), (1.0, 0.5), (1.25, None), (1.5, None), (2.0, None))]
+                     for lt, limit in progress(((1.0, None), (1.0, 1.0), (1.0, 0.5), (1.25, None), (1.5, None), (2.0, None)),
+                                               "slaloms")]
     replay = load_replay("zara1", 0.0, 60.0, args.data_dir)
     peds = build_world((-1.0, 1.0, 16.5, 12.0), replay.n_slots)
     res["physics"] = physics_rounds(rev, args.physics_rounds, args.data_dir, seconds)
