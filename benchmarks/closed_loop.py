@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
-from ecas_mj.evaluation import config_key, format_pairing, pair_runs, run_many, summarise
+from ecas_mj.evaluation import config_key, format_pairing, pair_runs, plot_batch, run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
 
 DEFAULT_CONFIGS = (
@@ -60,6 +60,8 @@ def main() -> None:
     parser.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl",
                         help="stream every ride's metrics to this JSON-lines file as it finishes; rerun with the same "
                              "file to ride only what is not in it yet (an interrupted batch resumes)")
+    parser.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
+                        help="a picture of the batch: success per scene with intervals, closest approaches, failures listed")
     parser.add_argument("--table-from", type=Path, default=None, metavar="RUN.json",
                         help="print the tables of an earlier run's --json (the columns of this version) and stop")
     parser.add_argument("--against", type=Path, default=None, metavar="BASE.json",
@@ -73,6 +75,8 @@ def main() -> None:
         keys = [config_key(m) if "error" not in m else "error" for m in runs]
         order = list(dict.fromkeys(k for k in keys if k != "error"))
         print(summary_table(runs, keys, order)[0] + "\n\n" + per_scene_table(runs, keys, order))
+        if args.plot:
+            _plot(runs, keys, args.plot)
         return
     if args.against is not None:  # read it now: a bad file should not wait for the whole benchmark
         from compare_runs import load_runs  # (benchmarks/compare_runs.py)
@@ -135,6 +139,8 @@ def main() -> None:
     if args.against is not None:
         print(f"\nRide by ride against {args.against}:\n")
         print(format_pairing(pair_runs(against, metrics), args.against.stem, "this run"))
+    if args.plot:
+        _plot(metrics, keys, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"summary": table, "runs": metrics,
@@ -170,6 +176,15 @@ def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> t
               f"{s['solves_over_deadline_cpu']} of {s['solves']} | {100 * s['time_limit_rate']:.0f}% | "
               f"{'-' if s['pedestrian_delay_mean_s'] is None else format(s['pedestrian_delay_mean_s'], '.1f')} |")
     return "\n".join(lines), table
+
+
+def _plot(metrics: list[dict], keys: list[str], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    failures = plot_batch(metrics, keys, path)
+    print(f"\nwrote {path}; {len(failures)} failed rides (rerun one with ecas-mj run --scene S --t0 T --start X,Y "
+          f"--goal X,Y to see its video):")
+    for line in failures:
+        print(f"  {line}")
 
 
 def _rate(rate: float, interval) -> str:

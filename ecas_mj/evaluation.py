@@ -172,6 +172,51 @@ def plot_summary(result, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_batch(metrics: list[dict], keys: list[str], path: Path) -> list[str]:
+    """A batch at a glance: success per scene and configuration with 95% Wilson intervals, the closest approach
+    (body to body) of every ride as a histogram per configuration, and the failed rides listed. Returns the
+    failures' lines ("configuration scenario: outcome, contacts, closest")."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    configs = list(dict.fromkeys(keys))
+    scene = lambda m: m.get("scenario", "?").split("@")[0]  # noqa: E731
+    scenes = sorted({scene(m) for m in metrics}, key=lambda s: (s in ("parallel", "crossing"), s))
+    fig, (ax, hx) = plt.subplots(1, 2, figsize=(15, 5.5), gridspec_kw={"width_ratios": [1.6, 1]}, layout="constrained")
+    width = 0.8 / max(len(configs), 1)
+    for c, config in enumerate(configs):
+        rows = [m for m, k in zip(metrics, keys) if k == config and "error" not in m]
+        rates, lo, hi = [], [], []
+        for sc in scenes:
+            mine = [m for m in rows if scene(m) == sc]
+            ok = sum(bool(m["success"]) for m in mine)
+            r = ok / len(mine) if mine else np.nan
+            a, b = wilson(ok, len(mine)) if mine else (np.nan, np.nan)
+            rates.append(r)
+            lo.append(r - a)
+            hi.append(b - r)
+        x = np.arange(len(scenes)) + (c - (len(configs) - 1) / 2) * width
+        ax.bar(x, rates, width, yerr=[lo, hi], capsize=2, label=config)
+        closest = [m["min_distance_m"] for m in rows if m.get("min_distance_m") is not None]
+        hx.hist(np.clip(closest, -0.1, 2.0), bins=np.linspace(-0.1, 2.0, 43), histtype="step", lw=1.5, label=config)
+    ax.set_xticks(np.arange(len(scenes)), scenes, rotation=20)
+    ax.set_ylabel("success (95% Wilson interval)")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.14))
+    ax.grid(axis="y", alpha=0.3)
+    hx.axvline(0.0, color="k", lw=0.8)
+    hx.set_xlabel("closest approach, body to body [m] (negative: overlap; clipped to [-0.1, 2])")
+    hx.set_ylabel("rides")
+    hx.legend(fontsize=7)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return [f"{k} {m.get('scenario')}: {m.get('error') or m['outcome']}, {m.get('n_collisions', '-')} contact(s), "
+            f"closest {m.get('min_distance_m') if m.get('min_distance_m') is None else round(m['min_distance_m'], 2)} m"
+            for m, k in zip(metrics, keys) if not m.get("success")]
+
+
 # --- many runs ----------------------------------------------------------------------------------
 def _run_one(cfg_dict: dict) -> dict:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
