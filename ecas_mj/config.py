@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ecas_mj.control.emergency import EmergencyConfig
 from ecas_mj.control.mpc import MPCConfig
 from ecas_mj.control.pure_pursuit import PurePursuitConfig
 from ecas_mj.control.stanley import StanleyConfig
@@ -101,6 +102,7 @@ class ControlConfig:
     mpc: MPCConfig = field(default_factory=MPCConfig)
     pure_pursuit: PurePursuitConfig = field(default_factory=PurePursuitConfig)
     stanley: StanleyConfig = field(default_factory=StanleyConfig)
+    emergency: EmergencyConfig = field(default_factory=EmergencyConfig)  # the brake after the tracker (AEB)
 
     def __post_init__(self) -> None:
         if self.tracker not in TRACKERS:

@@ -28,6 +28,7 @@ import numpy as np
 
 from ecas_mj.config import RunConfig
 from ecas_mj.control.registry import load_tracker
+from ecas_mj.control.emergency import EmergencyBrake
 from ecas_mj.control.progress import project
 from ecas_mj.metrics import compute_metrics
 from ecas_mj.perception import Observation, Perception
@@ -63,6 +64,7 @@ class RunResult:
     wall_time: float  # s, the loop without video
     video_time: float  # s spent rendering and encoding
     kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
+    emergency: list = field(default_factory=list)  # per emergency-brake onset: {"t", "speed_mps", "ttc_s"}
     cpu_time: float = math.nan  # s, the process's CPU time in the loop without video (what load does not inflate)
     metrics: dict = field(default_factory=dict)
 
@@ -91,6 +93,7 @@ class Episode:
         self.planning = PlanningStage(cfg.planning.with_prediction_dt(rates.perception_dt), self.start, self.goal,
                                       setup.bounds, setup.speed, goal_line=cfg.episode.goal_mode == "line")
         self.perception = Perception(cfg.perception, self.rng, rates.replans_per_step)
+        self.emergency = EmergencyBrake(cfg.control.emergency)
         self.timings: dict = {name: [] for name in TIMINGS}
         self.log: list = []
 
@@ -112,6 +115,8 @@ class Episode:
     def replan(self, t: float, ego: EgoState):
         """Perceive -> predict -> plan: the new reference (None: keep the one being followed)."""
         obs = self.perception.observe(self.setup.crowd, t, ego.position())
+        step = np.nan_to_num(obs.history[:, -1] - obs.history[:, -2]) if len(obs.ids) else np.zeros((0, 2))
+        self.emergency.see(t, obs.xy, step / self.cfg.rates.perception_dt)  # (unseen before: at rest)
         t_pred = time.perf_counter()
         prediction = self.predictor.predict(obs) if len(obs.ids) else np.zeros((0, PRED_LEN, 2))
         self.timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
@@ -124,7 +129,7 @@ class Episode:
 
     def control(self, ego: EgoState, reference) -> Command:
         t_ctl = time.perf_counter()
-        command = self.tracker.step(ego, reference)
+        command = self.emergency.step(ego, self.tracker.step(ego, reference))
         self.timings["control_ms"].append((time.perf_counter() - t_ctl) * 1e3)
         status = self.tracker.status
         if np.isfinite(status.solve_ms):
@@ -181,7 +186,7 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
     recorder.close()  # (the encoder's flush counts as video time, not loop time)
     result = RunResult(cfg, ep.setup, recorder.arrays(), plant.contacts, ep.log, ep.timings, outcome,
                        sim_time=plant.time, wall_time=wall, video_time=recorder.video_time,
-                       kerb_contacts=plant.kerb_contacts, cpu_time=cpu)
+                       kerb_contacts=plant.kerb_contacts, emergency=ep.emergency.triggers, cpu_time=cpu)
     result.metrics = compute_metrics(result)
     return result
 

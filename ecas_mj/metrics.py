@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from ecas_mj.config import RunConfig
+from ecas_mj.control.emergency import time_to_collision
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
 
 SCOOTER_RADIUS = 0.45  # m, half the scooter's length: the circle the centre-distance check uses
@@ -96,22 +97,12 @@ def contact_classes(contacts: list[dict], crowd, stopped_mps: float) -> list[dic
     return out
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (...,) from points p (..., 2) to segments a -> b (..., 2)."""
-    ab = b - a
-    u = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
-    return np.hypot(*np.moveaxis(p - (a + u[..., None] * ab), -1, 0))
-
-
 def min_time_to_collision(records: dict, crowd, stopped_mps: float) -> float:
-    """s, the ride's least time to collision (module docstring); inf where no projection ever overlaps."""
+    """s, the ride's least time to collision (module docstring; ``control.emergency.time_to_collision`` every
+    0.1 s, the pedestrians at the velocity of their true positions over the last 0.1 s); inf: never."""
     t_rec = np.asarray(records["t"], float)
-    if t_rec.size == 0:
-        return math.inf
-    taus = np.arange(0.0, TTC_HORIZON_S + 1e-9, TTC_STEP_S)  # (K,)
-    reach = FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS
     best = math.inf
-    for t in np.arange(t_rec[0], t_rec[-1] + 1e-9, TTC_STEP_S):
+    for t in (np.arange(t_rec[0], t_rec[-1] + 1e-9, TTC_STEP_S) if t_rec.size else []):
         k = min(int(np.searchsorted(t_rec, t - 1e-9)), t_rec.size - 1)
         v = float(records["speed"][k])
         if abs(v) <= stopped_mps:
@@ -122,15 +113,8 @@ def min_time_to_collision(records: dict, crowd, stopped_mps: float) -> float:
         ids0, xy0 = crowd.observe(float(t) - TTC_STEP_S)
         before = {int(i): p for i, p in zip(ids0, xy0)}
         vel = np.array([(p - before[int(i)]) / TTC_STEP_S if int(i) in before else np.zeros(2) for i, p in zip(ids, xy)])
-        h = np.array([math.cos(records["yaw"][k]), math.sin(records["yaw"][k])])
-        rear = np.array([records["x"][k], records["y"][k]]) + v * taus[:, None] * h  # (K, 2)
-        a, b = rear + FOOTPRINT_EXTENT_M[0] * h, rear + FOOTPRINT_EXTENT_M[1] * h
-        peds = xy[:, None, :] + vel[:, None, :] * taus[None, :, None]  # (N, K, 2)
-        overlap = _segment_distance(peds, a[None], b[None]) < reach  # (N, K)
-        overlap = overlap[~overlap[:, 0]]  # already touching: not a collision to come
-        hits = overlap.any(axis=1)
-        if hits.any():
-            best = min(best, float(taus[np.argmax(overlap[hits], axis=1)].min()))
+        rear = np.array([records["x"][k], records["y"][k]])
+        best = min(best, time_to_collision(rear, float(records["yaw"][k]), v, xy, vel, TTC_HORIZON_S, TTC_STEP_S))
     return best
 
 
@@ -223,6 +207,8 @@ def compute_metrics(result) -> dict:
         "pedestrians_stepped_aside": len(crowd.stepped_aside) if yielding else None,
         "pedestrians_waited": len(crowd.waited) if yielding else None,
         "pedestrian_delay_s": crowd.delay_s() if yielding else None,
+        "emergency_brakes": len(result.emergency),  # onsets of the emergency brake (control.emergency)
+        "emergency": list(result.emergency),
         "n_kerb_contacts": len(result.kerb_contacts),  # the scooter touched the area's edge
         "kerb_contacts": list(result.kerb_contacts),
         "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),

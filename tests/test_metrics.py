@@ -81,10 +81,27 @@ def test_comfort_counts_the_time_over_the_standing_rider_limits():
 def test_a_run_reports_at_fault_contacts_beside_the_raw_ones(tmp_path):
     # the scooter rides straight at someone standing on its line: a contact, the scooter's fault
     cfg = small_config(tmp_path, [[[0.0, 7.0, 3.0], [20.0, 7.0, 3.02]]], planner="straight", time_limit=4.0,
-                       planning__reference__speed_mode="constant")
+                       planning__reference__speed_mode="constant", control__emergency__enabled=False)
     m = run(cfg).metrics
     assert m["n_collisions"] >= 1 and m["n_at_fault"] >= 1
     first = m["collisions"][0]
     assert first["class"] == "stopped-pedestrian" and first["at_fault"] and first["energy_mps"] > 1.0
     assert sum(m["contact_classes"].values()) == m["n_collisions"] and not m["success_no_at_fault"]
     assert m["min_ttc_s"] is not None and m["min_ttc_s"] < 0.95 and not m["ttc_within_bound"]
+
+
+def test_the_emergency_brake_fires_before_a_contact_and_takes_most_of_its_energy(tmp_path):
+    """The same ride straight at a standing pedestrian, the speed plan off: with the emergency brake the scooter
+    brakes 0.5 s before it would touch them (logged), and touches them, if at all, far slower."""
+    from ecas_mj.config import with_overrides
+
+    cfg = small_config(tmp_path, [[[0.0, 7.0, 3.0], [20.0, 7.0, 3.02]]], planner="straight", time_limit=4.0,
+                       planning__reference__speed_mode="constant", control__emergency__enabled=False)
+    off = run(cfg).metrics
+    on = run(with_overrides(cfg, {"control.emergency.enabled": True})).metrics
+    assert off["emergency_brakes"] == 0 and on["emergency_brakes"] >= 1
+    first = on["emergency"][0]
+    assert first["ttc_s"] < 0.5 and first["speed_mps"] > 2.0
+    hit_off = off["collisions"][0]["energy_mps"]
+    hit_on = on["collisions"][0]["energy_mps"] if on["collisions"] else 0.0
+    assert hit_on < 0.5 * hit_off

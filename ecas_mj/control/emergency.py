@@ -1,0 +1,107 @@
+"""An emergency brake independent of the planner (as automotive AEB): the last layer before the actuators.
+
+Every control step it projects the scooter's footprint capsule (``types.FOOTPRINT_*``) along its heading at
+its present speed, and every perceived pedestrian at the velocity of their last two observations, in 0.1 s
+steps; where a pedestrian would touch the footprint within ``ttc_s`` (the time to collision, one touching
+it ahead now: 0) while the scooter rides faster than ``min_speed_mps``, it overrides the tracker's
+acceleration with a brake of ``decel_mps2`` to rest (the steering stays the tracker's), and holds the
+brake, the scooter at rest included, until the threat has been gone for ``hold_s`` (moving off at
+``min_speed_mps`` would not touch anyone sooner than ``ttc_s``). It reads only the perception, never the plan or the prediction. ``triggers`` logs when it fired.
+
+``time_to_collision`` is the projection itself; ``ecas_mj.metrics`` scores rides with it too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS, Command, EgoState
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (...,) from points p (..., 2) to segments a -> b (..., 2)."""
+    ab = b - a
+    u = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
+    return np.hypot(*np.moveaxis(p - (a + u[..., None] * ab), -1, 0))
+
+
+def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray, velocity: np.ndarray,
+                      horizon_s: float = 5.0, step_s: float = 0.1, touching_ahead: bool = False) -> float:
+    """s until the footprint capsule (rear axle at ``rear``, heading ``yaw``, riding on at ``speed``) first
+    touches one of the pedestrians ``xy`` (N, 2) m walking on at ``velocity`` (N, 2) m/s, in ``step_s``
+    steps up to ``horizon_s``; those touching it already are left out (nuPlan's reading), unless
+    ``touching_ahead``: then one touching it now ahead of the rear axle is a collision now (0). inf: none."""
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    if not len(xy):
+        return math.inf
+    taus = np.arange(0.0, horizon_s + 1e-9, step_s)
+    h = np.array([math.cos(yaw), math.sin(yaw)])
+    axle = np.asarray(rear, float) + speed * taus[:, None] * h  # (K, 2)
+    a, b = axle + FOOTPRINT_EXTENT_M[0] * h, axle + FOOTPRINT_EXTENT_M[1] * h
+    peds = xy[:, None, :] + np.asarray(velocity, float).reshape(-1, 2)[:, None, :] * taus[None, :, None]
+    overlap = _segment_distance(peds, a[None], b[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # (N, K)
+    if touching_ahead and (overlap[:, 0] & ((xy - np.asarray(rear, float)) @ h > 0.0)).any():
+        return 0.0
+    overlap = overlap[~overlap[:, 0]]
+    hits = overlap.any(axis=1)
+    return float(taus[np.argmax(overlap[hits], axis=1)].min()) if hits.any() else math.inf
+
+
+@dataclass(frozen=True)
+class EmergencyConfig:
+    """The emergency brake (module docstring)."""
+
+    enabled: bool = True  # False: the tracker's commands go to the actuators unchanged
+    ttc_s: float = 0.5  # s, brake when a perceived pedestrian would touch the footprint sooner than this
+    min_speed_mps: float = 0.5  # m/s, slower than this it does not act (the speed plan handles a crawl)
+    decel_mps2: float = 3.5  # m/s^2, its braking (the eKFV's minimum braking capability)
+    hold_s: float = 0.5  # s it keeps braking after the threat is gone
+
+    def __post_init__(self) -> None:
+        for name in ("ttc_s", "decel_mps2"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"control.emergency.{name} must be a positive number, got {value!r}")
+        for name in ("min_speed_mps", "hold_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+                raise ValueError(f"control.emergency.{name} must be a number >= 0, got {value!r}")
+
+
+class EmergencyBrake:
+    """``see(t, xy, velocity)`` at every perception; ``step(ego, command) -> Command`` at every control step."""
+
+    def __init__(self, config: EmergencyConfig = EmergencyConfig()):
+        self.config = config
+        self.triggers: list[dict] = []  # per onset: {"t", "speed_mps", "ttc_s"}
+        self._seen = (0.0, np.zeros((0, 2)), np.zeros((0, 2)))
+        self._until = -math.inf
+        self._active = False
+
+    def see(self, t: float, xy: np.ndarray, velocity: np.ndarray) -> None:
+        """The perceived pedestrians at ``t``: positions (N, 2) m and velocities (N, 2) m/s."""
+        self._seen = (t, np.asarray(xy, float).reshape(-1, 2), np.asarray(velocity, float).reshape(-1, 2))
+
+    def step(self, ego: EgoState, command: Command) -> Command:
+        cfg = self.config
+        if not cfg.enabled:
+            return command
+        t_seen, xy, v = self._seen
+        now = xy + v * max(ego.t - t_seen, 0.0)  # where they are by now, walking on
+        # slower than min_speed_mps it asks whether moving off would touch someone (so that it holds a stop)
+        ttc = time_to_collision(ego.position(), ego.yaw, max(ego.speed, cfg.min_speed_mps), now, v,
+                                horizon_s=cfg.ttc_s, touching_ahead=True)
+        if ttc < cfg.ttc_s:
+            if not self._active and ego.speed > cfg.min_speed_mps:
+                self.triggers.append({"t": ego.t, "speed_mps": ego.speed, "ttc_s": ttc})
+                self._active = True
+            if self._active:
+                self._until = ego.t + cfg.hold_s
+        if self._active and ego.t > self._until:
+            self._active = False
+        if not self._active:
+            return command
+        return Command(accel=-cfg.decel_mps2, steer=command.steer, speed=0.0)
