@@ -37,6 +37,7 @@ import numpy as np
 from ecas_mj.sim.rider import LowLevelController
 from ecas_mj.sim.world import build_world
 from ecas_mj.types import Command
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DT = 0.002  # s, physics step
 EVERY = 25  # physics steps per 20 Hz command
@@ -156,10 +157,10 @@ def full_steering(world, v: float, sign: float, v_start: float, rate: float | No
 def run_all(straight_below: float = 0.0) -> dict:
     t0 = time.perf_counter()
     with np.load(REPLAYS) as data:
-        replays = [replay(str(n), data, straight_below) for n in data["names"]]
+        replays = [replay(str(n), data, straight_below) for n in progress(list(data["names"]), "replays")]
     world = build_world((-150.0, -150.0, 150.0, 150.0))
-    grid = [full_steering(world, v, s, vs, r) for vs in (0.0, 2.5) for v in (0.3, 0.5, 0.8)
-            for s in (1.0, -1.0) for r in (None, STEER_RATE)]
+    cases = [(v, s, vs, r) for vs in (0.0, 2.5) for v in (0.3, 0.5, 0.8) for s in (1.0, -1.0) for r in (None, STEER_RATE)]
+    grid = [full_steering(world, v, s, vs, r) for v, s, vs, r in progress(cases, "full-steering grid")]
     import ecas_mj
     return {"replays": replays, "grid": grid, "wall_s": time.perf_counter() - t0, "_module": ecas_mj.__file__}
 

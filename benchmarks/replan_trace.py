@@ -15,6 +15,7 @@ turns forbidden from one re-plan to the next, shows here.
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
@@ -52,7 +53,11 @@ def main() -> None:
                                                         **parse_assignments(args.overrides)})
     except ValueError as err:
         parser.error(f"--set: {err}")
-    result = run(cfg)
+    from rich.progress import Progress  # a progress bar of the ride (simulated seconds), on a terminal
+
+    with Progress(disable=not sys.stderr.isatty(), transient=True) as bar:
+        task = bar.add_task(f"riding {args.window}", total=None)
+        result = run(cfg, progress=lambda t, limit: bar.update(task, completed=t, total=limit))
     rec, m = result.records, result.metrics
     print(f"{args.window} {args.predictor}: {m['outcome']}, success {m['success']}, "
           f"{m['n_collisions']} contact(s), closest {m['min_distance_m']:.2f} m\n")
