@@ -79,3 +79,10 @@ def inside_polygon(q: np.ndarray, polygon: np.ndarray, margin: float = 0.0) -> b
     """Whether the point ``q`` (2,) m lies inside the convex ``polygon`` (K, 2) m by at least ``margin`` m."""
     normals, offsets = halfplanes(convex_polygon(polygon))
     return bool((edge_distances(q, normals, offsets) >= margin).all())
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(...,) m: distances from points p (..., 2) to the segments a -> b (broadcast against p, (..., 2) or (2,))."""
+    ab = b - a
+    u = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
+    return np.hypot(*np.moveaxis(p - (a + u[..., None] * ab), -1, 0))

@@ -18,14 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.geometry import segment_distance
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS, Command, EgoState
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (...,) from points p (..., 2) to segments a -> b (..., 2)."""
-    ab = b - a
-    u = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
-    return np.hypot(*np.moveaxis(p - (a + u[..., None] * ab), -1, 0))
 
 
 def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray, velocity: np.ndarray,
@@ -42,7 +36,7 @@ def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray
     axle = np.asarray(rear, float) + speed * taus[:, None] * h  # (K, 2)
     a, b = axle + FOOTPRINT_EXTENT_M[0] * h, axle + FOOTPRINT_EXTENT_M[1] * h
     peds = xy[:, None, :] + np.asarray(velocity, float).reshape(-1, 2)[:, None, :] * taus[None, :, None]
-    overlap = _segment_distance(peds, a[None], b[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # (N, K)
+    overlap = segment_distance(peds, a[None], b[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # (N, K)
     if touching_ahead and (overlap[:, 0] & ((xy - np.asarray(rear, float)) @ h > 0.0)).any():
         return 0.0
     overlap = overlap[~overlap[:, 0]]

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.geometry import segment_distance
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
 
 _SAMPLES_SIDE = 10  # points along the longer of the two look-aheads at which the path is checked
@@ -84,13 +85,6 @@ class YieldConfig:
         if len(self.scooter_extent_m) != 2 or not self.scooter_extent_m[0] < self.scooter_extent_m[1]:
             raise ValueError(f"world.yielding.scooter_extent_m must be (rear, front) with rear < front, "
                              f"got {self.scooter_extent_m}")
-
-
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(…,) m: distance of points p (…, 2) to the segment a-b."""
-    ab = b - a
-    u = np.clip(((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - a - u[..., None] * ab, axis=-1)
 
 
 class YieldingCrowd:
@@ -289,7 +283,7 @@ class YieldingCrowd:
             deltas = np.linspace(reach / _SAMPLES_SIDE, reach, _SAMPLES_SIDE)
             ahead, _, on = self._own(ids, (t - lag)[:, None] + deltas[None, :])  # (n, J, 2)
             ahead = ahead + off[:, None, :]
-            d_ahead = np.where(on, _segment_distance(ahead, a, b), np.inf)  # (n, J)
+            d_ahead = np.where(on, segment_distance(ahead, a, b), np.inf)  # (n, J)
             # those whose path comes near enough the scooter that they might step aside or wait
             near = d_ahead.min(axis=1) < keep_off + cfg.max_sidestep_m
             if near.any():
@@ -297,7 +291,7 @@ class YieldingCrowd:
                 near_ids = {int(p) for p in n_ids}
                 short = deltas <= cfg.look_ahead_s + 1e-9
                 d_near = np.where(short[None, :], d_ahead[near], np.inf).min(axis=1)
-                d_now = _segment_distance(xy[near], a, b)
+                d_now = segment_distance(xy[near], a, b)
                 blocked = {int(pid) for pid, da, dn in zip(n_ids, d_near, d_now) if da < keep_off and da < dn - 1e-3}
                 if cfg.max_sidestep_m > 0:
                     aside = self._sidesteps(n_ids, xy[near], off[near], ahead[near], on[near], a, b, keep_off)
@@ -363,8 +357,8 @@ class YieldingCrowd:
         moving = (on.sum(axis=1) >= 2) & (length >= 0.2)
         normal = np.stack([-walk[:, 1], walk[:, 0]], axis=1) / np.maximum(length, 1e-9)[:, None]  # (n, 2)
         cand = shifts[None, :, None] * normal[:, None, :]  # (n, C, 2)
-        d = np.where(on[:, None, :], _segment_distance(base[:, None] + cand[:, :, None], a, b), np.inf).min(axis=2)
-        d0 = _segment_distance(here[:, None] + cand, a, b)  # (n, C)
+        d = np.where(on[:, None, :], segment_distance(base[:, None] + cand[:, :, None], a, b), np.inf).min(axis=2)
+        d0 = segment_distance(here[:, None] + cand, a, b)  # (n, C)
         now = np.sum(off * normal, axis=1)  # (n,) m, how far aside they are
         # clear: the shifted path, from here on, keeps off the scooter; or, as far aside as they are now,
         # it leads away from it
