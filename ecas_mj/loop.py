@@ -175,8 +175,9 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
             command = ep.control(ego, reference)
             plant.apply(command)
             recorder.record(ego, command, reference, *plant.nearest(ego), ep.tracker.status.mode)
-            if ep.at_goal(ego) or plant.fallen():
-                outcome = "goal" if ep.at_goal(ego) else "fallen"
+            ended = "goal" if ep.at_goal(ego) else "fallen" if plant.fallen() else None
+            if ended:
+                outcome = ended
                 break
         plant.step()
         if k % every_ped == 0:
@@ -247,7 +248,6 @@ class Recorder:
     def frame(self, k: int) -> None:
         if self.video is None or k % self.every:
             return
-        self.video.begin()
         ego = self.plant.ego_state()
         overlay = Overlay()
         overlay.add_goal(self.goal)
@@ -265,8 +265,7 @@ class Recorder:
         lines = [f"t {now:5.2f} s   {ego.speed * 3.6:4.1f} km/h ({ego.speed:.2f} m/s)",
                  f"closest body {body:.2f} m" if math.isfinite(body) else "closest body -",
                  f"contacts {len(self.plant.contacts)}"]
-        frame = self.video.renderer.render(self.plant.data, overlay=overlay, ego=ego)
-        self.video.add(draw_hud(frame, lines, alert))
+        self.video.frame(self.plant.data, overlay=overlay, ego=ego, draw=lambda image: draw_hud(image, lines, alert))
 
     def close(self) -> None:
         if self.video is not None:

@@ -22,7 +22,6 @@ with a velocity uncertainty of ``initial_speed_std``.
 
 from __future__ import annotations
 
-import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol

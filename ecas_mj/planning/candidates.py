@@ -113,8 +113,7 @@ class PlanningStage:
         self.speed = float(speed)
         self.goal_line = goal_line
         self.axis = (self.goal - self.start) / max(float(np.hypot(*(self.goal - self.start))), 1e-9)
-        self.planner = make_planner("straight" if config.planner == "straight" else config.planner,
-                                    config.planner_config())
+        self.planner = make_planner(config.planner, config.planner_config())
         self.normals, self.offsets = geometry.halfplanes(geometry.convex_polygon(self.bounds))
         self.previous_path: np.ndarray | None = None  # the path the scooter follows (a candidate of the next plan)
 

@@ -266,24 +266,14 @@ class VideoRecorder:
         self.wall_s = self.cpu_s = 0.0
         self.frames = 0  # written so far
 
-    def frame(self, data, overlay: "Overlay | None" = None, ego=None) -> None:
-        """Render one frame and write it."""
+    def frame(self, data, overlay: "Overlay | None" = None, ego=None, draw=None) -> None:
+        """Render one frame, ``draw(image) -> image`` on it if given (a HUD), and write it."""
         wall, cpu = time.perf_counter(), time.process_time()
-        self.writer.add(self.renderer.render(data, overlay=overlay, ego=ego))
+        image = self.renderer.render(data, overlay=overlay, ego=ego)
+        self.writer.add(draw(image) if draw is not None else image)
         self.frames += 1
         self.wall_s += time.perf_counter() - wall
         self.cpu_s += time.process_time() - cpu
-
-    def add(self, image: np.ndarray) -> None:
-        """Write a frame rendered (and drawn on) by the caller; its time counts from the last ``begin``."""
-        self.writer.add(image)
-        self.frames += 1
-        self.wall_s += time.perf_counter() - self._wall
-        self.cpu_s += time.process_time() - self._cpu
-
-    def begin(self) -> None:
-        """Start the clock of a frame the caller renders itself (``renderer.render``, then ``add``)."""
-        self._wall, self._cpu = time.perf_counter(), time.process_time()
 
     def close(self) -> None:
         if self.writer is None:
