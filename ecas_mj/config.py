@@ -29,6 +29,7 @@ from ecas_mj.control.stanley import StanleyConfig
 from ecas_mj.perception import PerceptionConfig
 from ecas_mj.planning.candidates import PlanningConfig
 from ecas_mj.data import DT
+from ecas_mj.faults import FaultConfig
 from ecas_mj.scenarios import ScenarioSpec
 from ecas_mj.sim.render import RenderConfig
 from ecas_mj.sim.rider import LowLevelConfig
@@ -175,6 +176,7 @@ class RunConfig:
     world: WorldSectionConfig = field(default_factory=WorldSectionConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)  # stage failures injected (benchmarks/faults.py), none by default
     seed: int = 0  # seeds the planner's perturbations and the perception's noise and misses
 
     def __post_init__(self) -> None:

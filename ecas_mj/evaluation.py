@@ -402,6 +402,8 @@ def summarise(metrics: list[dict]) -> dict:
         "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
         "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),
         "fall_rate": float(np.mean([m["outcome"] == "fallen" for m in ok])),
+        "falls_without_contact": int(sum(m["outcome"] == "fallen" and not m["collision"] for m in ok)),  # the
+        # scooter crashed itself
         "time_limit_rate": float(np.mean([m["outcome"] == "time limit" for m in ok])),
         # pedestrians who react (RunConfig.yielding): the time they lost waiting, a run's sum, mean over runs
         "pedestrian_delay_mean_s": (float(np.mean(delay)) if (delay := [m["pedestrian_delay_s"] for m in ok

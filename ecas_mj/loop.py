@@ -30,10 +30,12 @@ from ecas_mj.config import RunConfig
 from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.emergency import EmergencyBrake
 from ecas_mj.control.progress import project
+from ecas_mj.faults import InjectedFault, advance, describe
 from ecas_mj.metrics import compute_metrics
 from ecas_mj.perception import Observation, Perception
 from ecas_mj.planning.candidates import PlanningStage
 from ecas_mj.data import OBS_LEN, PRED_LEN
+from ecas_mj.prediction.constant_velocity import ConstantVelocity
 from ecas_mj.prediction.registry import load_predictor
 from ecas_mj.prediction.oracle import FromHistory, Oracle
 from ecas_mj.scenarios import Setup, build_setup, default_time_limit
@@ -65,6 +67,7 @@ class RunResult:
     video_time: float  # s spent rendering and encoding
     kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
     emergency: list = field(default_factory=list)  # per emergency-brake onset: {"t", "speed_mps", "ttc_s"}
+    faults: list = field(default_factory=list)  # per stage failure: {"t", "stage", "fault", "response", "reason"}
     cpu_time: float = math.nan  # s, the process's CPU time in the loop without video (what load does not inflate)
     metrics: dict = field(default_factory=dict)
 
@@ -94,8 +97,14 @@ class Episode:
                                       setup.bounds, setup.speed, goal_line=cfg.episode.goal_mode == "line")
         self.perception = Perception(cfg.perception, self.rng, rates.replans_per_step)
         self.emergency = EmergencyBrake(cfg.control.emergency)
+        self.lean_limits = cfg.control.tracker_config().limits  # the braking a lean allows, after every layer
         self.timings: dict = {name: [] for name in TIMINGS}
         self.log: list = []
+        self.faults: list = []  # every stage failure (injected or its own) and the response (ecas_mj.faults)
+        self._delivered = None  # (t, ids, prediction) of the last prediction made (a late one arrives a re-plan on)
+        self._plan_failed_since: float | None = None
+        self.stopping = False  # the planner has failed for longer than faults.hold_s: a controlled stop
+        self._mpc_failures_left = cfg.faults.mpc_fail_steps
 
     def _predictor(self):
         cfg, rates = self.cfg, self.cfg.rates
@@ -118,18 +127,93 @@ class Episode:
         step = np.nan_to_num(obs.history[:, -1] - obs.history[:, -2]) if len(obs.ids) else np.zeros((0, 2))
         self.emergency.see(t, obs.xy, step / self.cfg.rates.perception_dt)  # (unseen before: at rest)
         t_pred = time.perf_counter()
-        prediction = self.predictor.predict(obs) if len(obs.ids) else np.zeros((0, PRED_LEN, 2))
+        prediction = self.predict(obs) if len(obs.ids) else np.zeros((0, PRED_LEN, 2))
         self.timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
-        plan = self.planning.step(ego, prediction, t, self.rng)
+        plan = self.plan(ego, prediction, t)
+        if plan is None:
+            self.log.append(_log_entry(obs, prediction, None))
+            return None, prediction
         self.timings["plan_ms"].append(plan.result.plan_time_ms)
         if plan.reference is not None:
             self.timings["speed_ms"].append(plan.speed_ms)
         self.log.append(_log_entry(obs, prediction, plan))
         return plan.reference, prediction
 
+    def fault(self, t: float, stage: str, fault: str, response: str, reason: str) -> None:
+        self.faults.append({"t": round(float(t), 4), "stage": stage, "fault": fault, "response": response,
+                            "reason": reason})
+
+    def predict(self, obs: Observation) -> np.ndarray:
+        """The predictor's answer, or (it raised, answered NaN, or was late) the fallback (ecas_mj.faults)."""
+        t, injected = obs.t, (self.cfg.faults.predictor if self.cfg.faults.active(obs.t) else "none")
+        try:
+            if injected == "raise":
+                raise InjectedFault("the predictor raised (injected)")
+            prediction = np.array(self.predictor.predict(obs), dtype=float)
+            if injected == "nan":
+                prediction[:] = np.nan
+        except Exception as err:  # whatever the predictor does, the ride goes on
+            self.fault(t, "prediction", injected if injected != "none" else "own", "cv-fallback", describe(err))
+            return self._constant_velocity(obs, PRED_LEN)
+        delivered, self._delivered = self._delivered, (t, obs.ids.copy(), prediction)
+        if injected == "late":  # this answer arrives a re-plan late: the one before it, advanced to now
+            stale = np.zeros((len(obs.ids), prediction.shape[1], 2))
+            found = np.zeros(len(obs.ids), bool)
+            if delivered is not None:
+                stale, found = advance(delivered[2], delivered[1], obs.ids, t - delivered[0], self.cfg.rates.perception_dt)
+            stale[~found] = self._constant_velocity(obs, prediction.shape[1])[~found]
+            self.fault(t, "prediction", "late", "stale-prediction", f"{int(found.sum())} of {len(found)} advanced")
+            return stale
+        bad = ~np.isfinite(prediction.reshape(len(prediction), -1)).all(axis=1)
+        if bad.any():
+            prediction[bad] = self._constant_velocity(obs, prediction.shape[1])[bad]
+            self.fault(t, "prediction", injected if injected != "none" else "own", "cv-fallback",
+                       f"{int(bad.sum())} of {len(bad)} rows not finite")
+        return prediction
+
+    def _constant_velocity(self, obs: Observation, steps: int) -> np.ndarray:
+        """(N, steps, 2): constant velocity from the observed history (the predictors' fallback)."""
+        cv = ConstantVelocity().predict(obs.history)
+        if steps > PRED_LEN:  # a longer horizon (the oracle's): the same velocity on
+            step = cv[:, -1] - cv[:, -2]
+            cv = np.concatenate([cv, cv[:, -1:] + step[:, None] * np.arange(1, steps - PRED_LEN + 1)[None, :, None]], 1)
+        return cv[:, :steps]
+
+    def plan(self, ego: EgoState, prediction: np.ndarray, t: float):
+        """The planning stage's plan; None where it failed: the last reference is held for faults.hold_s,
+        then the ride stops along it (``stopping``) until a plan comes back."""
+        faults = self.cfg.faults
+        try:
+            if faults.planner == "raise" and faults.active(t):
+                raise InjectedFault("the planner raised (injected)")
+            plan = self.planning.step(ego, prediction, t, self.rng)
+        except Exception as err:
+            injected = faults.planner if faults.planner != "none" and faults.active(t) else "own"
+            if self._plan_failed_since is None:
+                self._plan_failed_since = t
+            self.stopping = t - self._plan_failed_since >= faults.hold_s - 1e-9
+            self.fault(t, "planning", injected, "stop" if self.stopping else "hold", describe(err))
+            return None
+        self._plan_failed_since, self.stopping = None, False
+        return plan
+
     def control(self, ego: EgoState, reference) -> Command:
         t_ctl = time.perf_counter()
-        command = self.emergency.step(ego, self.tracker.step(ego, reference))
+        faults = self.cfg.faults
+        if hasattr(self.tracker, "injected_failure"):  # the MPC: its solves fail for mpc_fail_steps from start_s
+            failing = self._mpc_failures_left > 0 and ego.t >= faults.start_s - 1e-9
+            self.tracker.injected_failure = "injected solver failure" if failing else ""
+            self._mpc_failures_left -= int(failing)
+        try:
+            command = self.tracker.step(ego, reference)
+        except Exception as err:  # a tracker that raises: a controlled stop, the steering held
+            self.fault(ego.t, "control", "own", "stop", describe(err))
+            command = Command(accel=-faults.stop_decel if ego.speed > 0.05 else 0.0, steer=ego.steer, speed=0.0)
+        if getattr(self.tracker, "injected_failure", ""):
+            self.fault(ego.t, "control", "mpc-fail", self.tracker.status.mode, self.tracker.status.message)
+        if self.stopping:  # brake along the path at faults.stop_decel, the tracker steering
+            command = Command(accel=-faults.stop_decel if ego.speed > 0.05 else 0.0, steer=command.steer, speed=0.0)
+        command = self.lean_limits.in_lean(self.emergency.step(ego, command), ego.roll)
         self.timings["control_ms"].append((time.perf_counter() - t_ctl) * 1e3)
         status = self.tracker.status
         if np.isfinite(status.solve_ms):
@@ -187,7 +271,8 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
     recorder.close()  # (the encoder's flush counts as video time, not loop time)
     result = RunResult(cfg, ep.setup, recorder.arrays(), plant.contacts, ep.log, ep.timings, outcome,
                        sim_time=plant.time, wall_time=wall, video_time=recorder.video_time,
-                       kerb_contacts=plant.kerb_contacts, emergency=ep.emergency.triggers, cpu_time=cpu)
+                       kerb_contacts=plant.kerb_contacts, emergency=ep.emergency.triggers, faults=ep.faults,
+                       cpu_time=cpu)
     result.metrics = compute_metrics(result)
     return result
 
@@ -204,6 +289,10 @@ def footprint_outline(ego: EgoState, n: int = 24) -> np.ndarray:
 
 
 def _log_entry(obs: Observation, prediction: np.ndarray, plan) -> dict:
+    if plan is None:  # the planner failed (Episode.plan)
+        return {"t": obs.t, "ids": obs.ids.tolist(), "history": obs.history, "prediction": prediction, "path": None,
+                "reached_goal": False, "escapes": 0, "speed_plan_clearance_m": None, "speed_plan_forbidden": None,
+                "speed_plan": None, "candidate": "failed"}
     sp = plan.speed_plan
     return {"t": obs.t, "ids": obs.ids.tolist(), "history": obs.history, "prediction": prediction, "path": plan.path,
             "reached_goal": bool(plan.result.reached_goal), "escapes": int(plan.result.escapes),

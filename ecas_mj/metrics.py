@@ -154,6 +154,13 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(xp, kernel, mode="valid")
 
 
+def _counts(keys) -> dict:
+    out: dict = {}
+    for key in keys:
+        out[key] = out.get(key, 0) + 1
+    return out
+
+
 def compute_metrics(result) -> dict:
     """Every metric of a run (metrics.json) from its records (control rate) and contact events."""
     cfg: RunConfig = result.config
@@ -209,6 +216,10 @@ def compute_metrics(result) -> dict:
         "pedestrian_delay_s": crowd.delay_s() if yielding else None,
         "emergency_brakes": len(result.emergency),  # onsets of the emergency brake (control.emergency)
         "emergency": list(result.emergency),
+        # stage failures (injected, benchmarks/faults.py, or their own) and the loop's responses (ecas_mj.faults)
+        "n_faults": len(result.faults),
+        "fault_responses": _counts(f"{f['stage']}:{f['response']}" for f in result.faults),
+        "faults": list(result.faults),
         "n_kerb_contacts": len(result.kerb_contacts),  # the scooter touched the area's edge
         "kerb_contacts": list(result.kerb_contacts),
         "centre_overlaps": [{"t": float(r["t"][i]), "speed_mps": float(speed[i]),

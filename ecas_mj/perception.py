@@ -72,9 +72,10 @@ class TrackFilter:
         self._hits = np.zeros(0, np.int64)  # detections so far
         self._t: float | None = None
 
-    def update(self, t: float, ids: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def update(self, t: float, ids: np.ndarray, xy: np.ndarray, ahead: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Detections (ids (M,), positions (M, 2) m) at time ``t`` s -> (ids, positions) of every live
-        track: filtered where detected now, coasted where missed within ``coast_s``; sorted by id."""
+        track: filtered where detected now, coasted where missed within ``coast_s``; sorted by id; each
+        predicted ``ahead`` s past ``t`` (a perception latency made up for)."""
         ids = np.asarray(ids, np.int64).reshape(-1)
         xy = np.asarray(xy, float).reshape(-1, 2)
         if ids.size != xy.shape[0]:
@@ -121,7 +122,7 @@ class TrackFilter:
         self._ids, self._x, self._P = self._ids[alive], self._x[alive], self._P[alive]
         self._seen, self._hits = self._seen[alive], self._hits[alive]
         out = np.argsort(self._ids)
-        return self._ids[out].copy(), self._x[out, :, 0].copy()
+        return self._ids[out].copy(), self._x[out, :, 0] + ahead * self._x[out, :, 1]
 
 
 # --- the loop's perception stage ----------------------------------------------------------------
@@ -132,14 +133,28 @@ class PerceptionConfig:
     noise_std: float = 0.0  # m, Gaussian noise on each observed coordinate
     miss_prob: float = 0.0  # probability that a pedestrian is not detected at one perception step
     range_m: float = 20.0  # m, pedestrians farther than this from the scooter are not perceived
-    tracks: TrackFilterConfig = field(default_factory=TrackFilterConfig)  # the per-pedestrian filter (off)
+    occlusion_prob: float = 0.0  # probability per pedestrian and perception step that an occlusion begins: they
+    # are then missed for occlusion_s in a row (someone walking behind someone else), on top of miss_prob
+    occlusion_s: float = 1.0  # s, how long an occlusion lasts
+    latency_s: float = 0.0  # s, detections reach the planner this late (they show the crowd at t - latency_s); the
+    # track filter, knowing the detections' time, predicts them forward to now
+    tracks: TrackFilterConfig = field(default_factory=TrackFilterConfig)  # the per-pedestrian filter (on
+    # whenever the perception is not perfect)
 
     def __post_init__(self) -> None:
-        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                 for v in (self.noise_std, self.miss_prob, self.range_m))
-        if not (ok and self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0):
-            raise ValueError(f"perception: noise_std >= 0 m, 0 <= miss_prob < 1 and range_m > 0 m required, got "
-                             f"{self.noise_std!r}, {self.miss_prob!r}, {self.range_m!r}")
+        values = (self.noise_std, self.miss_prob, self.range_m, self.occlusion_prob, self.occlusion_s, self.latency_s)
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        if not (ok and self.noise_std >= 0 and 0 <= self.miss_prob < 1 and self.range_m > 0
+                and 0 <= self.occlusion_prob < 1 and self.occlusion_s > 0 and 0 <= self.latency_s <= 2.0):
+            raise ValueError("perception: noise_std >= 0 m, 0 <= miss_prob < 1, range_m > 0 m, 0 <= occlusion_prob < 1, "
+                             "occlusion_s > 0 s and 0 <= latency_s <= 2 s required, got "
+                             f"{self.noise_std!r}, {self.miss_prob!r}, {self.range_m!r}, {self.occlusion_prob!r}, "
+                             f"{self.occlusion_s!r}, {self.latency_s!r}")
+
+    @property
+    def perfect(self) -> bool:
+        """No noise, misses, occlusions or latency."""
+        return self.noise_std == 0 and self.miss_prob == 0 and self.occlusion_prob == 0 and self.latency_s == 0
 
 
 class Observable(Protocol):
@@ -171,23 +186,42 @@ class Perception:
         self.every = int(replans_per_step)
         self.frames: deque = deque(maxlen=(OBS_LEN - 1) * self.every + 1)
         tracks = config.tracks
-        on = tracks.enabled if tracks.enabled is not None else (config.noise_std > 0 or config.miss_prob > 0)
+        on = tracks.enabled if tracks.enabled is not None else not config.perfect
         self.filter = TrackFilter(tracks, measurement_std=config.noise_std) if on else None
+        self.occluded_until: dict[int, float] = {}  # pedestrian id -> run time [s] their occlusion ends
 
     def detect(self, crowd: Observable, t: float, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """ids and observed positions at t: within range, with the configured noise and misses (and tracks)."""
-        ids, xy = crowd.observe(t)
+        """ids and observed positions at t: within range, with the configured noise, misses, occlusions and
+        latency (and tracks)."""
+        p = self.config
+        seen_at = t - p.latency_s  # what reaches the planner at t was detected then
+        ids, xy = crowd.observe(seen_at)
         if len(ids):
-            p = self.config
             keep = np.hypot(*(xy - position).T) <= p.range_m
             if p.miss_prob > 0:
                 keep &= self.rng.random(len(ids)) >= p.miss_prob
+            if p.occlusion_prob > 0:
+                keep &= self._visible(ids, seen_at)
             ids, xy = ids[keep], xy[keep]
             if p.noise_std > 0:
                 xy = xy + self.rng.normal(0.0, p.noise_std, size=xy.shape)
         if self.filter is not None:
-            return self.filter.update(t, ids, xy)
+            return self.filter.update(seen_at, ids, xy, ahead=p.latency_s)
         return ids, xy
+
+    def _visible(self, ids: np.ndarray, t: float) -> np.ndarray:
+        """(len(ids),) bool: not occluded at t; occlusions begin with occlusion_prob and last occlusion_s."""
+        p = self.config
+        begins = self.rng.random(len(ids)) < p.occlusion_prob
+        visible = np.ones(len(ids), bool)
+        for row, pid in enumerate(ids):
+            pid = int(pid)
+            if t < self.occluded_until.get(pid, -np.inf) - 1e-9:
+                visible[row] = False
+            elif begins[row]:
+                self.occluded_until[pid] = t + p.occlusion_s
+                visible[row] = False
+        return visible
 
     def add(self, ids: np.ndarray, xy: np.ndarray) -> None:
         self.frames.append({int(i): p for i, p in zip(ids, xy)})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -49,12 +50,29 @@ class ActuationLimits:
     max_speed: float = SPEED_LIMIT  # m/s, the eKFV's 20 km/h
     max_lateral_accel: float = 4.0  # m/s^2, |v^2 tan(steer) / L|: a 22 deg lean, inside the rider model's 0.45 rad
     wheelbase: float = 0.87  # m, for the lateral-acceleration limit (the scooter's, sim/constants.py)
+    lean_decel: float = 1.5  # m/s^2, strongest braking demand once the lean reaches twice lean_roll (braking and
+    # turning share the tyres' grip and the rider's balance: benchmarks/lean_braking.py)
+    lean_roll: float = 0.08  # rad, the lean above which the braking limit falls from max_decel towards lean_decel
 
     def __post_init__(self) -> None:
-        for name in ("max_steer", "max_steer_rate", "max_accel", "max_decel", "max_speed", "max_lateral_accel", "wheelbase"):
+        for name in ("max_steer", "max_steer_rate", "max_accel", "max_decel", "max_speed", "max_lateral_accel", "wheelbase",
+                     "lean_decel", "lean_roll"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"ActuationLimits.{name} must be positive and finite, got {value}")
+
+    def decel_limit(self, roll: float) -> float:
+        """Strongest braking demand [m/s^2] at lean ``roll`` [rad]: max_decel up to lean_roll, then down
+        linearly to lean_decel at twice lean_roll and beyond."""
+        u = min(max((abs(roll) - self.lean_roll) / self.lean_roll, 0.0), 1.0)
+        return self.max_decel - u * (self.max_decel - min(self.lean_decel, self.max_decel))
+
+    def in_lean(self, command, roll: float):
+        """``command`` with its braking limited to what the lean allows (``decel_limit``)."""
+        floor = -self.decel_limit(roll)
+        if command.accel >= floor:
+            return command
+        return dataclasses.replace(command, accel=floor)
 
     def steer_limit(self, speed: float) -> float:
         """Largest |steering demand| [rad] at ``speed`` [m/s]: the angle limit or the lateral-acceleration limit."""

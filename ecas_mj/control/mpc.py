@@ -279,6 +279,7 @@ class MPCController:
         self._s = 0.0  # m, progress along the current reference
         self._last = Command(accel=0.0, steer=0.0)
         self._failures = 0
+        self.injected_failure = ""  # non-empty: the next solves count as failed for this reason (ecas_mj.faults)
         self._failed_since: float | None = None
         self.status = ControlStatus(mode="ok")
         self.last_window: np.ndarray | None = None  # (4, N+1) reference used by the last solve
@@ -367,6 +368,8 @@ class MPCController:
 
     def step(self, ego: EgoState, reference) -> Command:
         cfg = self.config
+        if self.injected_failure:  # a failure the fault injection asks for (ecas_mj.faults): as a failed solve
+            return self._fallback(ego, self.injected_failure, "injected", 0, float("nan"))
         if not all(math.isfinite(v) for v in (ego.x, ego.y, ego.yaw, ego.speed, ego.yaw_rate)):
             return self._fallback(ego, "non-finite measured state", "", 0, float("nan"))
         window, curvature = self._reference_window(ego, reference, ego.yaw)
