@@ -55,6 +55,10 @@ def main() -> None:
     parser.add_argument("--window-seeds", nargs="+", type=int, default=None, metavar="N",
                         help="draw the windows with each of these seeds and ride them all (e.g. 1 2: a set the "
                              "defaults were not tuned on)")
+    parser.add_argument("--family", choices=["standard", "wide", "hard"], default="standard",
+                        help="the windows' family (ecas_mj.scenarios.windows): 'standard' (the 52 rides at seed 0), "
+                             "'wide' (the rides a user would pick), 'hard' (conflicts in the first 2 s)")
+    parser.add_argument("--no-paper", action="store_true", help="ride the replay windows only (not the paper's two)")
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--json", type=Path, default=None, help="write the summary, every ride's metrics and the windows here")
     parser.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl",
@@ -89,11 +93,12 @@ def main() -> None:
         parser.error(f"--set {err}")
     windows, seen = [], set()
     for window_seed in args.window_seeds or [args.seed]:  # several draws: a larger set (duplicates dropped)
-        for w in benchmark_windows(per_scene=args.per_scene, seed=window_seed, data_dir=args.data_dir):
+        for w in benchmark_windows(per_scene=args.per_scene, seed=window_seed, data_dir=args.data_dir,
+                                   family=args.family):
             if w.label() not in seen:
                 seen.add(w.label())
                 windows.append(w)
-    scenarios = windows + [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")]
+    scenarios = windows + ([] if args.no_paper else [ScenarioSpec(name="parallel"), ScenarioSpec(name="crossing")])
     if args.scenes:
         known = sorted({w.scene for w in windows}) + ["paper"]
         unknown = sorted(set(args.scenes) - set(known))

@@ -154,3 +154,30 @@ def test_benchmark_windows_find_ten_per_scene_and_nobody_appears_beside_the_rout
                 u = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
                 gap = float(np.hypot(*(p - (a + u * (b - a)))))
                 assert gap > 5.0, f"{spec.label()}: pedestrian {pid} appeared {gap:.2f} m from the route at t = {t:.1f} s"
+
+
+@pytest.mark.parametrize("family", ["wide", "hard"])
+def test_the_wide_and_hard_families_keep_their_rules(data_dir, family):
+    """Every window of the family: a start 2 m clear of everyone, the straight ride's first conflict (1 m)
+    at 2 s or later ("wide") or within 0.6-2 s ("hard"); across the draws both directions and offsets
+    beyond the standard family's 25-75%."""
+    from ecas_mj.data import SCENE_AREAS
+    from ecas_mj.scenarios import benchmark_windows, build_setup, straight_conflict
+
+    windows = benchmark_windows(2, 100, data_dir=str(data_dir), family=family)
+    assert len(windows) == 10
+    outside, backwards = 0, 0
+    for spec in windows:
+        crowd = build_setup(spec).crowd
+        a, b = np.asarray(spec.start), np.asarray(spec.goal)
+        ids, xy = crowd.observe(0.0)
+        assert not len(ids) or np.hypot(*(xy - a).T).min() >= 2.0
+        closest, first = straight_conflict(crowd, a, b, spec.speed or 3.0)
+        assert closest < 1.0
+        assert (first >= 2.0) if family == "wide" else (0.6 <= first < 2.0)
+        x0, y0, x1, y1 = SCENE_AREAS[spec.scene]
+        long_x = (x1 - x0) >= (y1 - y0)
+        lateral = (a[1] - y0) / (y1 - y0) if long_x else (a[0] - x0) / (x1 - x0)
+        outside += not 0.25 <= lateral <= 0.75
+        backwards += (b - a)[0 if long_x else 1] < 0
+    assert outside > 0 and 0 < backwards < len(windows)
