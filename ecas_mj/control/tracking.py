@@ -102,6 +102,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     v0 = float(reference.speed[0])
     plant.reset(float(reference.xy[0, 0]), float(reference.xy[0, 1]), float(reference.yaw[0]), v0)
     tracker.reset()
+    limits = getattr(getattr(tracker, "config", None), "limits", None)  # ActuationLimits of the tracker
     finite_t = np.asarray(reference.t)[np.isfinite(reference.t)]
     t_limit = 1.5 * float(finite_t[-1]) + config.time_margin
 
@@ -137,6 +138,8 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         if t > t_limit:
             break
         command = tracker.step(ego, reference)
+        if limits is not None:  # the braking a lean allows, as in the closed loop
+            command = limits.in_lean(command, ego.roll)
         status = tracker.status
         if math.isfinite(status.solve_ms):
             solve.append(status.solve_ms)
