@@ -57,13 +57,13 @@ def rate(s: dict, key: str, interval: str) -> str:
 
 def table(metrics: list[dict], keys: list[str], order: list[str]) -> str:
     lines = ["| condition | rides | success [95%] | at fault [95%] | contacts (rides) | falls | falls without contact "
-             "| emergency brakes (rides) | closest approach p5 [m] | responses logged |", "|" + "---|" * 10]
+             "| emergency brakes (rides) | closest approach p5 [m] | side flips per ride | responses logged |", "|" + "---|" * 11]
     for name in order:
         ms = [m for m, k in zip(metrics, keys) if k == name]
         s = summarise(ms)
         ok = [m for m in ms if "error" not in m]
         if not ok:
-            lines.append(f"| {name} | {len(ms)} | all failed |" + " |" * 7)
+            lines.append(f"| {name} | {len(ms)} | all failed |" + " |" * 8)
             continue
         responses: dict = {}
         for m in ok:
@@ -75,7 +75,7 @@ def table(metrics: list[dict], keys: list[str], order: list[str]) -> str:
                      f"{rate(s, 'success_rate', 'success_interval')} | {rate(s, 'at_fault_rate', 'at_fault_interval')} | "
                      f"{sum(bool(m['collision']) for m in ok)} | {sum(m['outcome'] == 'fallen' for m in ok)} | "
                      f"{s['falls_without_contact']} | {sum(m['emergency_brakes'] > 0 for m in ok)} | "
-                     f"{s['min_distance_p5_m']:.2f} | {text} |")
+                     f"{s['min_distance_p5_m']:.2f} | {s['side_flips_mean']:.1f} | {text} |")
     return "\n".join(lines)
 
 

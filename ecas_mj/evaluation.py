@@ -402,6 +402,7 @@ def summarise(metrics: list[dict]) -> dict:
         "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
         "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),
         "fall_rate": float(np.mean([m["outcome"] == "fallen" for m in ok])),
+        "side_flips_mean": float(np.mean([m.get("side_flips", 0) for m in ok])),  # re-plans to the other side, per ride
         "falls_without_contact": int(sum(m["outcome"] == "fallen" and not m["collision"] for m in ok)),  # the
         # scooter crashed itself
         "time_limit_rate": float(np.mean([m["outcome"] == "time limit" for m in ok])),

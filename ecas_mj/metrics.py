@@ -154,6 +154,28 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(xp, kernel, mode="valid")
 
 
+def side_flips(log: list, start: np.ndarray, goal: np.ndarray, ahead_m: float = 3.0, min_m: float = 0.3) -> int:
+    """Re-plans whose chosen path turns to the other side of the ride's axis than the plan before:
+    the side is the sign of the path's sideways move over its first ``ahead_m`` m, where it moves at
+    least ``min_m``; plans that go straight on do not count either way."""
+    axis = (goal - start) / max(float(np.hypot(*(goal - start))), 1e-9)
+    normal = np.array([-axis[1], axis[0]])
+    flips, last = 0, 0
+    for entry in log:
+        path = entry.get("path")
+        if path is None or len(path) < 2:
+            continue
+        path = np.asarray(path, float)
+        s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T))]
+        p = np.array([np.interp(min(ahead_m, s[-1]), s, path[:, 0]), np.interp(min(ahead_m, s[-1]), s, path[:, 1])])
+        move = float((p - path[0]) @ normal)
+        side = 0 if abs(move) < min_m else (1 if move > 0 else -1)
+        if side and last and side != last:
+            flips += 1
+        last = side or last
+    return flips
+
+
 def _counts(keys) -> dict:
     out: dict = {}
     for key in keys:
@@ -208,6 +230,8 @@ def compute_metrics(result) -> dict:
         "min_ttc_s": ttc if math.isfinite(ttc) else None,  # None: no projection ever overlapped
         "ttc_within_bound": bool(ttc >= TTC_BOUND_S),
         "n_centre_overlaps": int(len(onsets)),
+        "side_flips": side_flips(result.perception, np.asarray(start, float), np.asarray(goal, float)),  # re-plans
+        # that turn to the other side than the one before (noise makes a planner waver)
         # pedestrians who do not walk into the scooter (RunConfig.yielding): how many stepped off their path
         # for it, how many waited for it, and the time they lost together (None: a pure replay, in which
         # nobody reacts)
