@@ -105,3 +105,17 @@ def test_the_emergency_brake_fires_before_a_contact_and_takes_most_of_its_energy
     hit_off = off["collisions"][0]["energy_mps"]
     hit_on = on["collisions"][0]["energy_mps"] if on["collisions"] else 0.0
     assert hit_on < 0.5 * hit_off
+
+
+def test_side_flips_count_plans_that_turn_to_the_other_side():
+    from ecas_mj.metrics import side_flips
+
+    start, goal = np.array([0.0, 0.0]), np.array([20.0, 0.0])
+    x = np.linspace(0.0, 6.0, 31)
+
+    def path(side):
+        return np.column_stack([x, side * 0.3 * x])  # 3 m along: about 0.9 m to one side
+
+    log = [{"path": path(s)} for s in (1, 1, 0, 1, -1, -1, 0, 1)] + [{"path": None}]
+    assert side_flips(log, start, goal) == 2  # left -> right, right -> (straight) -> left
+    assert side_flips([{"path": path(1)}, {"path": path(0.05)}], start, goal) == 0  # a small move is straight on
