@@ -117,3 +117,32 @@ def test_latency_is_made_up_for_by_the_tracks():
     assert xy_raw[0, 0] == pytest.approx(1.2 * (t - 0.3))  # as detected, 0.3 s old
     assert abs(xy_late[0, 0] - 1.2 * t) < 0.02  # the filter's velocity brings it to now
     assert math.isfinite(xy_late[0, 1])
+
+
+def test_the_lean_limit_keeps_a_recorded_fall_upright():
+    """The 20 Hz commands of a loop ride that fell with nobody near (braking 3.5 m/s^2 at a 15 deg lean,
+    4.8 m/s), replayed on the MuJoCo scooter: as asked it falls; with the braking a lean allows it does not."""
+    from pathlib import Path
+
+    from ecas_mj.sim.plant import ScooterPlant
+
+    rec = np.load(Path(__file__).parent / "data" / "lean_braking_replay.npz")
+    limits = ActuationLimits()
+
+    def ride(limited):
+        plant = ScooterPlant((-60.0, -60.0, 60.0, 60.0))
+        plant.reset(*rec["start"])
+        every = int(round(0.05 / plant.physics_dt))
+        for k in range(int(round((rec["t"][-1] + 1.0) / plant.physics_dt))):
+            if k % every == 0:
+                ego = plant.ego_state()
+                j = min(k // every, len(rec["t"]) - 1)
+                cmd = Command(accel=float(rec["accel"][j]), steer=float(rec["steer"][j]))
+                plant.apply(limits.in_lean(cmd, ego.roll) if limited else cmd)
+                if plant.fallen():
+                    return True
+            plant.step()
+        return False
+
+    assert ride(limited=False)
+    assert not ride(limited=True)
