@@ -47,6 +47,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ecas_mj import geometry
 from ecas_mj.scenarios.setup import Setup, ScenarioSpec, build_setup, default_time_limit
 from ecas_mj.sim import constants as C
 from ecas_mj.sim.world import World, build_world
@@ -336,3 +337,391 @@ class MujocoClearance:
                 for g in self.scooter:
                     best = min(best, mujoco.mj_geomDistance(m, d, g, pg, best, None))
         return float(best)
+
+
+# --- the ride model -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RideLimits:
+    """The scooter's limits in the ride model (the module docstring); SI units."""
+
+    accel_min: float = -3.5  # m/s^2, hardest braking (BENCHMARKS "Braking": the MuJoCo scooter's 3.5)
+    accel_max: float = 1.5  # m/s^2
+    curv_rate_max: float = 0.9  # 1/(m s)
+    kappa_max: float = 0.42  # 1/m, full lock (2.4 m radius)
+    lat_max: float = 4.0  # m/s^2, v^2 |kappa|
+    v_max: float = SPEED_LIMIT  # m/s, 20 km/h
+    lean_brake_rad: float = 0.08  # rad, above this lean braking is limited (rider.py brake_free_lean)
+    lean_brake_mps2: float = 1.5  # m/s^2, to this
+
+
+def ride_step(s: np.ndarray, a: np.ndarray, q: np.ndarray, dt: float, lim: RideLimits = RideLimits()) -> np.ndarray:
+    """One substep of the ride model: states (n, 5) [x, y, yaw, v, kappa], controls a (n,), q (n,)."""
+    x, y, yaw, v, k = s.T
+    lean = np.arctan(v * v * k / G)
+    a = np.where(np.abs(lean) > lim.lean_brake_rad, np.maximum(a, -lim.lean_brake_mps2), a)
+    v1 = np.clip(v + a * dt, 0.0, lim.v_max)
+    kmax = np.minimum(lim.kappa_max, lim.lat_max / np.maximum(v1 * v1, 1e-9))
+    k1 = np.clip(k + q * dt, -kmax, kmax)
+    vm = 0.5 * (v + v1)
+    yaw1 = yaw + vm * k1 * dt
+    hm = 0.5 * (yaw + yaw1)
+    return np.stack([x + vm * dt * np.cos(hm), y + vm * dt * np.sin(hm), yaw1, v1, k1], axis=1)
+
+
+def integrate(start_state: np.ndarray, controls: np.ndarray, stage_s: float = 0.25, dt: float = 0.05,
+              lim: RideLimits = RideLimits()) -> np.ndarray:
+    """(stages * substeps + 1, 5) states of a ride from ``start_state`` (5,) under ``controls`` (stages, 2)."""
+    n_sub = int(round(stage_s / dt))
+    out = [np.asarray(start_state, float)[None]]
+    s = out[0]
+    for a, q in np.asarray(controls, float).reshape(-1, 2):
+        for _ in range(n_sub):
+            s = ride_step(s, np.array([a]), np.array([q]), dt, lim)
+            out.append(s)
+    return np.concatenate(out)
+
+
+@dataclass(frozen=True)
+class BoundConfig:
+    """The clairvoyant search (module docstring)."""
+
+    stage_s: float = 0.25  # s per piecewise-constant control
+    dt: float = 0.05  # s, integration and collision-check substep
+    verify_dt: float = 0.01  # s, the found ride's check on the full MuJoCo pose
+    limits: RideLimits = RideLimits()
+    accels: tuple[float, ...] = (-3.5, -2.0, -1.0, 0.0, 0.75, 1.5)  # m/s^2, the controls tried per stage
+    curv_rates: tuple[float, ...] = (-0.9, -0.45, 0.0, 0.45, 0.9)  # 1/(m s)
+    beam: int = 200  # nodes kept per stage
+    cap_m: float = 1.0  # m, clearance counted up to this
+    tol_m: float = 0.03  # m, bisection of the clearance threshold stops at this
+    cell_xy_m: float = 0.25  # m, nodes merged per cell of position,
+    cell_yaw_rad: float = math.radians(10.0)  # heading
+    cell_v_mps: float = 0.5  # and speed
+    group_lat_m: float = 0.5  # m, the beam kept spread over lateral offset,
+    group_v_mps: float = 1.0  # speed
+    group_yaw_rad: float = math.radians(30.0)  # and heading relative to the axis
+    clearance_weight: float = 2.0  # m of progress a metre of clearance is worth in the beam's ranking
+
+
+class _Problem:
+    """One window prepared for the search: the pedestrians at every substep, the area, the goal line."""
+
+    def __init__(self, setup: Setup, lookup: DistanceLookup, config: BoundConfig, start_speed: float,
+                 time_limit: float):
+        self.setup, self.lookup, self.cfg = setup, lookup, config
+        self.time_limit = time_limit
+        self.start, self.goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
+        axis = self.goal - self.start
+        self.length = float(np.hypot(*axis))
+        self.u = axis / self.length
+        self.yaw0 = math.atan2(axis[1], axis[0])
+        self.start_state = np.array([*self.start, self.yaw0, start_speed, 0.0])
+        self.normals, self.offsets = geometry.halfplanes(geometry.convex_polygon(setup.bounds))
+        n_t = int(math.ceil(time_limit / config.dt)) + 2
+        self.times = config.dt * np.arange(n_t)
+        crowd = setup.crowd
+        body, head, vis = [], [], []
+        fwd = lookup.shape["head_forward"]
+        for t in self.times:
+            xy, yaw, visible = crowd.poses(float(t))
+            xy = np.where(visible[:, None], xy, 1e4)
+            body.append(xy)
+            head.append(xy + fwd * np.stack([np.cos(yaw), np.sin(yaw)], axis=1))
+            vis.append(visible)
+        self.body, self.head, self.visible = np.array(body), np.array(head), np.array(vis)
+        c = lookup.config
+        self.reach = (c.x_range, c.y_range)
+
+    def clearance(self, s: np.ndarray, k: int) -> np.ndarray:
+        """(n,) capped body clearance of the nodes ``s`` (n, 5) at substep k."""
+        cap = self.cfg.cap_m
+        out = np.full(len(s), cap, np.float32)
+        sel = np.nonzero(self.visible[k])[0]
+        if not sel.size or not len(s):
+            return out
+        (x0, x1), (y0, y1) = self.reach
+        bx, by = self.body[k, sel, 0], self.body[k, sel, 1]
+        cy, sy = np.cos(s[:, 2])[:, None], np.sin(s[:, 2])[:, None]
+        dx, dy = bx[None] - s[:, 0, None], by[None] - s[:, 1, None]
+        fx = cy * dx + sy * dy
+        fy = -sy * dx + cy * dy
+        rows, cols = np.nonzero((fx > x0) & (fx < x1) & (fy > y0) & (fy < y1))
+        if not rows.size:
+            return out
+        hx = self.head[k, sel[cols], 0] - s[rows, 0]
+        hy = self.head[k, sel[cols], 1] - s[rows, 1]
+        c, sn = cy[rows, 0], sy[rows, 0]
+        stance, roll, steer = self.lookup.pose_weights(s[rows, 3], s[rows, 4])
+        d = self.lookup.distance(fx[rows, cols], fy[rows, cols], c * hx + sn * hy, -sn * hx + c * hy,
+                                 stance, roll, steer)
+        np.minimum.at(out, rows, np.minimum(d, cap).astype(np.float32))
+        return out
+
+    def inside(self, s: np.ndarray) -> np.ndarray:
+        """(n,) bool: both tyres' contact points (and a foot that is down) inside the area."""
+        rear = s[:, :2]
+        front = rear + C.WHEELBASE * np.stack([np.cos(s[:, 2]), np.sin(s[:, 2])], axis=1)
+        ok = (geometry.edge_distances(rear, self.normals, self.offsets) >= 0).all(axis=1)
+        ok &= (geometry.edge_distances(front, self.normals, self.offsets) >= 0).all(axis=1)
+        stance, roll, _ = self.lookup.pose_weights(s[:, 3], s[:, 4])
+        down = stance > 0
+        if down.any():
+            foot = self.lookup.foot_point(s[down, 0], s[down, 1], s[down, 2], stance[down], roll[down])
+            ok[down] &= (geometry.edge_distances(foot, self.normals, self.offsets) >= 0).all(axis=1)
+        return ok
+
+    def along(self, s: np.ndarray) -> np.ndarray:
+        """(n,) m past the goal line along the axis (negative before it)."""
+        return (s[:, :2] - self.goal) @ self.u
+
+    def min_time(self, remaining: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(n,) s, the least time to ride ``remaining`` m from speed v (full acceleration, straight)."""
+        lim = self.cfg.limits
+        a, vm = lim.accel_max, lim.v_max
+        r = np.maximum(remaining, 0.0)
+        ta = (vm - v) / a
+        da = 0.5 * (v + vm) * ta
+        t_acc = (-v + np.sqrt(v * v + 2 * a * r)) / a
+        return np.where(r <= da, t_acc, ta + (r - da) / vm)
+
+
+def _search(p: _Problem, threshold: float) -> dict | None:
+    """The beam search for a ride to the line whose clearance stays >= ``threshold``; the cleanest found."""
+    cfg = p.cfg
+    controls = np.array([(a, q) for a in cfg.accels for q in cfg.curv_rates])
+    n_ctrl = len(controls)
+    n_sub = int(round(cfg.stage_s / cfg.dt))
+    n_stages = int(math.ceil(p.time_limit / cfg.stage_s))
+    states = p.start_state[None].copy()
+    clr = p.clearance(states, 0)
+    if clr[0] < threshold:
+        return None
+    history: list[tuple[np.ndarray, np.ndarray]] = []  # per stage: (parent, control) of each kept node
+    best = None
+    bar = threshold
+    for stage in range(n_stages):
+        s = np.repeat(states, n_ctrl, axis=0)
+        c = np.repeat(clr, n_ctrl)
+        a = np.tile(controls[:, 0], len(states))
+        q = np.tile(controls[:, 1], len(states))
+        alive = np.ones(len(s), bool)
+        reached_t = np.full(len(s), np.inf)
+        for j in range(n_sub):
+            k = stage * n_sub + j + 1
+            idx = np.nonzero(alive)[0]
+            before = p.along(s[idx])
+            s1 = ride_step(s[idx], a[idx], q[idx], cfg.dt, cfg.limits)
+            s[idx] = s1
+            c[idx] = np.minimum(c[idx], p.clearance(s1, k))
+            after = p.along(s1)
+            bad = (c[idx] < bar) | ~p.inside(s1)
+            crossed = (after >= 0) & ~bad
+            frac = np.clip(-before / np.maximum(after - before, 1e-9), 0.0, 1.0)
+            reached_t[idx[crossed]] = p.times[k - 1] + frac[crossed] * cfg.dt
+            alive[idx[bad | crossed]] = False
+            if p.times[k] > p.time_limit:
+                alive[:] = False
+        done = np.isfinite(reached_t) & (reached_t <= p.time_limit)
+        if done.any():
+            ids = np.nonzero(done)[0]
+            j = ids[np.lexsort((reached_t[ids], -c[ids]))[0]]
+            if best is None or c[j] > best["clearance"] + 1e-6:
+                best = {"clearance": float(c[j]), "time": float(reached_t[j]), "stage": stage, "child": int(j),
+                        "history": list(history)}
+                bar = max(bar, float(c[j]) + 0.01)  # only a cleaner ride is worth finding now
+        t_now = (stage + 1) * cfg.stage_s
+        keep = alive & (c >= bar)
+        keep &= t_now + p.min_time(-p.along(s), s[:, 3]) <= p.time_limit
+        ids = np.nonzero(keep)[0]
+        if not ids.size:
+            break
+        ids = _select(p, s, c, ids)
+        history.append((ids // n_ctrl, ids % n_ctrl))
+        states, clr = s[ids], c[ids]
+    if best is None:
+        return None
+    # the controls of the best ride, back through the kept nodes
+    hist = best["history"]
+    j = best["child"]
+    seq = [int(j % n_ctrl)]
+    node = int(j // n_ctrl)
+    for parent, ctrl in reversed(hist):
+        seq.append(int(ctrl[node]))
+        node = int(parent[node])
+    seq.reverse()
+    return {"clearance": best["clearance"], "time": best["time"], "controls": controls[seq]}
+
+
+def _select(p: _Problem, s: np.ndarray, c: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """At most ``beam`` of the candidate children ``ids``: one per cell, spread over the groups."""
+    cfg = p.cfg
+    st = s[ids]
+    along = p.along(st)
+    lat = (st[:, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
+    rel = np.mod(st[:, 2] - p.yaw0 + math.pi, 2 * math.pi) - math.pi
+    score = along + cfg.clearance_weight * c[ids]
+    cell = _key(np.floor(st[:, 0] / cfg.cell_xy_m), np.floor(st[:, 1] / cfg.cell_xy_m),
+                np.floor(rel / cfg.cell_yaw_rad), np.floor(st[:, 3] / cfg.cell_v_mps))
+    order = np.lexsort((-score, cell))
+    first = np.ones(len(order), bool)
+    first[1:] = cell[order[1:]] != cell[order[:-1]]
+    pick = order[first]
+    if len(pick) <= cfg.beam:
+        return ids[pick]
+    group = _key(np.floor(lat[pick] / cfg.group_lat_m), np.floor(st[pick, 3] / cfg.group_v_mps),
+                 np.floor(rel[pick] / cfg.group_yaw_rad), np.zeros(len(pick)))
+    order = np.lexsort((-score[pick], group))
+    g = group[order]
+    start = np.ones(len(g), bool)
+    start[1:] = g[1:] != g[:-1]
+    first_of = np.maximum.accumulate(np.where(start, np.arange(len(g)), 0))
+    rank = np.arange(len(g)) - first_of
+    chosen = order[np.lexsort((-score[pick][order], rank))[: cfg.beam]]
+    return ids[pick[chosen]]
+
+
+def _key(*parts: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(parts[0]), np.int64)
+    for part in parts:
+        out = out * 100003 + (part.astype(np.int64) + 50000)
+    return out
+
+
+# --- verification and the bound -----------------------------------------------------------------------
+def fine_states(states: np.ndarray, dt: float, fine_dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, states) every ``fine_dt`` along a ride sampled every ``dt``: linear within a substep
+    (the ride model moves on a straight chord per substep)."""
+    n = int(round(dt / fine_dt))
+    t_coarse = dt * np.arange(len(states))
+    t = fine_dt * np.arange((len(states) - 1) * n + 1)
+    out = np.stack([np.interp(t, t_coarse, states[:, i]) for i in range(states.shape[1])], axis=1)
+    return t, out
+
+
+def evaluate_ride(setup: Setup, start_state: np.ndarray, controls: np.ndarray, time_limit: float,
+                  lookup: DistanceLookup, config: BoundConfig = BoundConfig(), mujoco_check=None) -> dict:
+    """A ride of piecewise-constant ``controls`` judged every ``config.verify_dt`` up to where the rear
+    axle crosses the goal line: body clearance on the full MuJoCo pose and from the lookup, crossing
+    time, whether it stays in the area."""
+    cfg = config
+    states = integrate(start_state, controls, cfg.stage_s, cfg.dt, cfg.limits)
+    t, fine = fine_states(states, cfg.dt, cfg.verify_dt)
+    goal, start = np.asarray(setup.goal, float), np.asarray(setup.start, float)
+    u = (goal - start) / np.hypot(*(goal - start))
+    along = (fine[:, :2] - goal) @ u
+    past = np.nonzero(along >= 0)[0]
+    end = int(past[0]) if past.size else len(t) - 1
+    cross_t = None
+    if past.size:
+        i = int(past[0])
+        frac = -along[i - 1] / max(along[i] - along[i - 1], 1e-12) if i > 0 else 0.0
+        cross_t = float(t[i - 1] + frac * (t[i] - t[i - 1])) if i > 0 else 0.0
+    t, fine = t[: end + 1], fine[: end + 1]
+    crowd = setup.crowd
+    check = mujoco_check or MujocoClearance(crowd.n_slots, cap_m=cfg.cap_m)
+    stance, roll, steer = lookup.pose_weights(fine[:, 3], fine[:, 4])
+    fwd = lookup.shape["head_forward"]
+    d_mj = np.empty(len(t))
+    d_lu = np.empty(len(t))
+    for i, ti in enumerate(t):
+        xy, yaw, vis = crowd.poses(float(ti))
+        x, y, h = fine[i, :3]
+        foot = 0 if stance[i] == 0 else (-1 if stance[i] == 1 else 1)
+        d_mj[i] = check.distance(x, y, h, roll[i], steer[i], foot, xy, yaw, vis)
+        if vis.any():
+            b = xy[vis] - (x, y)
+            hd = xy[vis] + fwd * np.stack([np.cos(yaw[vis]), np.sin(yaw[vis])], axis=1) - (x, y)
+            ch, sh = math.cos(h), math.sin(h)
+            n = int(vis.sum())
+            d_lu[i] = lookup.distance(ch * b[:, 0] + sh * b[:, 1], -sh * b[:, 0] + ch * b[:, 1],
+                                      ch * hd[:, 0] + sh * hd[:, 1], -sh * hd[:, 0] + ch * hd[:, 1],
+                                      np.full(n, stance[i]), np.full(n, roll[i]), np.full(n, steer[i])).min()
+        else:
+            d_lu[i] = cfg.cap_m
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(setup.bounds))
+    rear = fine[:, :2]
+    front = rear + C.WHEELBASE * np.stack([np.cos(fine[:, 2]), np.sin(fine[:, 2])], axis=1)
+    inside = (geometry.edge_distances(rear, normals, offsets) >= -1e-9).all(axis=1)
+    inside &= (geometry.edge_distances(front, normals, offsets) >= -1e-9).all(axis=1)
+    down = stance > 0
+    if down.any():
+        foot_xy = lookup.foot_point(fine[down, 0], fine[down, 1], fine[down, 2], stance[down], roll[down])
+        inside[down] &= (geometry.edge_distances(foot_xy, normals, offsets) >= -1e-9).all(axis=1)
+    reached = cross_t is not None and cross_t <= time_limit + 1e-9
+    return {"reached": bool(reached), "crosses_line_at_s": cross_t, "inside": bool(inside.all()),
+            "body_clearance_m": float(min(d_mj.min(), cfg.cap_m)),
+            "lookup_clearance_m": float(min(d_lu.min(), cfg.cap_m)),
+            "worst_t_s": float(t[int(np.argmin(d_mj))]), "times": t, "states": fine, "mujoco_m": d_mj,
+            "lookup_m": d_lu}
+
+
+_LOOKUP: dict = {}
+
+
+def default_lookup() -> DistanceLookup:
+    """The distance lookup of the default grid, built once per process (cached on disk)."""
+    if "default" not in _LOOKUP:
+        _LOOKUP["default"] = DistanceLookup.load()
+    return _LOOKUP["default"]
+
+
+def clairvoyant_bound(spec: ScenarioSpec | Setup, config: BoundConfig = BoundConfig(),
+                      lookup: DistanceLookup | None = None, time_limit: float | None = None,
+                      verify: bool = True) -> dict:
+    """The clairvoyant bound of one ride: {"label", "found", "best_clearance_m" (the found ride's body
+    clearance on the full MuJoCo pose, capped at ``config.cap_m``; None if none found),
+    "search_clearance_m" (the same from the lookup at the search's substeps), "time_to_goal_s",
+    "time_limit_s", "controls" [[a, q] per stage], "ride" [[t, x, y, yaw, v, kappa] every dt], "v_min_mps",
+    "v_max_mps", "max_lateral_m", "thresholds" (the searches: [threshold, found clearance or None]),
+    "seconds"}. ``spec`` a ScenarioSpec (resolved with build_setup) or a Setup; the time limit is the
+    window's ``default_time_limit`` unless given; the start speed the spec's start_speed or speed."""
+    import time as _time
+
+    t_begin = _time.perf_counter()
+    if isinstance(spec, Setup):
+        setup, start_speed = spec, spec.speed
+    else:
+        setup = build_setup(spec)
+        start_speed = spec.start_speed if spec.start_speed is not None else setup.speed
+    limit = time_limit if time_limit is not None else default_time_limit(setup.start, setup.goal, setup.speed)
+    lookup = lookup or default_lookup()
+    p = _Problem(setup, lookup, config, float(start_speed), float(limit))
+    tried: list[list] = []
+    best = None
+
+    def run(threshold: float):
+        r = _search(p, threshold)
+        tried.append([round(threshold, 4), None if r is None else round(r["clearance"], 4)])
+        return r
+
+    top = run(config.cap_m)
+    if top is not None:
+        best = top
+    else:
+        best = run(0.0)
+        if best is not None:
+            lo, hi = best["clearance"], config.cap_m
+            while hi - lo > config.tol_m:
+                mid = 0.5 * (lo + hi)
+                r = run(mid)
+                if r is None:
+                    hi = mid
+                else:
+                    best, lo = r, max(r["clearance"], mid)
+    out = {"label": setup.label, "found": best is not None, "best_clearance_m": None, "search_clearance_m": None,
+           "time_to_goal_s": None, "time_limit_s": float(limit), "controls": [], "ride": [], "thresholds": tried}
+    if best is not None:
+        states = integrate(p.start_state, best["controls"], config.stage_s, config.dt, config.limits)
+        lat = (states[:, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
+        out.update({"search_clearance_m": best["clearance"], "best_clearance_m": best["clearance"],
+                    "time_to_goal_s": best["time"], "controls": np.round(best["controls"], 4).tolist(),
+                    "ride": np.round(np.column_stack([config.dt * np.arange(len(states)), states]), 4).tolist(),
+                    "v_min_mps": float(states[:, 3].min()), "v_max_mps": float(states[:, 3].max()),
+                    "max_lateral_m": float(np.abs(lat).max())})
+        if verify:
+            ev = evaluate_ride(setup, p.start_state, best["controls"], limit, lookup, config)
+            out.update({"best_clearance_m": ev["body_clearance_m"], "verified_lookup_clearance_m":
+                        ev["lookup_clearance_m"], "verified_reached": ev["reached"], "verified_inside": ev["inside"],
+                        "verified_crosses_line_at_s": ev["crosses_line_at_s"]})
+    out["seconds"] = _time.perf_counter() - t_begin
+    return out
