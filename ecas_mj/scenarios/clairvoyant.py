@@ -397,9 +397,15 @@ class BoundConfig:
     cell_xy_m: float = 0.25  # m, nodes merged per cell of position,
     cell_yaw_rad: float = math.radians(10.0)  # heading
     cell_v_mps: float = 0.5  # and speed
-    group_lat_m: float = 0.5  # m, the beam kept spread over lateral offset,
+    elite_fraction: float = 0.2  # of the beam kept by rank (progress + clearance),
+    group_fraction: float = 0.4  # the best of groups of lateral offset, speed and heading (each group's best, then
+    # each one's second, ...; by rank); the rest drawn at random
+    strategies: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.2, 0.4))  # (elite_fraction, group_fraction) of
+    # the searches tried per threshold, the next only where the one before found nothing
+    group_lat_m: float = 0.5  # m, the groups: lateral offset,
     group_v_mps: float = 1.0  # speed
     group_yaw_rad: float = math.radians(30.0)  # and heading relative to the axis
+    seed: int = 0  # of that draw
     clearance_weight: float = 2.0  # m of progress a metre of clearance is worth in the beam's ranking
 
 
@@ -431,15 +437,23 @@ class _Problem:
         self.body, self.head, self.visible = np.array(body), np.array(head), np.array(vis)
         c = lookup.config
         self.reach = (c.x_range, c.y_range)
+        self.rng = np.random.default_rng(config.seed)
+        self.elite_fraction, self.group_fraction = config.elite_fraction, config.group_fraction
 
     def clearance(self, s: np.ndarray, k: int) -> np.ndarray:
         """(n,) capped body clearance of the nodes ``s`` (n, 5) at substep k."""
         cap = self.cfg.cap_m
         out = np.full(len(s), cap, np.float32)
-        sel = np.nonzero(self.visible[k])[0]
-        if not sel.size or not len(s):
+        if not len(s):
             return out
         (x0, x1), (y0, y1) = self.reach
+        r = max(abs(x0), abs(x1), abs(y0), abs(y1))
+        lo, hi = s[:, :2].min(axis=0) - r, s[:, :2].max(axis=0) + r
+        b = self.body[k]
+        sel = np.nonzero(self.visible[k] & (b[:, 0] > lo[0]) & (b[:, 0] < hi[0]) & (b[:, 1] > lo[1])
+                         & (b[:, 1] < hi[1]))[0]
+        if not sel.size:
+            return out
         bx, by = self.body[k, sel, 0], self.body[k, sel, 1]
         cy, sy = np.cos(s[:, 2])[:, None], np.sin(s[:, 2])[:, None]
         dx, dy = bx[None] - s[:, 0, None], by[None] - s[:, 1, None]
@@ -553,11 +567,10 @@ def _search(p: _Problem, threshold: float) -> dict | None:
 
 
 def _select(p: _Problem, s: np.ndarray, c: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """At most ``beam`` of the candidate children ``ids``: one per cell, spread over the groups."""
+    """At most ``beam`` of the candidate children ``ids``: one per cell, the best and a random draw of the rest."""
     cfg = p.cfg
     st = s[ids]
     along = p.along(st)
-    lat = (st[:, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
     rel = np.mod(st[:, 2] - p.yaw0 + math.pi, 2 * math.pi) - math.pi
     score = along + cfg.clearance_weight * c[ids]
     cell = _key(np.floor(st[:, 0] / cfg.cell_xy_m), np.floor(st[:, 1] / cfg.cell_xy_m),
@@ -568,16 +581,28 @@ def _select(p: _Problem, s: np.ndarray, c: np.ndarray, ids: np.ndarray) -> np.nd
     pick = order[first]
     if len(pick) <= cfg.beam:
         return ids[pick]
-    group = _key(np.floor(lat[pick] / cfg.group_lat_m), np.floor(st[pick, 3] / cfg.group_v_mps),
-                 np.floor(rel[pick] / cfg.group_yaw_rad), np.zeros(len(pick)))
-    order = np.lexsort((-score[pick], group))
-    g = group[order]
-    start = np.ones(len(g), bool)
-    start[1:] = g[1:] != g[:-1]
-    first_of = np.maximum.accumulate(np.where(start, np.arange(len(g)), 0))
-    rank = np.arange(len(g)) - first_of
-    chosen = order[np.lexsort((-score[pick][order], rank))[: cfg.beam]]
-    return ids[pick[chosen]]
+    # the best by score; the best of each group of lateral offset, speed and heading, round robin; a seeded
+    # random draw over the other cells (keeps slow, wide and waiting rides)
+    n_elite = int(p.elite_fraction * cfg.beam)
+    n_group = int(p.group_fraction * cfg.beam)
+    ranked = pick[np.argsort(-score[pick], kind="stable")]
+    chosen = [ranked[:n_elite]]
+    rest = ranked[n_elite:]
+    if n_group and len(rest):
+        lat = (st[rest, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
+        group = _key(np.floor(lat / cfg.group_lat_m), np.floor(st[rest, 3] / cfg.group_v_mps),
+                     np.floor(rel[rest] / cfg.group_yaw_rad))
+        order = np.lexsort((-score[rest], group))
+        g = group[order]
+        first_of = np.ones(len(g), bool)
+        first_of[1:] = g[1:] != g[:-1]
+        rank = np.arange(len(g)) - np.maximum.accumulate(np.where(first_of, np.arange(len(g)), 0))
+        take = order[np.lexsort((-score[rest][order], rank))[:n_group]]
+        chosen.append(rest[take])
+        rest = np.delete(rest, take)
+    n_draw = min(cfg.beam - sum(len(c) for c in chosen), len(rest))
+    chosen.append(rest[p.rng.choice(len(rest), size=n_draw, replace=False)])
+    return ids[np.concatenate(chosen)]
 
 
 def _key(*parts: np.ndarray) -> np.ndarray:
@@ -690,7 +715,11 @@ def clairvoyant_bound(spec: ScenarioSpec | Setup, config: BoundConfig = BoundCon
     best = None
 
     def run(threshold: float):
-        r = _search(p, threshold)
+        r = None
+        for p.elite_fraction, p.group_fraction in config.strategies:
+            r = _search(p, threshold)
+            if r is not None:
+                break
         tried.append([round(threshold, 4), None if r is None else round(r["clearance"], 4)])
         return r
 
