@@ -192,8 +192,8 @@ class DistanceLookup:
                 t = np.minimum(t, part(("rider", roll), rider, kind, roll, 0.0, 0))
                 for side in (-1, 1):
                     down = foot == side
-                    t = np.minimum(t, part(("leg", side, roll if down else 0.0, down), leg[side], kind,
-                                           roll if down else 0.0, 0.0, foot if down else 0))
+                    t = np.minimum(t, part(("leg", side, roll, down), leg[side], kind, roll, 0.0,
+                                           foot if down else 0))
                 tables[kind, j] = np.clip(t, -0.5, cap)
             if progress is not None:
                 progress(j + 1, len(states))
@@ -303,7 +303,7 @@ def lookup_cache_path(config: LookupConfig = LookupConfig(), cache_dir: str | Pa
     return root / f"clairvoyant_lookup_{h.hexdigest()[:12]}.npz"
 
 
-LOOKUP_VERSION = "1"
+LOOKUP_VERSION = "2"
 FOOT_UP_SPEED = 1.6  # m/s, below this a foot is out (the rider's v_foot_up / v_foot_ready)
 
 
