@@ -3,7 +3,7 @@
     ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/clairvoyant.py --audit [--json runs/clairvoyant.json]
     python benchmarks/clairvoyant.py --per-scene 10 --seed 0 [--limit N] [--json OUT]
     python benchmarks/clairvoyant.py --audit --audit-rides      # also re-judge the audit's own rides
-    python benchmarks/clairvoyant.py --audit --track-rides DIR   # ride some of them on the MuJoCo scooter
+    python benchmarks/clairvoyant.py --skip-bound --track-rides DIR   # ride some audit rides on the MuJoCo scooter
 
 For every window ``ecas_mj.scenarios.clairvoyant.clairvoyant_bound`` searches the whole ride (a
 kinematic scooter on the rear axle with the real limits, free in heading, 0.25 s control stages in
@@ -137,6 +137,7 @@ def main(argv=None) -> int:
     ap.add_argument("--audit-rides", action="store_true", help="also judge the audit's own rides with our clearance")
     ap.add_argument("--track-rides", type=Path, default=None, metavar="DIR",
                     help="write some audit rides as path files here and ride them with the MPC and pure pursuit")
+    ap.add_argument("--skip-bound", action="store_true", help="no search (only --audit-rides / --track-rides)")
     ap.add_argument("--per-scene", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--limit", type=int, default=None, help="only the first N windows")
@@ -144,11 +145,13 @@ def main(argv=None) -> int:
     ap.add_argument("--beam", type=int, default=BoundConfig.beam)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-    console = Console()
+    console = Console() if os.isatty(1) else Console(width=200)
     data_dir = os.environ.get("ECAS_MJ_DATA")
     config = BoundConfig(beam=args.beam)
     audits = audit_files(args.audit_dir) if (args.audit or args.audit_rides or args.track_rides) else {}
-    if args.audit:
+    if args.skip_bound:
+        specs = []
+    elif args.audit:
         specs = find_windows(audits, data_dir)
         missing = sorted(set(audits) - set(specs))
         if missing:
@@ -193,7 +196,8 @@ def main(argv=None) -> int:
             cells += [f"{a:.3f}" if a is not None else "-",
                       f"{ours - a:+.3f}" if (a is not None and ours is not None) else "-"]
         table.add_row(*cells)
-    console.print(table)
+    if specs:
+        console.print(table)
     out = {"config": dataclasses.asdict(config), "windows": results,
            "command": "python benchmarks/clairvoyant.py " + " ".join(argv if argv is not None else os.sys.argv[1:])}
     if args.audit_rides:
