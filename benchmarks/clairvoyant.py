@@ -38,7 +38,7 @@ from rich.table import Table
 
 from ecas_mj.scenarios.clairvoyant import (BoundConfig, RideLimits, clairvoyant_bound, default_lookup,
                                            evaluate_ride, integrate)
-from ecas_mj.scenarios.setup import build_setup, default_time_limit
+from ecas_mj.scenarios.setup import build_setup
 from ecas_mj.scenarios.windows import benchmark_windows
 
 REPO = Path(__file__).resolve().parents[1]
