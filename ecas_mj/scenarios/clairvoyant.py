@@ -402,7 +402,8 @@ class BoundConfig:
     # each one's second, ...; by rank); the rest drawn at random
     strategies: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.2, 0.4))  # (elite_fraction, group_fraction) of
     # the searches tried per threshold, the next only where the one before found nothing
-    group_lat_m: float = 0.5  # m, the groups: lateral offset,
+    group_along_m: float = 1e9  # m, the groups: progress along the axis (1e9: one),
+    group_lat_m: float = 0.5  # m, lateral offset,
     group_v_mps: float = 1.0  # speed
     group_yaw_rad: float = math.radians(30.0)  # and heading relative to the axis
     seed: int = 0  # of that draw
@@ -590,8 +591,8 @@ def _select(p: _Problem, s: np.ndarray, c: np.ndarray, ids: np.ndarray) -> np.nd
     rest = ranked[n_elite:]
     if n_group and len(rest):
         lat = (st[rest, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
-        group = _key(np.floor(lat / cfg.group_lat_m), np.floor(st[rest, 3] / cfg.group_v_mps),
-                     np.floor(rel[rest] / cfg.group_yaw_rad))
+        group = _key(np.floor(along[rest] / cfg.group_along_m), np.floor(lat / cfg.group_lat_m),
+                     np.floor(st[rest, 3] / cfg.group_v_mps), np.floor(rel[rest] / cfg.group_yaw_rad))
         order = np.lexsort((-score[rest], group))
         g = group[order]
         first_of = np.ones(len(g), bool)
