@@ -32,8 +32,12 @@ finds is verified every ``verify_dt`` (0.01 s) on the full MuJoCo pose.
 The search: for a threshold c, a beam search over the stages (``beam`` nodes kept, ``accels`` x
 ``curv_rates`` controls each) keeps only rides whose clearance so far is at least c, cannot miss
 the time limit (the remaining distance at full acceleration) and stay in the area; nodes are merged
-per cell of (x, y, heading, speed) and kept spread over lateral offset, speed and heading. c is
-bisected between the best clearance found and the cap.
+per cell of (x, y, heading, speed) and kept spread over groups of lateral offset, speed and heading
+(where that finds nothing, a second try keeps the best fifth by progress and clearance, two fifths
+spread over the groups and the rest drawn at random, seeded). Once a ride reaches the line, only
+cleaner ones are searched for. c is bisected between the best clearance found and the cap, to
+``tol_m``; the bound is a search result (a lower bound on the best clean ride of the model), not a
+proof that no cleaner ride exists.
 """
 
 from __future__ import annotations
