@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ecas_mj import geometry
-from ecas_mj.scenarios.clairvoyant import (BoundConfig, MujocoClearance, RideLimits, clairvoyant_bound,
+from ecas_mj.scenarios.clairvoyant import (BoundConfig, MujocoClearance, RideLimits, bound_class, clairvoyant_bound,
                                            default_lookup, integrate)
 from ecas_mj.scenarios.setup import Setup
 
@@ -90,3 +90,8 @@ def test_lookup_agrees_with_mj_geomdistance_at_random_poses():
                                np.array([stance]), np.array([roll]), np.array([steer]))[0]
         errors.append(abs(float(d_lu) - d_mj))
     assert max(errors) < 0.02, f"lookup vs mj_geomDistance: max {max(errors):.3f} m"
+
+
+def test_bound_class_names_the_two_cases():
+    assert bound_class({"found": True, "best_clearance_m": 0.4321}) == "a clean ride existed (best clearance 0.43 m)"
+    assert bound_class({"found": False, "best_clearance_m": None}) == "none found"

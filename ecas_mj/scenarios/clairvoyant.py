@@ -759,3 +759,10 @@ def clairvoyant_bound(spec: ScenarioSpec | Setup, config: BoundConfig = BoundCon
                         "verified_crosses_line_at_s": ev["crosses_line_at_s"]})
     out["seconds"] = _time.perf_counter() - t_begin
     return out
+
+
+def bound_class(result: dict) -> str:
+    """A failed closed-loop ride's class from its window's ``clairvoyant_bound`` result."""
+    if result.get("found"):
+        return f"a clean ride existed (best clearance {result['best_clearance_m']:.2f} m)"
+    return "none found"
