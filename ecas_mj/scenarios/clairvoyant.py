@@ -404,8 +404,8 @@ class BoundConfig:
     elite_fraction: float = 0.2  # of the beam kept by rank (progress + clearance),
     group_fraction: float = 0.4  # the best of groups of lateral offset, speed and heading (each group's best, then
     # each one's second, ...; by rank); the rest drawn at random
-    strategies: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.2, 0.4))  # (elite_fraction, group_fraction) of
-    # the searches tried per threshold, the next only where the one before found nothing
+    strategies: tuple[tuple[float, ...], ...] = ((0.0, 1.0), (0.2, 0.4))  # (elite_fraction, group_fraction[,
+    # group_along_m]) of the searches tried per threshold, the next only where the one before found nothing
     group_along_m: float = 1e9  # m, the groups: progress along the axis (1e9: one),
     group_lat_m: float = 0.5  # m, lateral offset,
     group_v_mps: float = 1.0  # speed
@@ -444,6 +444,7 @@ class _Problem:
         self.reach = (c.x_range, c.y_range)
         self.rng = np.random.default_rng(config.seed)
         self.elite_fraction, self.group_fraction = config.elite_fraction, config.group_fraction
+        self.group_along_m = config.group_along_m
 
     def clearance(self, s: np.ndarray, k: int) -> np.ndarray:
         """(n,) capped body clearance of the nodes ``s`` (n, 5) at substep k."""
@@ -595,7 +596,7 @@ def _select(p: _Problem, s: np.ndarray, c: np.ndarray, ids: np.ndarray) -> np.nd
     rest = ranked[n_elite:]
     if n_group and len(rest):
         lat = (st[rest, :2] - p.start) @ np.array([-p.u[1], p.u[0]])
-        group = _key(np.floor(along[rest] / cfg.group_along_m), np.floor(lat / cfg.group_lat_m),
+        group = _key(np.floor(along[rest] / p.group_along_m), np.floor(lat / cfg.group_lat_m),
                      np.floor(st[rest, 3] / cfg.group_v_mps), np.floor(rel[rest] / cfg.group_yaw_rad))
         order = np.lexsort((-score[rest], group))
         g = group[order]
@@ -721,7 +722,9 @@ def clairvoyant_bound(spec: ScenarioSpec | Setup, config: BoundConfig = BoundCon
 
     def run(threshold: float):
         r = None
-        for p.elite_fraction, p.group_fraction in config.strategies:
+        for strategy in config.strategies:
+            p.elite_fraction, p.group_fraction = strategy[:2]
+            p.group_along_m = strategy[2] if len(strategy) > 2 else config.group_along_m
             r = _search(p, threshold)
             if r is not None:
                 break
