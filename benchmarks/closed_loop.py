@@ -20,6 +20,7 @@ from pathlib import Path
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import config_key, format_pairing, pair_runs, plot_batch, run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
+from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DEFAULT_CONFIGS = (
     "straight+cv+mpc+constant",  # no avoidance at all: what is avoided
@@ -59,6 +60,9 @@ def main() -> None:
                         help="the windows' family (ecas_mj.scenarios.windows): 'standard' (the 52 rides at seed 0), "
                              "'wide' (the rides a user would pick), 'hard' (conflicts in the first 2 s)")
     parser.add_argument("--no-paper", action="store_true", help="ride the replay windows only (not the paper's two)")
+    parser.add_argument("--bound", action="store_true",
+                        help="class every failed ride against the clairvoyant bound of its window "
+                             "(ecas_mj.scenarios.clairvoyant: a clean ride existed, or none found)")
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--json", type=Path, default=None, help="write the summary, every ride's metrics and the windows here")
     parser.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl",
@@ -141,6 +145,7 @@ def main() -> None:
     print(text)
     print()
     print(per_scene_table(metrics, keys, list(args.configs)))
+    bounds = failures_against_bound(metrics, keys, scenarios) if args.bound else None
     if args.against is not None:
         print(f"\nRide by ride against {args.against}:\n")
         print(format_pairing(pair_runs(against, metrics), args.against.stem, "this run"))
@@ -148,8 +153,31 @@ def main() -> None:
         _plot(metrics, keys, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"summary": table, "runs": metrics,
-                                         "windows": [w.__dict__ for w in windows]}, indent=2, default=str) + "\n")
+        args.json.write_text(json.dumps({"summary": table, "runs": metrics, "windows": [w.__dict__ for w in windows],
+                                         "bounds": bounds}, indent=2, default=str) + "\n")
+
+
+def failures_against_bound(metrics: list[dict], keys: list[str], scenarios: list) -> dict:
+    """Every failed ride classed by its window's clairvoyant bound (one search per window); prints the table."""
+    from ecas_mj.scenarios.clairvoyant import bound_class, clairvoyant_bound, default_lookup
+
+    by_label = {spec.label(): spec for spec in scenarios if spec.scene}  # replay windows (the bound needs a replay)
+    failed = [(k, m) for k, m in zip(keys, metrics) if "error" not in m and not m["success"] and m["scenario"] in by_label]
+    windows = sorted({m["scenario"] for _, m in failed})
+    lookup = default_lookup() if windows else None
+    bounds = {}
+    for label in progress(windows, "clairvoyant bounds"):
+        r = clairvoyant_bound(by_label[label], lookup=lookup)
+        bounds[label] = {"found": bool(r["found"]), "best_clearance_m": r.get("best_clearance_m"),
+                         "time_to_goal_s": r.get("time_to_goal_s"), "class": bound_class(r)}
+    print("\nFailed rides against the clairvoyant bound of their window:\n")
+    print("| configuration | window | outcome | contacts (at fault) | closest [m] | bound |\n|---|---|---|---|---|---|")
+    for k, m in failed:
+        print(f"| {k} | {m['scenario']} | {m['outcome']} | {m['n_collisions']} ({m['n_at_fault']}) | "
+              f"{m['min_distance_m']:.2f} | {bounds[m['scenario']]['class']} |")
+    existed = sum(bounds[m["scenario"]]["found"] for _, m in failed)
+    print(f"\n{existed} of {len(failed)} failed replay rides had a clean ride in their window.")
+    return bounds
 
 
 def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> tuple[str, dict]:

@@ -25,8 +25,12 @@ so one formulation serves fatrop, IPOPT and the SQP methods alike.
 
 from __future__ import annotations
 
+import atexit
 import json
 import math
+import os
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -34,6 +38,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ecas_mj.control import jit_cache
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
 from ecas_mj.control.progress import horizon, project, sample
 from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IY, IYAW, NU, NX, VehicleParams,
@@ -45,6 +50,18 @@ SOLVERS = ("fatrop", "ipopt", "sqp-qrqp", "sqp-osqp", "sqp-hpipm")
 _NREF = 4  # reference values per stage: x, y, yaw, v
 _WEIGHTS = ("w_lateral", "w_longitudinal", "w_heading", "w_speed", "w_steer", "w_accel", "w_steer_rate", "w_jerk",
             "w_underspeed")
+
+
+_BUILT: dict[str, dict] = {}  # the problems built in this process, by what they depend on (MPCController._build)
+_JIT_DIR: list[str] = []
+
+
+def _jit_workdir() -> str:
+    """This process's directory for CasADi's generated C source (removed at exit)."""
+    if not _JIT_DIR:
+        _JIT_DIR.append(tempfile.mkdtemp(prefix="ecas_mj_jit_"))
+        atexit.register(shutil.rmtree, _JIT_DIR[0], True)
+    return _JIT_DIR[0]
 
 
 @dataclass(frozen=True)
@@ -169,7 +186,20 @@ class MPCController:
         self.reset()
 
     # ------------------------------------------------------------------ build once
+    _BUILT_FIELDS = ("_nlp", "_nw", "_ng", "_lbg", "_ubg", "_equality", "_lbw", "_ubw", "_solver", "_residual")
+
     def _build(self) -> None:
+        """The NLP and its solver, once per process for one problem: a later controller of the same
+        config, model and control period reuses them (the solver keeps no state between solves)."""
+        key = repr((self.config, self.params, self.stage_dt.tolist(), self.substeps))
+        built = _BUILT.get(key)
+        if built is None:
+            self._build_problem()
+            built = _BUILT[key] = {name: getattr(self, name) for name in self._BUILT_FIELDS}
+        for name, value in built.items():
+            setattr(self, name, value)
+
+    def _build_problem(self) -> None:
         cfg, n, p = self.config, self.config.horizon, self.params
         F_first, F_rest = self._F_control, self._F_stage
         w = ca.SX.sym("w", (n + 1) * NX + n * NU)
@@ -242,8 +272,22 @@ class MPCController:
     def _make_solver(self, nlp: dict) -> ca.Function:
         cfg = self.config
         common = {"expand": True, "print_time": False, "error_on_fail": False}
-        if cfg.jit:
-            common.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}})
+        if cfg.jit and jit_cache.available():  # compiled once per machine (control/jit_cache.py)
+            common.update({"jit": True, "compiler": "shell", "jit_temp_suffix": False, "jit_name": "ecas_mj_mpc",
+                           "jit_cleanup": False,  # (the directory goes at exit)
+                           "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False,
+                                           "compiler": jit_cache.compiler_command(), "directory": _jit_workdir()}})
+        if common.get("jit"):  # CasADi writes the generated source into the working directory: this process's own
+            here = os.getcwd()
+            os.chdir(_jit_workdir())
+            try:
+                return self._solver_for(nlp, common)
+            finally:
+                os.chdir(here)
+        return self._solver_for(nlp, common)
+
+    def _solver_for(self, nlp: dict, common: dict) -> ca.Function:
+        cfg = self.config
         if cfg.solver == "fatrop":
             opts = {**common, "structure_detection": "auto", "debug": False, "equality": [bool(e) for e in self._equality],
                     "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol}}

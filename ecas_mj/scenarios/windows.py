@@ -135,8 +135,7 @@ def _wide_windows(per_scene: int, seed: int, data_dir, conflict_m: float, speed:
                 a = np.array([x0 + u_a * (x1 - x0), y0 + END_MARGIN])
                 b = np.array([x0 + u_b * (x1 - x0), y1 - END_MARGIN])
             start, goal = (b, a) if rng.random() < 0.5 else (a, b)
-            key = (t0, tuple(np.round(start, 1)))
-            if key in taken:
+            if t0 in taken:  # one ride per moment: a window's label (scene@t0) names it
                 continue
             replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
             crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
@@ -149,5 +148,5 @@ def _wide_windows(per_scene: int, seed: int, data_dir, conflict_m: float, speed:
             specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
                                       goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))
             found += 1
-            taken.add(key)
+            taken.add(t0)
     return specs
