@@ -82,9 +82,10 @@ def _register_run(sub) -> None:
     p.add_argument("--predictor", default=None, choices=["sr-lstm", "lstm", "cv", "cv-avg2", "oracle"], help="default sr-lstm")
     p.add_argument("--planner", default=None, choices=["temporal", "paper", "straight"], help="default temporal")
     p.add_argument("--controller", default=None, choices=["mpc", "pure-pursuit", "stanley"], help="default mpc")
-    p.add_argument("--pedestrians", default=None, choices=["replay", "yielding"],
+    p.add_argument("--pedestrians", default=None, choices=["replay", "orca", "social-force", "yielding"],
                    help="replay: they walk their recorded tracks as if the scooter were not there (default); "
-                        "yielding: they step aside or wait rather than walk into it")
+                        "orca: they follow their recording and go round the scooter (ORCA, pyrvo); social-force: "
+                        "the same with pysocialforce's forces; yielding: they step aside or wait (a home-made rule)")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--noise", type=float, default=None, help="perception noise std [m]")
     p.add_argument("--miss", type=float, default=None, help="probability of a missed detection per pedestrian and step")
@@ -161,7 +162,7 @@ def _run(args: argparse.Namespace) -> int:
     for key in ("outcome", "success", "n_collisions", "n_centre_overlaps", "min_distance_m", "intrusion_s",
                 "time_to_goal_s", "path_length_ratio", "cross_track_rms_m", "max_decel_mps2", "jerk_rms",
                 "predict_ms", "plan_ms", "solve_ms", "realtime_factor", "pedestrians_stepped_aside",
-                "pedestrians_waited", "pedestrian_delay_s"):
+                "pedestrians_waited", "pedestrian_delay_s", "pedestrian_deviation_mean_m", "pedestrian_deviation_max_m"):
         if m[key] is None and key.startswith("pedestrian"):
             continue  # a pure replay: nobody reacts
         table.add_row(key + (" (median / p95)" if key.endswith("_ms") else ""), fmt(m[key]))

@@ -33,11 +33,12 @@ from ecas_mj.scenarios import ScenarioSpec
 from ecas_mj.sim.render import RenderConfig
 from ecas_mj.sim.rider import LowLevelConfig
 from ecas_mj.sim.world import WorldConfig
+from ecas_mj.sim.reactive import ReactiveConfig
 from ecas_mj.sim.yielding import YieldConfig
 
 PREDICTORS = ("sr-lstm", "lstm", "cv", "cv-avg2", "oracle")
 TRACKERS = ("mpc", "pure-pursuit", "stanley")
-CROWDS = ("replay", "yielding")
+CROWDS = ("replay", "orca", "social-force", "yielding")
 
 
 @dataclass(frozen=True)
@@ -118,7 +119,10 @@ class WorldSectionConfig:
     """The plant: the MuJoCo sidewalk world, the rider's low-level control, and how the pedestrians move."""
 
     crowd: str = "replay"  # "replay": they walk their recorded tracks as if the scooter were not there;
-    # "yielding": they step aside or wait rather than walk into it (``yielding`` below)
+    # "orca": they follow their recording and go round the scooter, ORCA (pyrvo) keeping them off it and off
+    # each other (``reactive`` below); "social-force": the same with pysocialforce's forces (bodies may
+    # overlap); "yielding": the home-made rule, they step aside or wait (``yielding`` below)
+    reactive: ReactiveConfig = field(default_factory=ReactiveConfig)
     yielding: YieldConfig = field(default_factory=YieldConfig)
     model: WorldConfig = field(default_factory=WorldConfig)  # (its physics_dt is rates.physics_dt)
     rider: LowLevelConfig = field(default_factory=LowLevelConfig)

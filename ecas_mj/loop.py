@@ -40,6 +40,7 @@ from ecas_mj.scenarios import Setup, build_setup, default_time_limit
 from ecas_mj.sim.crowd import future_positions
 from ecas_mj.sim.render import Overlay, VideoRecorder, draw_hud
 from ecas_mj.sim.plant import ScooterPlant
+from ecas_mj.sim.reactive import ReactiveCrowd
 from ecas_mj.sim.yielding import YieldingCrowd
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, Command, EgoState
 
@@ -82,6 +83,8 @@ class Episode:
             setup = dataclasses.replace(setup, crowd=YieldingCrowd(
                 setup.crowd, cfg.world.yielding, t_begin=-(OBS_LEN + 1) * rates.perception_dt,
                 t_end=self.time_limit + horizon + 2.0))
+        elif cfg.world.crowd in ("orca", "social-force"):  # pedestrians who follow their recording and go round it
+            setup = dataclasses.replace(setup, crowd=ReactiveCrowd(setup.crowd, cfg.world.reactive, cfg.world.crowd))
         self.setup = setup
         self.start, self.goal = np.asarray(setup.start, float), np.asarray(setup.goal, float)
         self.axis = (self.goal - self.start) / max(float(np.hypot(*(self.goal - self.start))), 1e-9)

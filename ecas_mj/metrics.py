@@ -175,6 +175,8 @@ def compute_metrics(result) -> dict:
     ttc = min_time_to_collision(r, crowd, cfg.episode.moving_speed)
     ride_comfort = comfort(speed, r["yaw"], dt)
     yielding = cfg.world.crowd == "yielding"
+    reactive = cfg.world.crowd in ("orca", "social-force")
+    deviation = crowd.deviations() if reactive else np.zeros(0)
     collided = len(collisions) > 0
     reached = result.outcome == "goal"
     ct = np.asarray(r["cross_track"], float)
@@ -207,6 +209,10 @@ def compute_metrics(result) -> dict:
         "pedestrians_stepped_aside": len(crowd.stepped_aside) if yielding else None,
         "pedestrians_waited": len(crowd.waited) if yielding else None,
         "pedestrian_delay_s": crowd.delay_s() if yielding else None,
+        # pedestrians who follow their recording and react (world.crowd "orca", "social-force"): how far from it
+        # they were, over every pedestrian at every crowd step [m] (None: not such a crowd)
+        "pedestrian_deviation_mean_m": float(deviation.mean()) if deviation.size else None,
+        "pedestrian_deviation_max_m": float(deviation.max()) if deviation.size else None,
         "emergency_brakes": len(result.emergency),  # onsets of the emergency brake (control.emergency)
         "emergency": list(result.emergency),
         "n_kerb_contacts": len(result.kerb_contacts),  # the scooter touched the area's edge

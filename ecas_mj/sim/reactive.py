@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj.geometry import segment_distance
 from ecas_mj.thirdparty import pysocialforce
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
 
@@ -43,6 +44,7 @@ FAR_GOAL_M = 10.0  # m, social force: the goal is put this far along the preferr
 # pedestrians stop within 0.5 m of theirs)
 SCOOTER_DISCS = 5  # ORCA discs along the scooter's axis: with its radius 0.35 m, 0.275 m apart, the row is
 # at least 0.32 m wide between two of them (the capsule: 0.35 m)
+DETOUR_CLEARANCE = 0.2  # m, a pedestrian's way round the scooter passes its ends this much wider than touching
 CAPSULE_ARC = 6  # polygon vertices per half circle of the scooter's footprint (ORCA's obstacle)
 
 
@@ -108,6 +110,58 @@ def capsule_polygon(a: np.ndarray, b: np.ndarray, radius: float, n_arc: int = CA
     back = [a + r * np.array([math.cos(u), math.sin(u)])
             for u in heading + np.linspace(math.pi / 2, 3 * math.pi / 2, n_arc + 1)]
     return np.array(front + back)
+
+
+def _segments_apart(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) m: distance between the segments p -> q (n, 2 each) and a -> b ((2,) each); 0 where they cross."""
+    d = np.minimum(np.minimum(segment_distance(p, a, b), segment_distance(q, a, b)),
+                   np.minimum(segment_distance(a, p, q), segment_distance(b, p, q)))
+
+    def side(u, v, w):  # sign of the turn u -> v -> w
+        return np.sign((v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0]))
+
+    cross = (side(p, q, a) * side(p, q, b) < 0) & (side(a, b, p) * side(a, b, q) < 0)
+    return np.where(cross, 0.0, d)
+
+
+def detour(xy: np.ndarray, target: np.ndarray, scooter: Scooter, keep_off: float) -> np.ndarray:
+    """(n, 2) m: where each pedestrian at ``xy`` heads for ``target`` past the scooter: the target itself where
+    the straight way keeps ``keep_off`` from the footprint's axis; else the next corner of the shortest way
+    round it, on a rectangle about it ``DETOUR_CLEARANCE`` wider than ``keep_off`` (a target on the footprint:
+    the corner nearest it, where they wait). ORCA alone stops a pedestrian whose way runs square into a
+    wide obstacle (their preferred velocity has no component along its face); a person walks round."""
+    a, b = scooter.a, scooter.b
+    blocked = np.nonzero(_segments_apart(xy, target, a, b) < keep_off)[0]
+    if blocked.size == 0:
+        return target
+    axis = b - a
+    u = axis / max(float(np.hypot(*axis)), 1e-9)
+    n = np.array([-u[1], u[0]])
+    r = keep_off + DETOUR_CLEARANCE
+    corners = np.array([a - r * u + r * n, b + r * u + r * n, b + r * u - r * n, a - r * u - r * n])  # (4, 2), in turn
+    side = np.hypot(*(np.roll(corners, -1, axis=0) - corners).T)  # (4,) m, corner k to k + 1
+    out = target.copy()
+    for m in blocked:
+        p, g = xy[m], target[m]
+        seen_p = _segments_apart(np.broadcast_to(p, (4, 2)), corners, a, b) >= keep_off - 1e-6
+        seen_g = _segments_apart(np.broadcast_to(g, (4, 2)), corners, a, b) >= keep_off - 1e-6
+        to_p, to_g = np.hypot(*(corners - p).T), np.hypot(*(corners - g).T)
+        starts = np.nonzero(seen_p)[0] if seen_p.any() else np.array([int(np.argmin(to_p))])
+        ends = np.nonzero(seen_g)[0] if seen_g.any() else np.array([int(np.argmin(to_g))])
+        best, head = math.inf, int(starts[0])
+        for i in starts:
+            for j in ends:
+                for step in (1, -1):  # round either way
+                    chain, k = [int(i)], int(i)
+                    while k != j:
+                        k = (k + step) % 4
+                        chain.append(k)
+                    length = to_p[i] + sum(side[c if step == 1 else (c - 1) % 4] for c in chain[:-1]) + to_g[j]
+                    if length < best:
+                        # head for the last corner of the way that they can see from here
+                        best, head = length, max((c for c in chain if seen_p[c]), key=chain.index, default=chain[0])
+        out[m] = corners[head]
+    return out
 
 
 class OrcaModel:
@@ -205,6 +259,8 @@ class ReactiveCrowd:
         self._dev: list[dict[int, np.ndarray]] = []  # at each: {id: (2,) m, where they are less where the recording has them}
         self._xy: dict[int, np.ndarray] = {}  # id -> (2,) m, now
         self._vel: dict[int, np.ndarray | None] = {}  # id -> (2,) m/s, now (None: just appeared)
+        self._rec: dict[int, np.ndarray] = {}  # id -> (2,) m, where the recording has them now
+        self._rec_before: dict[int, np.ndarray] = {}  # ... and a step before
         self._scooter_last: tuple[float, np.ndarray] | None = None  # (t, rear axle (2,)) at the last react
         self.step_ms: list[float] = []
 
@@ -237,13 +293,24 @@ class ReactiveCrowd:
         wall = time.perf_counter()
         ids = np.fromiter(self._xy, dtype=np.int64, count=len(self._xy))
         xy = np.array([self._xy[int(i)] for i in ids]).reshape(-1, 2)
-        # where the recording has them look_ahead_s on (those whose track ends before: where it ends)
+        # where the recording has them look_ahead_s on (one whose track ends before: on at its last velocity)
         a_ids, a_xy = self.base.observe(t0 + c.look_ahead_s)
         ahead = {int(i): p for i, p in zip(a_ids, a_xy)}
-        _, now_xy = self._recorded(t0, ids)
-        target = np.array([ahead.get(int(i), now_xy[k]) for k, i in enumerate(ids)]).reshape(-1, 2)
-        target = np.where(np.isnan(target), xy, target)
-        pref = (target - xy) / c.look_ahead_s
+        target = np.empty_like(xy)
+        for k, i in enumerate(ids.tolist()):
+            if i in ahead:
+                target[k] = ahead[i]
+            else:
+                now, before = self._rec.get(i), self._rec_before.get(i)
+                rate = (now - before) / dt if now is not None and before is not None else np.zeros(2)
+                target[k] = (xy[k] if now is None else now) + rate * c.look_ahead_s
+        speed = np.hypot(*(target - xy).T) / c.look_ahead_s
+        if scooter is not None and len(xy):  # the way round the scooter, at the speed they want
+            keep_off = c.pedestrian_radius_m + c.scooter_radius_m + c.scooter_margin_m
+            way = detour(xy, target, scooter, keep_off) - xy
+            pref = way / np.maximum(np.hypot(*way.T), 1e-9)[:, None] * speed[:, None]
+        else:
+            pref = (target - xy) / c.look_ahead_s
         s = np.hypot(pref[:, 0], pref[:, 1])
         pref *= np.minimum(1.0, c.max_speed_mps / np.maximum(s, 1e-12))[:, None]
         vel = np.array([pref[k] if self._vel[int(i)] is None else self._vel[int(i)] for k, i in enumerate(ids)]).reshape(-1, 2)
@@ -262,20 +329,10 @@ class ReactiveCrowd:
         self._record(t1, ids1, rec1, here)
         self.step_ms.append((time.perf_counter() - wall) * 1e3)
 
-    def _recorded(self, t: float, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """present (n,) bool and where the recording has ``ids`` at t (n, 2) [m] (NaN where absent)."""
-        r_ids, r_xy = self.base.observe(t)
-        row = {int(i): k for k, i in enumerate(r_ids)}
-        out = np.full((len(ids), 2), np.nan)
-        present = np.zeros(len(ids), dtype=bool)
-        for k, i in enumerate(ids):
-            j = row.get(int(i))
-            if j is not None:
-                out[k], present[k] = r_xy[j], True
-        return present, out
-
     def _record(self, t: float, ids: np.ndarray, recorded: np.ndarray, here: np.ndarray | None = None) -> None:
         here = recorded if here is None else here
+        self._rec_before = self._rec
+        self._rec = {int(i): recorded[k] for k, i in enumerate(ids)}
         self._t.append(float(t))
         self._dev.append({int(i): here[k] - recorded[k] for k, i in enumerate(ids)})
 
