@@ -5,13 +5,15 @@
 On the closed-loop benchmark's windows (``benchmark_windows(per_scene, seed=0)``), each crowd model
 (``ecas_mj.sim.reactive.ReactiveCrowd``) steps the window's pedestrians over the ride's time limit with
 nobody else there; per model: the deviation from the recording over every pedestrian at every step
-(mean, p95, max), the pairs closer than two body radii (centre to centre) per step, against the
-recording's own, the closest pair, and the wall time of one crowd step.
+(mean, p95, max), the pairs closer than two body radii (centre to centre) per step among those
+there a step before (one who appears does so where the recording has them), against the recording's
+own (all pairs), the closest such pair, and the wall time of one crowd step.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -36,10 +38,13 @@ def ride_window(spec, model: str, config: ReactiveConfig, horizon_s: float | Non
     touch = 2 * config.pedestrian_radius_m
     overlaps = recorded_overlaps = steps = 0
     closest = np.inf
+    before: set = set()
     for t in np.arange(0.0, duration + 1e-9, config.step_s):
         crowd.advance(float(t))
-        _, xy = crowd.positions()
-        d = _pairs(xy)
+        ids, xy = crowd.positions()
+        stayed = np.isin(ids, list(before))  # (one who appears does so where the recording has them: maybe on someone)
+        before = set(ids.tolist())
+        d = _pairs(xy[stayed])
         overlaps += int(np.sum(d < touch - 1e-3))
         closest = min(closest, float(d.min()) if d.size else np.inf)
         recorded_overlaps += int(np.sum(_pairs(setup.crowd.observe(float(t))[1]) < touch - 1e-3))
@@ -55,9 +60,12 @@ def main() -> None:
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
     parser.add_argument("--horizon", type=float, default=None, help="s per window (default: the ride's time limit)")
     parser.add_argument("--data-dir", default=None)
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", dest="overrides",
+                        help="fields of the crowd's config (world.reactive, docs/config.md), e.g. orca_time_horizon_s=1")
     args = parser.parse_args()
     specs = benchmark_windows(per_scene=args.per_scene, seed=args.seed, data_dir=args.data_dir)
-    config = ReactiveConfig()
+    config = dataclasses.replace(ReactiveConfig(), **{k: float(v) if "." in v else int(v) for k, v in
+                                                    (item.split("=", 1) for item in args.overrides)})
     rows = []
     for model in args.models:
         wall = time.perf_counter()

@@ -235,3 +235,44 @@ def test_cli_plan_bad_scenario_file_is_one_clear_line(tmp_path):
     assert proc.returncode == 2
     assert f"{bad}: field 'pedestrians[0][1]': expected a finite number, got 'x'" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+# --- the social-force baseline (planning.social_force) -------------------------------------------------------
+
+from ecas_mj.planning.social_force import SocialForceConfig, plan_social_force  # noqa: E402
+from ecas_mj.types import FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS  # noqa: E402
+
+
+def test_social_force_planner_reaches_the_goal_straight_when_nobody_is_there():
+    start, goal = np.array([2.0, 5.0]), np.array([20.0, 5.0])
+    result = plan_social_force(start, goal, NOBODY, WIDE, speed=3.0)
+    _check_path(result.path, start, goal, WIDE, reached=True, max_step=SocialForceConfig().max_step_m)
+    assert np.abs(result.path[:, 1] - 5.0).max() < 0.05  # the area's edges (5 m away) hardly push
+    assert len(result.info["speed_mps"]) == len(result.path)
+    np.testing.assert_allclose(result.info["speed_mps"], 3.0, atol=0.05)
+
+
+@pytest.mark.parametrize("walking", [(0.0, 0.0), (-1.2, 0.0)], ids=["standing", "head-on"])
+def test_social_force_planner_goes_round_a_pedestrian_on_the_straight_line(walking):
+    """A pedestrian standing on the line (or walking at the scooter along it): the scooter's walk in the model
+    passes them with its body clear of theirs at the time it passes."""
+    start, goal = np.array([2.0, 5.0]), np.array([20.0, 5.0])
+    v = np.array(walking)
+    pred = (np.array([9.0, 5.05]) + np.arange(1, PRED_LEN + 1)[:, None] * DT * v)[None]
+    result = plan_social_force(start, goal, pred, WIDE, speed=3.0)
+    path, speed = result.path, result.info["speed_mps"]
+    _check_path(path, start, goal, WIDE, reached=True, max_step=SocialForceConfig().max_step_m)
+    t = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path, axis=0).T) / np.maximum(speed[1:], 0.1))]
+    ped = predicted_positions(pred, t, DT)[0]
+    passing = np.hypot(*(path - ped).T).min()
+    assert passing > FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS + 0.1, passing
+    assert np.abs(path[:, 1] - 5.0).max() > 0.5  # round them, not through
+    weak = plan_social_force(start, goal, pred, WIDE, None, SocialForceConfig(social_factor=0.0), speed=3.0)
+    assert np.abs(weak.path[:, 1] - 5.0).max() < 0.05  # (it is the social force that does it)
+
+
+def test_social_force_planner_is_registered_and_runs_in_the_planning_stage():
+    planner = make_planner("social-force")
+    assert isinstance(planner.config, SocialForceConfig)
+    result = planner([2.0, 5.0], [20.0, 5.0], NOBODY, WIDE, speed=2.0)
+    assert result.reached_goal and result.plan_time_ms > 0

@@ -30,11 +30,12 @@ from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.planning.registry import make_planner
 from ecas_mj.planning.rideable import RideableConfig, rideable_paths
+from ecas_mj.planning.social_force import SocialForceConfig
 from ecas_mj.planning.speed import SpeedPlan
 from ecas_mj.planning.temporal import TemporalConfig
 from ecas_mj.types import EgoState, Reference
 
-PLANNERS = ("temporal", "paper", "straight")
+PLANNERS = ("temporal", "paper", "straight", "social-force")
 
 
 def _run_reference() -> ReferenceConfig:
@@ -49,7 +50,8 @@ def _run_temporal() -> TemporalConfig:
 class PlanningConfig:
     """The planner, its candidates, and how a path becomes the tracker's reference."""
 
-    planner: str = "temporal"  # "temporal" (time-aware APF), "paper" (the paper's APF), "straight"
+    planner: str = "temporal"  # "temporal" (time-aware APF), "paper" (the paper's APF), "straight", "social-force"
+    # (the scooter as an agent of pysocialforce's social force model: a baseline)
     candidates: int = 4  # the planner's lowest-energy paths the speed plan chooses among (beside its own plan)
     lane_offsets_m: tuple[float, ...] = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the time-aware planner's lane-shift
     # candidates (left positive)
@@ -65,6 +67,7 @@ class PlanningConfig:
     # starts at rest would ask a tracker that reads speed off the path to stay at rest
     paper: APFConfig = field(default_factory=APFConfig)  # the paper's planner
     temporal: TemporalConfig = field(default_factory=_run_temporal)  # the time-aware planner
+    social_force: SocialForceConfig = field(default_factory=SocialForceConfig)  # the social-force baseline
     reference: ReferenceConfig = field(default_factory=_run_reference)  # path -> reference; its speed_mode:
     # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant";
     # its speed_plan: the timed speed plan; extend_m: the reference runs on this far past the goal
@@ -78,7 +81,7 @@ class PlanningConfig:
 
     def planner_config(self):
         """The chosen planner's own section (None: the straight line has none)."""
-        return {"paper": self.paper, "temporal": self.temporal}.get(self.planner)
+        return {"paper": self.paper, "temporal": self.temporal, "social-force": self.social_force}.get(self.planner)
 
     def with_prediction_dt(self, dt: float) -> "PlanningConfig":
         """A copy whose prediction time steps are ``dt`` s (the run's perception_dt)."""
@@ -86,6 +89,7 @@ class PlanningConfig:
         return dataclasses.replace(
             self, paper=dataclasses.replace(self.paper, prediction_dt_s=dt),
             temporal=dataclasses.replace(self.temporal, prediction_dt_s=dt),
+            social_force=dataclasses.replace(self.social_force, prediction_dt_s=dt),
             reference=dataclasses.replace(ref, prediction_dt_s=dt,
                                           speed_plan=dataclasses.replace(ref.speed_plan, prediction_dt_s=dt)))
 

@@ -6,6 +6,7 @@ from typing import Any, Callable
 
 from ecas_mj.planning.base import PlanResult, StraightConfig, plan_straight
 from ecas_mj.planning.descent import APFConfig, plan_paper
+from ecas_mj.planning.social_force import SocialForceConfig, plan_social_force
 from ecas_mj.planning.temporal import TemporalConfig, plan_temporal
 
 
@@ -14,11 +15,12 @@ def _registry() -> dict[str, tuple[Callable[..., PlanResult], Callable[[], Any]]
         "straight": (plan_straight, StraightConfig),
         "paper": (plan_paper, APFConfig),
         "temporal": (plan_temporal, TemporalConfig),
+        "social-force": (plan_social_force, SocialForceConfig),
     }
 
 
 def available_planners() -> list[str]:
-    return ["straight", "paper", "temporal"]
+    return ["straight", "paper", "temporal", "social-force"]
 
 
 def default_config(name: str) -> Any:
@@ -30,7 +32,7 @@ def default_config(name: str) -> Any:
 
 
 def make_planner(name: str, config: Any = None) -> Callable[..., PlanResult]:
-    """The planner ``name`` ('straight', 'paper', 'temporal') with ``config`` (default: its own) bound."""
+    """The planner ``name`` ('straight', 'paper', 'temporal', 'social-force') with ``config`` (default: its own) bound."""
     reg = _registry()
     if name not in reg:
         raise ValueError(f"unknown planner {name!r}; choose one of {available_planners()}")

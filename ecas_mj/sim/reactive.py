@@ -45,7 +45,8 @@ FAR_GOAL_M = 10.0  # m, social force: the goal is put this far along the preferr
 SCOOTER_DISCS = 5  # ORCA discs along the scooter's axis: with its radius 0.35 m, 0.275 m apart, the row is
 # at least 0.32 m wide between two of them (the capsule: 0.35 m)
 DETOUR_CLEARANCE = 0.2  # m, a pedestrian's way round the scooter passes its ends this much wider than touching
-CAPSULE_ARC = 6  # polygon vertices per half circle of the scooter's footprint (ORCA's obstacle)
+CAPSULE_ARC = 6
+CATCH_UP = 1.25  # a pedestrian's speed cap is at least this times their recording's pace  # polygon vertices per half circle of the scooter's footprint (ORCA's obstacle)
 
 
 @dataclass(frozen=True)
@@ -56,11 +57,11 @@ class ReactiveConfig:
 
     look_ahead_s: float = 0.8  # s, a pedestrian steers for where their recording has them this far ahead (the
     # gain back onto it is 1 / look_ahead_s; on it, the preferred velocity is the recorded one)
-    max_speed_mps: float = 2.0  # m/s, no pedestrian walks faster (catching up after waiting: the data's
-    # walkers go at 1.2-1.5 m/s, 2 m/s is a brisk walk)
+    max_speed_mps: float = 2.0  # m/s, no pedestrian walks faster than this or a quarter faster than their
+    # recording (catching up after waiting: the data's walkers go at 1.2-1.5 m/s, 2 m/s is a brisk walk)
     step_s: float = 0.05  # s, the crowd's time step (the control period; a run steps it at every control step)
     pedestrian_radius_m: float = PEDESTRIAN_RADIUS  # m, a pedestrian's body (the mocap capsule)
-    separation_margin_m: float = 0.04  # m, ORCA: pedestrians keep this much more than two radii apart, centre to
+    separation_margin_m: float = 0.01  # m, ORCA: pedestrians keep this much more than two radii apart, centre to
     # centre (the discs it keeps apart are this much wider, so that they do not overlap at the step's end)
     scooter_radius_m: float = FOOTPRINT_RADIUS_M  # m, the scooter and rider as a capsule of this radius ...
     scooter_extent_m: tuple[float, float] = FOOTPRINT_EXTENT_M  # m ... along the heading from the rear axle
@@ -68,8 +69,9 @@ class ReactiveConfig:
     # leaves a moving vehicle)
     orca_neighbour_dist_m: float = 5.0  # m, ORCA: the others a pedestrian takes into account, within this
     orca_max_neighbours: int = 10  # ORCA: at most this many of them
-    orca_time_horizon_s: float = 2.0  # s, ORCA: how far ahead a pedestrian keeps clear of the others (and of
-    # the moving scooter's discs)
+    orca_time_horizon_s: float = 1.0  # s, ORCA: how far ahead a pedestrian keeps clear of the others (and of
+    # the moving scooter's discs; 3 m at its 3 m/s). On the benchmark windows without the scooter, 2 s: mean
+    # deviation from the recording 0.11 m, p95 0.53 m; 1 s: 0.06, 0.24; 0.5 s: 0.05, 0.21 (BENCHMARKS.md)
     orca_time_horizon_obst_s: float = 0.5  # s, ORCA: how far ahead they keep clear of the scooter's footprint
     sf_relaxation_s: float = 0.5  # s, social force: how fast a pedestrian takes up their preferred velocity
     # (Helbing and Molnar's tau, the library's default)
@@ -173,7 +175,7 @@ class OrcaModel:
         self._rvo = pyrvo
         self.config = config
 
-    def __call__(self, xy: np.ndarray, vel: np.ndarray, pref: np.ndarray, scooter: Scooter | None,
+    def __call__(self, xy: np.ndarray, vel: np.ndarray, pref: np.ndarray, cap: np.ndarray, scooter: Scooter | None,
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         # ORCA's only state is each agent's position and velocity: a simulator of this step's agents
@@ -181,8 +183,9 @@ class OrcaModel:
                                      c.orca_time_horizon_obst_s, c.pedestrian_radius_m + c.separation_margin_m / 2,
                                      c.max_speed_mps)
         n = len(xy)
-        for p, v, u in zip(xy.tolist(), vel.tolist(), pref.tolist()):
+        for p, v, u, top in zip(xy.tolist(), vel.tolist(), pref.tolist(), cap.tolist()):
             i = sim.add_agent(p)
+            sim.set_agent_max_speed(i, top)
             sim.set_agent_velocity(i, v)
             sim.set_agent_pref_velocity(i, u)
         if scooter is not None:
@@ -215,7 +218,7 @@ class SocialForceModel:
         self._sim.peds.agent_radius = config.pedestrian_radius_m + config.scooter_radius_m + config.scooter_margin_m
         self._obstacle.factor = config.sf_scooter_factor
 
-    def __call__(self, xy: np.ndarray, vel: np.ndarray, pref: np.ndarray, scooter: Scooter | None,
+    def __call__(self, xy: np.ndarray, vel: np.ndarray, pref: np.ndarray, cap: np.ndarray, scooter: Scooter | None,
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.config
         n = len(xy)
@@ -236,7 +239,7 @@ class SocialForceModel:
             force = force + self._obstacle.get_force()
         new_vel = vel + dt * force
         s = np.hypot(new_vel[:, 0], new_vel[:, 1])
-        new_vel *= np.minimum(1.0, c.max_speed_mps / np.maximum(s, 1e-12))[:, None]
+        new_vel *= np.minimum(1.0, cap / np.maximum(s, 1e-12))[:, None]
         return xy + dt * new_vel, new_vel
 
 
@@ -305,16 +308,20 @@ class ReactiveCrowd:
                 rate = (now - before) / dt if now is not None and before is not None else np.zeros(2)
                 target[k] = (xy[k] if now is None else now) + rate * c.look_ahead_s
         speed = np.hypot(*(target - xy).T) / c.look_ahead_s
+        pace = np.array([float(np.hypot(*(target[k] - self._rec[i]))) / c.look_ahead_s if i in self._rec else 0.0
+                         for k, i in enumerate(ids.tolist())])  # m/s, the recording's own
         if scooter is not None and len(xy):  # the way round the scooter, at the speed they want
             keep_off = c.pedestrian_radius_m + c.scooter_radius_m + c.scooter_margin_m
             way = detour(xy, target, scooter, keep_off) - xy
             pref = way / np.maximum(np.hypot(*way.T), 1e-9)[:, None] * speed[:, None]
         else:
             pref = (target - xy) / c.look_ahead_s
+        # each one's cap: max_speed_mps, or a quarter more than their recording's own pace (a runner catches up too)
+        cap = np.maximum(c.max_speed_mps, CATCH_UP * pace)
         s = np.hypot(pref[:, 0], pref[:, 1])
-        pref *= np.minimum(1.0, c.max_speed_mps / np.maximum(s, 1e-12))[:, None]
+        pref *= np.minimum(1.0, cap / np.maximum(s, 1e-12))[:, None]
         vel = np.array([pref[k] if self._vel[int(i)] is None else self._vel[int(i)] for k, i in enumerate(ids)]).reshape(-1, 2)
-        new_xy, new_vel = self._dynamics(xy, vel, pref, scooter, dt)
+        new_xy, new_vel = self._dynamics(xy, vel, pref, cap, scooter, dt)
         t1 = t0 + dt
         ids1, rec1 = self.base.observe(t1)
         xy_of = {int(i): (p, v) for i, p, v in zip(ids, new_xy, new_vel)}
