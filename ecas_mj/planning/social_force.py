@@ -1,18 +1,17 @@
 """A social-force baseline planner: the scooter as an agent of pysocialforce's social force model, heading
-for the goal and repelled by the predicted pedestrians and the area's edges; its simulated walk is the path.
+for the goal and repelled by the predicted pedestrians (kept inside the area); its simulated walk is the path.
 
-The scooter is agent 0 of the library's simulator; the perceived pedestrians are the others, put at every
-step where the prediction (N, T, 2) has them then (linear between its 0.4 s steps, constant velocity
-beyond), moving at its velocity, with their own goal just ahead of them. The library's forces act on all
-(its desired force towards the goal at ``speed``, its social force between agents, its obstacle force from
-the area's edges); its own step moves the scooter (capped at ``speed``), and the pedestrians are put back
-where the prediction has them. ``horizon_s`` of that, then straight on to the goal, is the path; the speed
-the scooter had along it is in ``info["speed_mps"]`` (the run's speed plan times the path as it does any
-planner's).
+The scooter is agent 0 of the library's simulator; the perceived pedestrians within
+``interaction_range_m`` are the others, put at every step where the prediction (N, T, 2) has them then
+(linear between its 0.4 s steps, constant velocity beyond), moving at its velocity. The library's forces
+act (its desired force towards the goal at ``speed``, its social force between agents, ``social_factor``
+strong); its own step moves the scooter (capped at ``speed``), and the pedestrians are put back where the
+prediction has them. The area's edges keep the walk inside (projected back), not the library's obstacle
+force. ``horizon_s`` of that, then straight on to the goal, is the path; the speed the scooter had along
+it is in ``info["speed_mps"]`` (in a run, the speed plan times the path, as it does any planner's).
 
-What the library's model knows of bodies: its social force has no body radius (it falls off with the
-centre distance, over a range that grows with the relative velocity), its obstacle force subtracts
-one agent radius (``scooter_radius_m``).
+What the library's model knows of bodies: nothing; its social force falls off with the centre distance,
+over a range that grows with the relative velocity.
 """
 
 from __future__ import annotations
@@ -22,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ecas_mj import geometry
 from ecas_mj.data import DT
 from ecas_mj.planning.base import PlanResult, check_inputs, densify, predicted_positions
 from ecas_mj.thirdparty import pysocialforce
@@ -39,20 +39,21 @@ class SocialForceConfig:
     relaxation_s: float = 0.5  # s, how fast the scooter takes up its desired velocity (the library's tau)
     social_factor: float = 80.0  # the social force's strength: the library's default, 5.1, passes a pedestrian standing on
     # the line at 0.21 m centre to centre (through them); 40: 0.60 m; 80: 0.94 m (head on at 1.2 m/s: 0.81 m)
-    obstacle_factor: float = 10.0  # the area edges' obstacle force strength (the library's default)
-    scooter_radius_m: float = FOOTPRINT_RADIUS_M  # m, the obstacle force counts the edges' distance less this
+    interaction_range_m: float = 8.0  # m, the pedestrians within this of the scooter act on it (the social force
+    # falls off as exp(-d / B), B = 0.35 x |2 v_rel + e|: at 3 m/s head on about 2.5 m)
+    edge_margin_m: float = FOOTPRINT_RADIUS_M  # m, the walk keeps this far inside the area's edges
     goal_tolerance_m: float = 0.5  # m, the simulated scooter within this of the goal has reached it
     max_step_m: float = 0.25  # m, the path's points at most this far apart
     prediction_dt_s: float = DT  # s, time step of the prediction rows (the run's perception_dt)
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "horizon_s", "step_s", "relaxation_s", "scooter_radius_m", "goal_tolerance_m",
+        for name in ("speed_mps", "horizon_s", "step_s", "relaxation_s", "interaction_range_m", "goal_tolerance_m",
                      "max_step_m", "prediction_dt_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"planning.social_force.{name} must be positive, got {getattr(self, name)}")
-        if self.social_factor < 0 or self.obstacle_factor < 0:
-            raise ValueError(f"planning.social_force: social_factor and obstacle_factor must be >= 0, "
-                             f"got {self.social_factor}, {self.obstacle_factor}")
+        if self.social_factor < 0 or self.edge_margin_m < 0:
+            raise ValueError(f"planning.social_force: social_factor and edge_margin_m must be >= 0, "
+                             f"got {self.social_factor}, {self.edge_margin_m}")
 
 
 def plan_social_force(start, goal, prediction, bounds, static_obstacles=None, config: SocialForceConfig | None = None,
@@ -67,41 +68,37 @@ def plan_social_force(start, goal, prediction, bounds, static_obstacles=None, co
     times = np.arange(n_steps + 1) * cfg.step_s
     peds = predicted_positions(inp.prediction, times, cfg.prediction_dt_s) if len(inp.prediction) else np.zeros((0, n_steps + 1, 2))
     ped_vel = np.gradient(peds, cfg.step_s, axis=1) if peds.shape[1] > 1 and len(peds) else np.zeros_like(peds)
-    poly = inp.polygon
-    edges = [(p[0], q[0], p[1], q[1]) for p, q in zip(poly, np.roll(poly, -1, axis=0))]  # (x0, x1, y0, y1)
     direction = (inp.goal - inp.start) / max(float(np.hypot(*(inp.goal - inp.start))), 1e-9)
-    n = 1 + len(peds)
-
-    def state(k: int, scooter: np.ndarray) -> np.ndarray:
-        s = np.zeros((n, 7))
-        s[0, :6] = scooter
-        s[1:, 0:2], s[1:, 2:4] = peds[:, k], ped_vel[:, k]
-        s[1:, 4:6] = peds[:, k] + ped_vel[:, k]  # (a pedestrian's own goal: where they walk; they are put back)
-        s[:, 6] = cfg.relaxation_s
-        return s
-
+    margin = min(cfg.edge_margin_m, 0.5 * float(geometry.edge_distances(inp.start, inp.normals, inp.offsets).min()))
     scooter = np.r_[inp.start, v_des * direction, inp.goal]
-    sim = psf.Simulator(state(0, scooter), groups=None, obstacles=edges)
+    sim = psf.Simulator(np.c_[scooter[None], cfg.relaxation_s], groups=None, obstacles=None)
     sim.peds.step_width = cfg.step_s
-    sim.peds.agent_radius = cfg.scooter_radius_m
     sim.peds.max_speed_multiplier = 1.0
     for force in sim.forces:
-        name = type(force).__name__
-        if name == "SocialForce":
+        if type(force).__name__ == "SocialForce":
             force.factor = cfg.social_factor
-        elif name == "ObstacleForce":
-            force.factor = cfg.obstacle_factor
     walk, speeds, reached = [inp.start.copy()], [v_des], False
     for k in range(n_steps):
+        # the scooter and those pedestrians near it now (the library's forces are over every pair: the far
+        # ones would cost time and add nothing); a pedestrian's goal is where they walk (they are put back)
+        near = np.nonzero(np.hypot(*(peds[:, k] - scooter[:2]).T) < cfg.interaction_range_m)[0] if len(peds) else []
+        state = np.zeros((1 + len(near), 7))
+        state[0, :6] = scooter
+        state[1:, 0:2], state[1:, 2:4] = peds[near, k], ped_vel[near, k]
+        state[1:, 4:6] = peds[near, k] + ped_vel[near, k]
+        state[:, 6] = cfg.relaxation_s
         sim.peds.ped_states.clear()  # (the library keeps every state it was given)
         sim.peds.group_states.clear()
-        # every agent's speed cap, which the library's desired force also drives at: the scooter's the
-        # desired speed, the pedestrians' their own (they are put back where the prediction has them anyway)
-        sim.peds.initial_speeds = np.r_[v_des, np.hypot(*ped_vel[:, k].T)] if len(peds) else np.array([v_des])
-        sim.peds.update(state(k, scooter), [])
+        # every agent's speed cap, which the library's desired force also drives at: the scooter's the desired
+        # speed, the pedestrians' their own
+        sim.peds.initial_speeds = np.r_[v_des, np.hypot(*ped_vel[near, k].T)] if len(near) else np.array([v_des])
+        sim.peds.update(state, [])
         with np.errstate(divide="ignore", invalid="ignore"):  # (the library's cap divides by a standing one's 0 speed)
             sim.step_once()
         scooter = sim.peds.state[0, :6].copy()
+        # the area's edges: the walk is kept inside them (the library's obstacle force, summed over points
+        # every 0.1 m of every edge for every agent, costs more than the rest together)
+        scooter[:2] = geometry.project_inside(scooter[:2], inp.normals, inp.offsets, margin)
         walk.append(scooter[:2].copy())
         speeds.append(float(np.hypot(*scooter[2:4])))
         if np.hypot(*(scooter[:2] - inp.goal)) <= cfg.goal_tolerance_m:
