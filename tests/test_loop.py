@@ -107,6 +107,20 @@ def test_pedestrians_who_do_not_walk_into_the_scooter_wait_and_are_counted(tmp_p
     assert abs(xy[0, 1] - 3.0) > 0.3 and xy[0, 0] >= 9.0 - 1.25 * 3.4 - 1e-9
 
 
+def test_pedestrians_of_the_orca_crowd_walk_round_a_scooter_that_cannot_leave_the_line(tmp_path):
+    """The same head-on walker with world.crowd = "orca": they go round the scooter (never touching it) instead
+    of through it, and are back near their line beyond it; the run's metrics say how far off it they were."""
+    peds = [[[0.0, 9.0, 3.0], [6.0, 1.5, 3.0]]]
+    cfg = with_overrides(small_config(tmp_path, peds, time_limit=6.0, start_speed=0.0, planner="straight"),
+                         {"world.crowd": "orca"})
+    result = run(cfg)
+    m = result.metrics
+    assert m["n_collisions"] == 0 and m["min_distance_m"] > 0.0
+    assert 0.3 < m["pedestrian_deviation_max_m"] < 2.5 and m["pedestrian_deviation_mean_m"] < m["pedestrian_deviation_max_m"]
+    assert m["pedestrians_waited"] is None
+    assert from_dict(to_dict(cfg)) == cfg
+
+
 def test_bad_starts_are_refused(tmp_path):
     peds = [[[0.0, 1.2, 3.0], [4.0, 1.2, 3.1]]]
     with pytest.raises(ValueError, match="from pedestrian 0 at t0"):

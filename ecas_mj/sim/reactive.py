@@ -70,7 +70,7 @@ class ReactiveConfig:
     orca_neighbour_dist_m: float = 5.0  # m, ORCA: the others a pedestrian takes into account, within this
     orca_max_neighbours: int = 10  # ORCA: at most this many of them
     orca_time_horizon_s: float = 1.0  # s, ORCA: how far ahead a pedestrian keeps clear of the others (and of
-    # the moving scooter's discs; 3 m at its 3 m/s). On the benchmark windows without the scooter, 2 s: mean
+    # the moving scooter's discs; 3 m at its 3 m/s). On 15 benchmark windows (3 a scene) without the scooter, 2 s: mean
     # deviation from the recording 0.11 m, p95 0.53 m; 1 s: 0.06, 0.24; 0.5 s: 0.05, 0.21 (BENCHMARKS.md)
     orca_time_horizon_obst_s: float = 0.5  # s, ORCA: how far ahead they keep clear of the scooter's footprint
     sf_relaxation_s: float = 0.5  # s, social force: how fast a pedestrian takes up their preferred velocity
