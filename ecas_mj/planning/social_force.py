@@ -25,7 +25,6 @@ from ecas_mj import geometry
 from ecas_mj.data import DT
 from ecas_mj.planning.base import PlanResult, check_inputs, densify, predicted_positions
 from ecas_mj.thirdparty import pysocialforce
-from ecas_mj.types import FOOTPRINT_RADIUS_M
 
 
 @dataclass(frozen=True)
@@ -41,7 +40,8 @@ class SocialForceConfig:
     # the line at 0.21 m centre to centre (through them); 40: 0.60 m; 80: 0.94 m (head on at 1.2 m/s: 0.81 m)
     interaction_range_m: float = 8.0  # m, the pedestrians within this of the scooter act on it (the social force
     # falls off as exp(-d / B), B = 0.35 x |2 v_rel + e|: at 3 m/s head on about 2.5 m)
-    edge_margin_m: float = FOOTPRINT_RADIUS_M  # m, the walk keeps this far inside the area's edges
+    edge_margin_m: float = 0.9  # m, the walk keeps this far inside the area's edges (as the lane shifts do,
+    # planning.lane_margin_m: a foot put down must not land on a kerb; 0.35 m: 3 falls, 2 kerbs in 12 rides)
     goal_tolerance_m: float = 0.5  # m, the simulated scooter within this of the goal has reached it
     max_step_m: float = 0.25  # m, the path's points at most this far apart
     prediction_dt_s: float = DT  # s, time step of the prediction rows (the run's perception_dt)
