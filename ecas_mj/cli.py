@@ -271,8 +271,9 @@ def _register_plan(sub) -> None:
     which = plan.add_mutually_exclusive_group(required=True)
     which.add_argument("--scenario", choices=["parallel", "crossing"], help="one of the paper's embedded scenarios")
     which.add_argument("--scenario-file", type=Path, help="a JSON scenario file (README: Scenario files)")
-    plan.add_argument("--planner", default="paper", choices=["paper", "temporal", "straight"],
-                      help="paper: the eCAS walk on the grid field; temporal: the time-aware planner; straight: the baseline")
+    plan.add_argument("--planner", default="paper", choices=["paper", "temporal", "straight", "social-force"],
+                      help="paper: the eCAS walk on the grid field; temporal: the time-aware planner; straight: the baseline; "
+                           "social-force: the scooter as an agent of pysocialforce's model")
     plan.add_argument("--seed", type=int, default=0, help="seed of the random perturbations (escapes)")
     plan.add_argument("--plot", type=Path, default=None, help="write the figure (energy surfaces and scene) to this PNG")
     plan.add_argument("--json", type=Path, default=None, help="write the plan and its measures to this JSON file")
