@@ -41,7 +41,8 @@ class SocialForceConfig:
     interaction_range_m: float = 8.0  # m, the pedestrians within this of the scooter act on it (the social force
     # falls off as exp(-d / B), B = 0.35 x |2 v_rel + e|: at 3 m/s head on about 2.5 m)
     edge_margin_m: float = 0.9  # m, the walk keeps this far inside the area's edges (as the lane shifts do,
-    # planning.lane_margin_m: a foot put down must not land on a kerb; 0.35 m: 3 falls, 2 kerbs in 12 rides)
+    # planning.lane_margin_m: a foot put down must not land on a kerb; closed loop, 12 rides: kerb touched in
+    # 2 with 0.35 m, in 1 with 0.9 m, 3 falls with either)
     goal_tolerance_m: float = 0.5  # m, the simulated scooter within this of the goal has reached it
     max_step_m: float = 0.25  # m, the path's points at most this far apart
     prediction_dt_s: float = DT  # s, time step of the prediction rows (the run's perception_dt)
