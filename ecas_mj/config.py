@@ -96,12 +96,16 @@ class PredictionConfig:
                              f"got {self.oracle_horizon_s!r}")
 
 
+def _run_mpc() -> MPCConfig:
+    return MPCConfig(jit=True)  # compiled once per machine (control/jit_cache.py; tests/test_jit_cache.py)
+
+
 @dataclass(frozen=True)
 class ControlConfig:
     """The tracker that follows the plan, and each tracker's settings."""
 
     tracker: str = "mpc"  # "mpc", "pure-pursuit", "stanley"
-    mpc: MPCConfig = field(default_factory=MPCConfig)
+    mpc: MPCConfig = field(default_factory=_run_mpc)  # (a run's MPC is JIT-compiled: the same solves, 4x faster)
     pure_pursuit: PurePursuitConfig = field(default_factory=PurePursuitConfig)
     stanley: StanleyConfig = field(default_factory=StanleyConfig)
     emergency: EmergencyConfig = field(default_factory=EmergencyConfig)  # the brake after the tracker (AEB)

@@ -67,6 +67,8 @@ def main(argv: list[str]) -> int:
         if entry.exists():
             shutil.copyfile(entry, out)
             return 0
+        print(f"ecas_mj: compiling the MPC's functions once (a minute or two; cached in {directory})",
+              file=sys.stderr, flush=True)
         rc = subprocess.call([compiler(), *argv])
         if rc == 0:
             tmp = directory / f"{entry.stem}.{os.getpid()}.tmp"

@@ -71,7 +71,8 @@ class MPCConfig:
     horizon: int = 20  # stages N
     dt: float = 0.1  # s, length of every stage after the first (the first lasts one control period)
     solver: str = "fatrop"  # one of SOLVERS
-    jit: bool = False  # compile the problem's functions to C at start-up (gcc; seconds of build time)
+    jit: bool = False  # compile the problem's functions to C (gcc; about a minute the first time on a 2-core CPU,
+    # then taken from the cache, control/jit_cache.py; without a compiler: interpreted); a run's MPC is compiled
     substeps: int = 1  # RK4 sub-steps per stage, at least (more when the model's filters need them to stay stable)
     max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
     tol: float = 1e-4  # optimiser tolerance
