@@ -238,18 +238,3 @@ def test_a_tracker_that_rolls_past_a_stop_point_rides_on():
     assert s_on[-1] > past + 0.1 and v_on[-1] > 0.1
     assert ref.s[rest + 1] - ref.s[rest] == pytest.approx(WAIT_STEP_M)
 
-
-def test_the_path_being_followed_keeps_the_choice_unless_another_is_clearly_better():
-    # two mirror-image detours around a pedestrian standing on the line: the same cost but for the
-    # pedestrian being a little nearer the left one's side
-    u = np.linspace(0.0, 1.0, 49)
-    left = np.column_stack([12.0 * u, 2.0 * np.sin(np.pi * u)])
-    right = left * [1.0, -1.0]
-    standing = np.tile(np.array([6.0, 0.3]), (1, 12, 1))  # nearer the left detour
-    cfg = ReferenceConfig(speed_mode="timed", stop_at_goal=False)
-    _, plans, chosen = choose_reference([left, right], 3.0, standing, cfg, start_speed=3.0)
-    assert chosen == 1  # on its own, the right one (farther from them)
-    _, _, kept = choose_reference([left, right], 3.0, standing, cfg, start_speed=3.0, incumbent=0, switch_margin=0.5)
-    assert kept == 0  # following the left one, it is not worth a flip
-    _, _, flipped = choose_reference([left, right], 3.0, standing, cfg, start_speed=3.0, incumbent=0, switch_margin=0.0)
-    assert flipped == 1

@@ -62,7 +62,6 @@ class PlanningConfig:
     rideable: bool = True  # judge and follow every candidate as the scooter would ride it (``rideable_limits``)
     # instead of as the planner drew it (then it leaves along the heading over heading_blend_m)
     heading_blend_m: float = 2.5  # m, without rideable paths: the candidates turn from the heading over this
-    switch_margin: float = 0.0  # -, the path being followed keeps the choice unless another costs this fraction less
     follow_clock: bool = True  # the tracker follows a timed plan by the clock where it lags (Reference.start_time)
     start_speed_floor_mps: float = 1.0  # m/s, the lowest speed a non-timed reference starts at: one that
     # starts at rest would ask a tracker that reads speed off the path to stay at rest
@@ -79,9 +78,6 @@ class PlanningConfig:
             raise ValueError(f"planning.planner must be one of {PLANNERS}, got {self.planner!r}")
         if isinstance(self.candidates, bool) or not isinstance(self.candidates, int) or self.candidates < 0:
             raise ValueError(f"planning.candidates must be an integer >= 0, got {self.candidates!r}")
-        if isinstance(self.switch_margin, bool) or not isinstance(self.switch_margin, (int, float)) \
-                or not 0 <= self.switch_margin < 1:
-            raise ValueError(f"planning.switch_margin must be a number in [0, 1), got {self.switch_margin!r}")
 
     def planner_config(self):
         """The chosen planner's own section (None: the straight line has none)."""
@@ -146,10 +142,8 @@ class PlanningStage:
                                         speed=v0)
         else:
             candidates = [blend_heading(c, ego.yaw, cfg.heading_blend_m) for c in candidates]
-        incumbent = kinds.index("previous") if "previous" in kinds else None
         reference, speed_plan, chosen = choose_reference(candidates, self.speed, prediction, cfg.reference,
-                                                         start_speed=v0, bounds=self.bounds, incumbent=incumbent,
-                                                         switch_margin=cfg.switch_margin)
+                                                         start_speed=v0, bounds=self.bounds)
         self.previous_path = candidates[chosen]
         if cfg.follow_clock:
             reference = dataclasses.replace(reference, start_time=t)  # followed by the clock

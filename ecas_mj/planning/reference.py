@@ -53,14 +53,11 @@ class ReferenceConfig:
 
 
 def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarray | None, config: ReferenceConfig,
-                     start_speed: float, bounds: np.ndarray | None = None, incumbent: int | None = None,
-                     switch_margin: float = 0.0) -> tuple[Reference, SpeedPlan | None, int]:
+                     start_speed: float, bounds: np.ndarray | None = None) -> tuple[Reference, SpeedPlan | None, int]:
     """The best of several candidate paths by the timed speed plan's cost (the lowest), with its
     reference, its plan and its index. Every path must start where the scooter is; the cost counts
     the path still ahead at every stage, so a detour pays for its length, a close pass for its
-    clearance. ``incumbent``: the index of the path being followed, whose cost counts ``switch_margin``
-    (a fraction of it) less (hysteresis: a noisy re-plan does not flip to a path barely better). Not
-    "timed": the first path's reference (no choice)."""
+    clearance. Not "timed": the first path's reference (no choice)."""
     if not paths:
         raise ValueError("choose_reference: no candidate path")
     if config.speed_mode != "timed":
@@ -74,12 +71,11 @@ def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarr
             continue
         kept.append(path)
         ref, plan = build_reference_plan(path, speed, prediction, config, start_speed, bounds)
-        cost = plan.cost - (switch_margin * abs(plan.cost) if i == incumbent else 0.0)
-        if best is None or cost < best[3]:
-            best = (ref, plan, i, cost)
+        if best is None or plan.cost < best[1].cost:
+            best = (ref, plan, i)
     if best is None:
         raise ValueError("choose_reference: every candidate path has fewer than 2 points")
-    return best[:3]
+    return best
 
 
 def blend_heading(path: np.ndarray, heading: float, length: float, lead: float = 0.6) -> np.ndarray:
