@@ -8,6 +8,7 @@ import torch
 
 from ecas_mj.prediction.windows import WindowBatch
 from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig, SRLSTMPredictor, candidate_pairs
+from ecas_mj.prediction.sr_lstm_infer import SceneWeights, predict_scene, supports
 from ecas_mj.prediction.train import (
     TrainConfig, WindowTensors, load_model, loss_terms, pack_batches, random_rotation, save_weights, train,
 )
@@ -156,20 +157,53 @@ def test_train_resumes_from_checkpoint(data_dir, tmp_path):
     assert rec2["log"] == rec1["log"]
 
 
-def test_dense_scene_path_matches_the_edge_list():
-    """predict()'s dense (N, N) path is the batched edge-list path (in float64: to round-off)."""
-    rng = np.random.default_rng(7)
-    h = walkers(9, rng)
-    h[0, :4] = np.nan  # appears late
-    h[1, 6:] = np.nan  # gone now
-    h[2] += 15.0  # beyond the radius of the others
-    model = trained_like(2, seed=8).double()
-    ht = torch.as_tensor(h, dtype=torch.float64)
-    with torch.inference_mode():
-        dense = model(ht, None)
-        edges = model(ht, torch.zeros(9, dtype=torch.long))
-    torch.testing.assert_close(dense["future"], edges["future"], atol=1e-9, rtol=0)
-    torch.testing.assert_close(dense["obs_offsets"], edges["obs_offsets"], atol=1e-9, rtol=0)
+def crowd(n: int, rng: np.random.Generator) -> np.ndarray:
+    """n walkers over 24 m x 24 m (some beyond the 10 m radius of others), with late, gone and standing ones."""
+    start = rng.uniform(-12, 12, size=(n, 1, 2))
+    v = rng.normal(0, 0.6, size=(n, 1, 2))
+    h = start + v * np.arange(8)[None, :, None]
+    h[: n // 4, : rng.integers(1, 7)] = np.nan  # appeared during the history
+    h[n // 4 : n // 3, 6:] = np.nan  # not seen now
+    h[n // 3 : n // 3 + 2] = h[n // 3 : n // 3 + 2, :1]  # standing
+    return h
+
+
+@pytest.mark.parametrize("refine_passes", [2, 0])
+@pytest.mark.parametrize("n", [1, 2, 9, 40])
+def test_compiled_predict_matches_the_torch_module(refine_passes, n):
+    """predict() (the numba kernel, float32) is the torch module's roll-out (the training code, here in
+    float64 as the reference) to 1e-4 m on random weights and scenes."""
+    rng = np.random.default_rng(10 + n)
+    model = trained_like(refine_passes, seed=n)
+    with torch.no_grad():  # corrections of trained size: with the random output layer as it is, the walkers
+        model.out.weight.mul_(0.1)  # fly 100 m in 12 steps, where float32 itself (torch's too) is 5e-4 m off
+    fast = SRLSTMPredictor(model)
+    reference = model.double()
+    for _ in range(3):
+        h = crowd(n, rng) if n > 2 else walkers(n, rng)
+        with torch.inference_mode():
+            ref = reference(torch.as_tensor(h, dtype=torch.float64), torch.zeros(n, dtype=torch.long))["future"].numpy()
+        out = predict_scene(fast.scene_weights, h)
+        np.testing.assert_allclose(out, ref, atol=1e-4, rtol=0)
+
+
+def test_compiled_predict_matches_with_the_shipped_weights():
+    from ecas_mj.prediction import load_predictor
+
+    sr = load_predictor("sr-lstm", split="zara1")
+    h = crowd(60, np.random.default_rng(3))
+    np.testing.assert_allclose(sr.predict(h), sr.predict_windows(h, np.zeros(60, dtype=np.int64)), atol=1e-4, rtol=0)
+
+
+def test_compiled_kernel_refuses_other_sizes():
+    cfg = SRLSTMConfig(hidden=32)
+    assert not supports(cfg)
+    with pytest.raises(ValueError, match="built for"):
+        SceneWeights.from_state({k: v.numpy() for k, v in SRLSTM(cfg).state_dict().items()}, cfg)
+    # the predictor falls back to the torch module
+    h = walkers(4, np.random.default_rng(0))
+    out = SRLSTMPredictor(SRLSTM(cfg)).predict(h)
+    assert out.shape == (4, 12, 2)
 
 
 def test_time_resampling_stretches_the_steps():

@@ -19,9 +19,8 @@ Choices of ours, each documented where it is computed:
 - All pedestrians of a batch are processed together; neighbour pairs are an edge list (i, j) of
   pedestrians of the same window, masked per step to those present and within ``radius``; the
   attention softmax runs over each i's edges with scatter operations. No Python loop over
-  pedestrians. One scene instant (``predict``, the simulator's call) runs the same equations on
-  dense (N, N) pair tensors with a neighbour mask instead (``window=None``): no gathers or
-  scatters.
+  pedestrians. One scene instant (``predict``, the simulator's call) runs the same equations in the
+  compiled kernel of ``sr_lstm_infer`` (numba, fused per pair), on this module's weights.
 - Optional speed-normalised inputs (``speed_norm_floor`` > 0): offsets divided by each pedestrian's
   mean observed step length instead of ``offset_scale`` (measured; not used by the shipped weights).
 """
@@ -37,6 +36,7 @@ from torch import nn
 from ecas_mj.data import OBS_LEN, PRED_LEN
 from ecas_mj.prediction.base import check_history
 from ecas_mj.prediction.constant_velocity import ConstantVelocity
+from ecas_mj.prediction.sr_lstm_infer import SceneWeights, predict_scene, supports
 
 
 @dataclass(frozen=True)
@@ -121,31 +121,6 @@ class StatesRefinement(nn.Module):
         h = o * torch.tanh(c)  # refined hidden state h_i'
         return h, c
 
-    def dense(self, h, c, o, rel_pre, mask):
-        """The same pass for one scene of N pedestrians on dense (N, N) pair tensors (inference).
-
-        rel_pre: (N, N, 64 + 32) rel_features of p_i - p_j (row i, column j); mask: (N, N) bool,
-        j is a neighbour of i. Identical maths to ``forward``; no gathers or scatters. Without autograd
-        (inference) ``rel_pre`` is overwritten: pass a tensor of this call's own."""
-        hi, hj = torch.nn.functional.linear(h, torch.cat([self.pair_i.weight, self.pair_j.weight])).chunk(2, dim=-1)
-        off = ~mask
-        if not torch.is_grad_enabled():  # inference: the (N, N, 96) work in place (memory bound; 25% faster)
-            pre = rel_pre.add_(hi[:, None]).add_(hj[None])  # (N, N, 64 + 32); rel_pre is this call's own
-            g = pre[..., : self.hid].sigmoid_()  # motion gate g_ij
-            e = torch.matmul(pre[..., self.hid :].relu_(), self.att_out.weight[0])  # e_ij = w_a · ReLU(...)
-            a = torch.softmax(e.masked_fill_(off, float("-inf")), dim=1).masked_fill_(off, 0.0)
-            pooled = g.mul_(a[..., None]).mul_(h[None]).sum(dim=1)  # Σ_j a_ij g_ij ⊙ h_j
-        else:
-            pre = rel_pre + hi[:, None] + hj[None]  # (N, N, 64 + 32)
-            g = torch.sigmoid(pre[..., : self.hid])  # motion gate g_ij
-            e = torch.matmul(torch.relu(pre[..., self.hid :]), self.att_out.weight[0])  # e_ij = w_a · ReLU(...)
-            # a_ij = softmax over the neighbours j of i; a row without neighbours gets a = 0 (no message)
-            a = torch.softmax(e.masked_fill(off, float("-inf")), dim=1).masked_fill_(off, 0.0)
-            pooled = ((a[..., None] * g) * h[None]).sum(dim=1)  # Σ_j a_ij g_ij ⊙ h_j
-        c = c + self.message(pooled)  # refined cell state c_i'
-        h = o * torch.tanh(c)  # refined hidden state h_i'
-        return h, c
-
 
 class SRLSTM(nn.Module):
     """SR-LSTM over a batch of windows; ``refine_passes = 0`` is the vanilla LSTM."""
@@ -162,13 +137,12 @@ class SRLSTM(nn.Module):
             self.out.weight.zero_()
             self.out.bias.zero_()
 
-    def _step(self, offset, pos, h, c, src, dst, active, frame, dense_mask=None, scale=None):
+    def _step(self, offset, pos, h, c, src, dst, active, frame, scale=None):
         """One step for everyone: world offset (B, 2) and position (B, 2) in, next world offset out.
 
         ``frame`` (B, 2, 2): columns are each pedestrian's local x and y axes in the world frame.
         ``scale`` (B, 1) m per step divides the offsets (default ``offset_scale``).
-        Neighbours: the edge list ``src``/``dst`` masked by ``active``, or, for one scene, the
-        dense (N, N) ``dense_mask`` (row i, column j: j is a neighbour of i).
+        Neighbours: the edge list ``src``/``dst`` masked by ``active``.
         """
         local = torch.bmm(offset[:, None, :], frame)[:, 0]  # R_i^T v_i
         scale = self.cfg.offset_scale if scale is None else scale
@@ -176,11 +150,7 @@ class SRLSTM(nn.Module):
         if self.training:
             x = self.drop(x)
         h, c, o = self.cell(x, h, c)
-        if self.refine and dense_mask is not None:
-            rel = torch.bmm(pos[:, None, :] - pos[None, :, :], frame)  # (N, N, 2) p_i - p_j in i's frame
-            for sr in self.refine:
-                h, c = sr.dense(h, c, o, sr.rel_features(rel), dense_mask)
-        elif self.refine:
+        if self.refine:
             s, d = src[active], dst[active]  # only the pairs that are neighbours at this step
             rel = torch.einsum("eij,ei->ej", frame[d], pos[d] - pos[s])  # p_i - p_j in i's frame
             for sr in self.refine:
@@ -189,34 +159,23 @@ class SRLSTM(nn.Module):
         next_offset = offset + delta  # v_{t+1} = v_t + s_i R_i W_o h_i'
         return next_offset, h, c
 
-    def forward(self, history: torch.Tensor, window: torch.Tensor | None, n_future: int = PRED_LEN):
+    def forward(self, history: torch.Tensor, window: torch.Tensor, n_future: int = PRED_LEN):
         """history (B, 8, 2) m with NaN where absent, window (B,) int -> dict of
 
         ``future`` (B, n_future, 2) predicted positions [m] and ``obs_offsets`` (B, 7, 2), the one-step
         predictions of offsets 1..7 made at observed steps 0..6 (NaN-free; mask them yourself).
-        ``window=None``: all rows are one scene, computed on dense (B, B) pair tensors (the fast
-        path for one scene instant; same result as one window id for every row).
         """
         present, pos_all, offsets, frame, scale = self._inputs(history)
-        if window is None:
-            # one scene on dense pair tensors: the neighbour masks of the 8 observed steps at once,
-            # the relative-position features per step (which keeps the working set in cache)
-            masks = dense_masks(pos_all.transpose(0, 1), present.transpose(0, 1), self.cfg.radius) \
-                if self.refine else None  # (8, B, B)
+        if self.refine:
+            src, dst = candidate_pairs(window)
+        else:  # the vanilla LSTM has no neighbours
+            src = dst = torch.zeros(0, dtype=torch.long)
+        actives = {}
 
-            def neighbours(t):
-                return None, None, None, (masks[t] if masks is not None else None)
-        else:
-            if self.refine:
-                src, dst = candidate_pairs(window)
-            else:  # the vanilla LSTM has no neighbours
-                src = dst = torch.zeros(0, dtype=torch.long)
-            actives = {}
-
-            def neighbours(t):
-                if t not in actives:
-                    actives[t] = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
-                return src, dst, actives[t], None
+        def neighbours(t):
+            if t not in actives:
+                actives[t] = neighbour_mask(pos_all[:, t], present[:, t], src, dst, self.cfg.radius)
+            return src, dst, actives[t]
         return self._roll(present, pos_all, offsets, frame, scale, neighbours, n_future)
 
     def _inputs(self, history: torch.Tensor):
@@ -234,7 +193,7 @@ class SRLSTM(nn.Module):
 
     def _roll(self, present, pos_all, offsets, frame, scale, neighbours, n_future: int):
         """The recurrence over the 8 observed steps, then the ``n_future`` predicted ones fed back;
-        ``neighbours(t)`` gives the step's (src, dst, active, dense_mask) for observed step t, and
+        ``neighbours(t)`` gives the step's (src, dst, active) for observed step t, and
         the prediction keeps the neighbour set of the last observed step, with relative positions
         from the predictions (as in the official code)."""
         b = pos_all.shape[0]
@@ -243,15 +202,15 @@ class SRLSTM(nn.Module):
         obs_pred = []
         next_offset = offsets[:, 0]
         for t in range(OBS_LEN):
-            src, dst, active, mask = neighbours(t)
-            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame, mask, scale)
+            src, dst, active = neighbours(t)
+            nxt, h_new, c_new = self._step(offsets[:, t], pos_all[:, t], h, c, src, dst, active, frame, scale)
             keep = present[:, t : t + 1]
             h = torch.where(keep, h_new, h)
             c = torch.where(keep, c_new, c)
             next_offset = nxt
             if t < OBS_LEN - 1:
                 obs_pred.append(nxt)
-        src, dst, frozen, mask = neighbours(OBS_LEN - 1)
+        src, dst, frozen = neighbours(OBS_LEN - 1)
         pos = pos_all[:, -1]
         future = []
         for k in range(n_future):
@@ -259,7 +218,7 @@ class SRLSTM(nn.Module):
             future.append(pos)
             if k == n_future - 1:
                 break
-            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame, mask, scale)
+            next_offset, h, c = self._step(next_offset, pos, h, c, src, dst, frozen, frame, scale)
         return {"future": torch.stack(future, dim=1), "obs_offsets": torch.stack(obs_pred, dim=1)}
 
 
@@ -272,15 +231,6 @@ def offset_scales(offsets: torch.Tensor, present: torch.Tensor, cfg: SRLSTMConfi
     length = torch.linalg.vector_norm(offsets[:, 1:], dim=-1)
     mean = (length * both).sum(1) / both.sum(1).clamp_min(1.0)
     return mean.clamp_min(cfg.speed_norm_floor)[:, None]
-
-
-def dense_masks(pos: torch.Tensor, present: torch.Tensor, radius: float) -> torch.Tensor:
-    """(T, N, 2), (T, N) -> (T, N, N) bool: j is a neighbour of i (both present, i != j,
-    |dx|, |dy| <= radius), the dense form of ``neighbour_mask``."""
-    d = (pos[:, :, None, :] - pos[:, None, :, :]).abs()
-    n = pos.shape[1]
-    near = (d[..., 0] <= radius) & (d[..., 1] <= radius)
-    return near & present[:, :, None] & present[:, None, :] & ~torch.eye(n, dtype=torch.bool)
 
 
 def heading_frames(offsets: torch.Tensor, present: torch.Tensor, min_step: float = 0.02) -> torch.Tensor:
@@ -348,15 +298,18 @@ def _chunks(window: np.ndarray, max_pairs: int) -> list[slice]:
 
 
 class SRLSTMPredictor:
-    """The Predictor protocol on a trained SR-LSTM (inference mode, dropout off, 1 thread friendly)."""
+    """The Predictor protocol on a trained SR-LSTM (inference mode, dropout off, 1 thread friendly).
+
+    ``predict`` (one scene instant, the simulator's call) runs the compiled numba kernel of
+    ``sr_lstm_infer`` on the model's weights (the same equations; within 1e-5 m of the torch module,
+    tests/test_sr_lstm.py); ``predict_windows`` (many scenes, the evaluation's call) the torch module."""
 
     def __init__(self, model: SRLSTM, name: str = "sr-lstm", max_pairs: int = 200_000):
         self.model = model.eval()
         self.name = name
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
-        self.dense_max = 150  # predict(): dense (N, N) pair tensors up to this many pedestrians, the
-        # edge list above, which bounds the memory (measured: dense faster at every size up to 70, on real
-        # students003 crowds too, where 60-70% of pairs are neighbours; benchmarks/prediction_latency.py)
+        state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+        self.scene_weights = SceneWeights.from_state(state, model.cfg) if supports(model.cfg) else None
         # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
         # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
         torch.set_num_threads(1)
@@ -369,21 +322,19 @@ class SRLSTMPredictor:
         with torch.inference_mode():
             for rows in _chunks(window, self.max_pairs):  # bound the pair list (it grows with size^2)
                 out[rows] = self.model(hist_t[rows], torch.as_tensor(window[rows]))["future"].numpy()
-        gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
-        if gone.any():
-            out[gone] = ConstantVelocity().predict(history[gone])
-        return out
+        return _extrapolate_gone(history, out)
 
     def predict(self, history: np.ndarray) -> np.ndarray:
-        """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2).
-
-        One scene: the dense pair path (``window=None``), up to ``dense_max`` pedestrians."""
+        """(N, 8, 2) world positions [m], NaN where unobserved -> (N, 12, 2)."""
         history = check_history(history)
-        if history.shape[0] > self.dense_max:
+        if self.scene_weights is None:  # a configuration the kernel is not compiled for
             return self.predict_windows(history, np.zeros(history.shape[0], dtype=np.int64))
-        with torch.inference_mode():
-            out = self.model(torch.as_tensor(history, dtype=torch.float32), None)["future"].numpy().astype(np.float64)
-        gone = np.isnan(history[:, -1, 0])  # not seen now: extrapolate from where last seen
-        if gone.any():
-            out[gone] = ConstantVelocity().predict(history[gone])
-        return out
+        return _extrapolate_gone(history, predict_scene(self.scene_weights, history))
+
+
+def _extrapolate_gone(history: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Rows not seen at the last step: constant velocity from where they were last seen."""
+    gone = np.isnan(history[:, -1, 0])
+    if gone.any():
+        out[gone] = ConstantVelocity().predict(history[gone])
+    return out

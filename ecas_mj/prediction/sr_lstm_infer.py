@@ -1,0 +1,433 @@
+"""SR-LSTM inference on one scene instant, compiled with numba (no torch): the equations of
+``sr_lstm.SRLSTM`` for ``predict``, fused per pedestrian pair.
+
+The torch module stays the reference and the training code; this module runs the same maths on its
+weights (``SceneWeights.from_state``) in float32, in one compiled roll-out of the 8 observed and 11
+fed-back steps, over each pedestrian's neighbour list only (|dx|, |dy| <= radius, both present; the
+set frozen at the last observed step for the prediction, as in the official code). Per neighbour
+pair (j -> i) one pass computes, without any (N, N, 96) intermediate:
+
+    r_ij  = ReLU(W_r R_i^T (p_i - p_j) / rel_scale + b_r)                        (32)
+    pre   = [W_g; W_a]_r r_ij + [b_g; b_a] + [W_g; W_a]_i h_i + [W_g; W_a]_j h_j   (64 + 32)
+    g_ij  = sigmoid(pre[:64]),  e_ij = w_a . ReLU(pre[64:])
+    m_i   = W_n sum_j softmax_j(e_ij) g_ij * h_j     (online softmax: one sweep over the neighbours)
+    c_i'  = c_i + m_i,  h_i' = o_i * tanh(c_i')
+
+``[W_g; W_a]_r r_ij`` is piecewise affine in the 2-D relative position: where the sign pattern of
+the 32 pre-activations of r_ij is the same, it is A_s (p_i - p_j) + a_s with A_s, a_s the sum of
+the active units' columns. The pattern's (A_s, a_s) is computed once, in float64, and cached for
+the life of the predictor (32 lines cut the plane into at most 529 patterns), which replaces 3072
+multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (a degree-7 Taylor
+polynomial of 2^f on [-1/2, 1/2] and the exponent bits; relative error about 1e-7) so that the
+loops vectorise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ecas_mj.data import OBS_LEN, PRED_LEN
+
+F32 = np.float32
+# The sizes the kernel is compiled for (SRLSTMConfig's, those of every shipped weight file): constants,
+# because loops of a length known at compile time vectorise (measured 4x faster per pair than with the
+# lengths read from the arrays).
+HID = 64  # LSTM hidden and cell size
+N_EMB = 32  # input embedding
+N_REL = 32  # relative-position embedding (32 lines: the sign patterns)
+N_ATT = 32  # attention hidden units
+WIDTH = HID + N_ATT  # motion-gate and attention pre-activations per pair
+CACHE_SLOTS = 2048  # open-addressing slots of the pattern cache (a power of two, > 2 x 529 patterns)
+MAX_PATTERNS = 529  # sign patterns of 32 lines in the plane: at most 1 + 32 + 32 * 31 / 2 regions
+
+
+def supports(cfg) -> bool:
+    """Whether the kernel is compiled for this ``SRLSTMConfig`` (the shipped sizes, heading-frame inputs,
+    a fixed offset scale)."""
+    sizes = (cfg.hidden, cfg.input_embed, cfg.rel_embed, cfg.attention_hidden)
+    return sizes == (HID, N_EMB, N_REL, N_ATT) and cfg.heading_frame and cfg.speed_norm_floor <= 0.0
+
+
+@dataclass
+class SceneWeights:
+    """The model's weights laid out for the kernel (float32, input-major), plus the pattern cache."""
+
+    hidden: int
+    radius: float  # m, the neighbourhood half-width
+    embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
+    embed_b: np.ndarray  # (32,)
+    lstm_xh: np.ndarray  # (4H, 32 + H): the gates' matrix acting on [e; h] (gate order i, f, g, o)
+    lstm_b: np.ndarray  # (4H,)
+    out_w: np.ndarray  # (H, 2): W_o^T * offset_scale
+    out_b: np.ndarray  # (2,)
+    rel_w: np.ndarray  # (P, 2, 32): W_r^T / rel_scale of each pass (float32: the sign pattern of r_ij)
+    rel_b: np.ndarray  # (P, 32)
+    pair_ij: np.ndarray  # (P, 2 (H + A), H): [[W_g; W_a]_i; [W_g; W_a]_j]
+    att: np.ndarray  # (P, A): w_a
+    message: np.ndarray  # (P, H, H): W_n
+    rel_w64: np.ndarray  # (P, 2, 32) float64 copies for the affine pieces (built inside the kernel on first use)
+    rel_b64: np.ndarray  # (P, 32)
+    pair_r64: np.ndarray  # (P, 32, H + A): [W_g; W_a]_r^T
+    pair_b64: np.ndarray  # (P, H + A): [b_g; b_a]
+    keys: np.ndarray  # (P, CACHE_SLOTS) int64: sign pattern + 1 of each hash slot, 0 = empty
+    index: np.ndarray  # (P, CACHE_SLOTS) int64: the slot's row of ``affine``
+    affine: np.ndarray  # (P, MAX_PATTERNS, 3, H + A): A_s[:, 0], A_s[:, 1], a_s of each pattern met, in order of
+    # first use (dense rows: the ones in use stay in cache; a table over the hash slots was 2x slower)
+    count: np.ndarray  # (P,) int64: rows of ``affine`` in use
+
+    @classmethod
+    def from_state(cls, state: dict, cfg) -> SceneWeights:
+        """From an ``SRLSTM`` state dict (name -> array) and its ``SRLSTMConfig``."""
+        if not supports(cfg):
+            raise ValueError(f"the compiled SR-LSTM is built for hidden, input_embed, rel_embed, attention_hidden = "
+                             f"{(HID, N_EMB, N_REL, N_ATT)}, heading-frame inputs and a fixed offset_scale; not {cfg}")
+        s = {k: np.asarray(v, dtype=np.float64) for k, v in state.items()}
+        hid, n_pass = cfg.hidden, cfg.refine_passes
+        width = hid + cfg.attention_hidden
+        lin = s["cell.linear.weight"]
+
+        def per_pass(shape, fn, dtype=F32):
+            """(P, *shape): fn(p) of every pass (an empty (0, *shape) for the vanilla LSTM)."""
+            out = np.zeros((n_pass, *shape), dtype)
+            for p in range(n_pass):
+                out[p] = fn(lambda name: s[f"refine.{p}.{name}"])
+            return out
+
+        return cls(
+            hidden=hid, radius=float(cfg.radius),
+            embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
+            embed_b=s["embed.bias"].astype(F32),
+            lstm_xh=np.ascontiguousarray(lin, dtype=F32),
+            lstm_b=s["cell.linear.bias"].astype(F32),
+            out_w=np.ascontiguousarray(s["out.weight"].T * cfg.offset_scale, dtype=F32),
+            out_b=(s["out.bias"] * cfg.offset_scale).astype(F32),
+            rel_w=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale),
+            rel_b=per_pass((cfg.rel_embed,), lambda g: g("rel.bias")),
+            pair_ij=per_pass((2 * width, hid), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")])),
+            att=per_pass((cfg.attention_hidden,), lambda g: g("att_out.weight")[0]),
+            message=per_pass((hid, hid), lambda g: g("message.weight")),
+            rel_w64=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale, np.float64),
+            rel_b64=per_pass((cfg.rel_embed,), lambda g: g("rel.bias"), np.float64),
+            pair_r64=per_pass((cfg.rel_embed, width), lambda g: g("pair_r.weight").T, np.float64),
+            pair_b64=per_pass((width,), lambda g: g("pair_r.bias"), np.float64),
+            keys=np.zeros((n_pass, CACHE_SLOTS), np.int64),
+            index=np.zeros((n_pass, CACHE_SLOTS), np.int64),
+            affine=np.zeros((n_pass, MAX_PATTERNS, 3, width), F32),
+            count=np.zeros(n_pass, np.int64),
+        )
+
+
+def scene_inputs(history: np.ndarray):
+    """(N, 8, 2) world positions [m], NaN where absent -> presence (8, N), positions (8, N, 2) with 0 where
+    absent, step offsets (N, 8, 2) (0 unless both ends observed) and the heading frame's axes ux, uy
+    (N, 2), computed as ``SRLSTM._inputs`` and ``sr_lstm.heading_frames`` do."""
+    present = ~np.isnan(history[..., 0])  # (N, 8)
+    pos = np.nan_to_num(history, nan=0.0).astype(F32)
+    both = present[:, 1:] & present[:, :-1]
+    offsets = np.zeros_like(pos)
+    offsets[:, 1:] = np.where(both[..., None], pos[:, 1:] - pos[:, :-1], F32(0.0))
+    rank = np.cumsum(both[:, ::-1], axis=1)[:, ::-1]  # 1 = the last real offset
+    recent = (rank >= 1) & (rank <= 2) & both  # the last two real offsets give the heading
+    direction = (offsets[:, 1:] * recent[..., None]).sum(axis=1)
+    norm = np.sqrt((direction * direction).sum(axis=-1, keepdims=True))
+    ux = np.where(norm > 0.02, direction / np.maximum(norm, F32(1e-9)), np.array([1.0, 0.0], F32)).astype(F32)
+    uy = np.stack([-ux[:, 1], ux[:, 0]], axis=-1)
+    return (np.ascontiguousarray(present.T), np.ascontiguousarray(pos.transpose(1, 0, 2)), offsets,
+            np.ascontiguousarray(ux), np.ascontiguousarray(uy))
+
+
+def predict_scene(w: SceneWeights, history: np.ndarray) -> np.ndarray:
+    """(N, 8, 2) world positions [m], NaN where unobserved (every row seen at least once) -> (N, 12, 2)
+    float64 predicted positions; rows not seen at the last step are the model's roll-out too (the
+    caller replaces them)."""
+    present, pos, offsets, ux, uy = scene_inputs(history)
+    out = np.empty((history.shape[0], PRED_LEN, 2), F32)
+    _rollout(present, pos, offsets, ux, uy, F32(w.radius), w.embed_w, w.embed_b, w.lstm_xh, w.lstm_b, w.out_w,
+             w.out_b, w.rel_w, w.rel_b, w.pair_ij, w.att, w.message, w.rel_w64, w.rel_b64, w.pair_r64, w.pair_b64,
+             w.keys, w.index, w.affine, w.count, out)
+    return out.astype(np.float64)
+
+
+# --- the compiled kernel ------------------------------------------------------------------------
+# float32 constants: a Python float in a numba expression would promote the arithmetic to float64
+ZERO, ONE, TWO = F32(0.0), F32(1.0), F32(2.0)
+EXP_LO, EXP_HI = F32(-80.0), F32(80.0)
+LOG2E, LN2 = F32(1.4426950408889634), F32(0.6931471805599453)
+# 1 / k! for the Taylor series of exp(f ln 2), |f| <= 1/2
+T2, T3, T4, T5, T6, T7 = (F32(1.0 / 2.0), F32(1.0 / 6.0), F32(1.0 / 24.0), F32(1.0 / 120.0), F32(1.0 / 720.0),
+                          F32(1.0 / 5040.0))
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _exp_into(x, out, bits, ibuf, n):
+    """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
+    2^f = exp(f ln 2) by its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before
+    float32 rounding), then m added to the exponent bits (``bits``: ``out.view(np.int32)``, made once by the
+    caller: a view per call costs as much as the exp of 64 values). Written out so that the loops vectorise."""
+    for k in range(n):
+        y = min(max(x[k], EXP_LO), EXP_HI) * LOG2E
+        m = np.floor(y + F32(0.5))
+        f = (y - m) * LN2
+        out[k] = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
+        ibuf[k] = np.int32(m)
+    for k in range(n):
+        bits[k] += ibuf[k] << 23
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _matmul_into(a, w, out, n):
+    """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
+    whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
+    q_dim, k_dim = w.shape
+    i = 0
+    while i + 3 < n:
+        for q in range(0, q_dim, 2):
+            s00 = s01 = s10 = s11 = s20 = s21 = s30 = s31 = ZERO
+            for k in range(k_dim):
+                b0, b1 = w[q, k], w[q + 1, k]
+                a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
+                s00 += a0 * b0
+                s01 += a0 * b1
+                s10 += a1 * b0
+                s11 += a1 * b1
+                s20 += a2 * b0
+                s21 += a2 * b1
+                s30 += a3 * b0
+                s31 += a3 * b1
+            out[i, q] += s00
+            out[i, q + 1] += s01
+            out[i + 1, q] += s10
+            out[i + 1, q + 1] += s11
+            out[i + 2, q] += s20
+            out[i + 2, q + 1] += s21
+            out[i + 3, q] += s30
+            out[i + 3, q + 1] += s31
+        i += 4
+    while i < n:
+        for q in range(q_dim):
+            s = ZERO
+            for k in range(k_dim):
+                s += a[i, k] * w[q, k]
+            out[i, q] += s
+        i += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _neighbours(pos, present, radius, ptr, idx):
+    """CSR neighbour lists (ptr (N + 1,), idx) of one step: j != i, both present, |dx|, |dy| <= radius."""
+    n = pos.shape[0]
+    e = 0
+    for i in range(n):
+        ptr[i] = e
+        if present[i]:
+            for j in range(n):
+                if j != i and present[j] and abs(pos[i, 0] - pos[j, 0]) <= radius and abs(pos[i, 1] - pos[j, 1]) <= radius:
+                    idx[e] = j
+                    e += 1
+    ptr[n] = e
+
+
+@njit(cache=True, error_model="numpy")
+def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64):
+    """Hash slot s of pass p for sign pattern ``code`` (bit k set: unit k of r_ij active), with a new row of
+    ``affine``: A_s = sum over the active k of pair_r[k] (x) rel_w[:, k], a_s = sum of pair_r[k] rel_b[k] + pair_b."""
+    r = count[p]
+    if r >= affine.shape[1]:
+        raise ValueError("more sign patterns than 32 lines can make: the pattern cache is corrupt")
+    for o in range(WIDTH):
+        a0, a1, a2 = 0.0, 0.0, prb64[p, o]
+        for k in range(N_REL):
+            if (code >> k) & 1:
+                a0 += pr64[p, k, o] * rel64[p, 0, k]
+                a1 += pr64[p, k, o] * rel64[p, 1, k]
+                a2 += pr64[p, k, o] * relb64[p, k]
+        affine[p, r, 0, o] = a0
+        affine[p, r, 1, o] = a1
+        affine[p, r, 2, o] = a2
+    index[p, s] = r
+    count[p] = r + 1
+    keys[p, s] = code + 1
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
+            pr64, prb64, hij, att_in, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
+    """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
+    h = o tanh(c), in place."""
+    n = h.shape[0]
+    mask = keys.shape[1] - 1
+    hij[:n] = ZERO
+    _matmul_into(h, pair_ij[p], hij, n)  # [W_g; W_a]_i h_i and [W_g; W_a]_j h_j of everyone
+    pooled[:n] = ZERO
+    for i in range(n):
+        lo, d = ptr[i], ptr[i + 1] - ptr[i]
+        if d == 0:
+            continue
+        for e in range(d):  # relative position in i's frame and its sign pattern's cache slot
+            j = idx[lo + e]
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            rx = dx * ux[i, 0] + dy * ux[i, 1]
+            ry = dx * uy[i, 0] + dy * uy[i, 1]
+            code = 0
+            for k in range(N_REL):  # branch-free (the signs are unpredictable)
+                code |= np.int64(rel_w[p, 0, k] * rx + rel_w[p, 1, k] * ry + rel_b[p, k] > ZERO) << k
+            s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
+            while keys[p, s] != code + 1:
+                if keys[p, s] == 0:
+                    _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
+                    break
+                s = (s + 1) & mask
+            slot[e] = index[p, s]
+            rel[e, 0] = rx
+            rel[e, 1] = ry
+        for e in range(d):  # attention scores e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
+            j = idx[lo + e]
+            s = slot[e]
+            rx, ry = rel[e, 0], rel[e, 1]
+            sc = ZERO
+            for q in range(HID, WIDTH):
+                sc += max(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
+                          + hij[i, q] + hij[j, WIDTH + q], ZERO) * att[p, q - HID]
+            score[e] = sc
+        top = score[0]
+        for e in range(1, d):
+            top = max(top, score[e])
+        for e in range(d):
+            score[e] -= top
+        _exp_into(score, num, num_bits, ibuf, d)  # softmax numerators
+        total = ZERO
+        for e in range(d):
+            total += num[e]
+        inv = ONE / total
+        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows
+            j = idx[lo + e]
+            s = slot[e]
+            rx, ry = rel[e, 0], rel[e, 1]
+            for q in range(HID):
+                gbuf[q] = -(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
+                            + hij[i, q] + hij[j, WIDTH + q])
+            _exp_into(gbuf, ebuf, ebits, ibuf, HID)  # on HID values: the buffers stay in L1
+            a = num[e] * inv
+            for q in range(HID):
+                acc[q] += a * h[j, q] / (ONE + ebuf[q])
+        for q in range(HID):
+            pooled[i, q] = acc[q]
+            acc[q] = ZERO
+    _matmul_into(pooled, message[p], c, n)  # c_i' = c_i + W_n sum_j a_ij g_ij h_j
+    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)  # h_i' = o_i tanh(c_i')
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
+    """h = o * tanh(c) elementwise, tanh(x) = 2 / (1 + exp(-2x)) - 1."""
+    n = c.shape[0]
+    for i in range(n):
+        for q in range(HID):
+            gbuf[i * HID + q] = -TWO * c[i, q]
+    _exp_into(gbuf, ebuf, ebits, ibuf, n * HID)
+    for i in range(n):
+        for q in range(HID):
+            h[i, q] = o[i, q] * (TWO / (ONE + ebuf[i * HID + q]) - ONE)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
+    """gates = W [e; h] + b (torch's order i, f, g, o) -> c = f c + i g, o, h = o tanh(c) (in place)."""
+    n = c.shape[0]
+    for i in range(n):
+        for q in range(4 * HID):
+            gates[i, q] = lstm_b[q]
+    _matmul_into(xh, lstm_xh, gates, n)
+    for i in range(n):  # sigmoid(x) = 1 / (1 + exp(-x)), tanh(x) = 2 sigmoid(2x) - 1
+        for q in range(4 * HID):
+            gbuf[i * 4 * HID + q] = -TWO * gates[i, q] if 2 * HID <= q < 3 * HID else -gates[i, q]
+    _exp_into(gbuf, ebuf, ebits, ibuf, n * 4 * HID)
+    for i in range(n):
+        b = i * 4 * HID
+        for q in range(HID):
+            ig = ONE / (ONE + ebuf[b + q])
+            fg = ONE / (ONE + ebuf[b + HID + q])
+            gg = TWO / (ONE + ebuf[b + 2 * HID + q]) - ONE
+            c[i, q] = fg * c[i, q] + ig * gg
+            o[i, q] = ONE / (ONE + ebuf[b + 3 * HID + q])
+    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, lstm_b, out_w, out_b, rel_w, rel_b,
+             pair_ij, att, message, rel64, relb64, pr64, prb64, keys, index, affine, count, out):
+    """The 8 observed steps (h, c kept where a pedestrian is absent), then 11 steps on the model's own
+    offsets with the neighbour lists of the last observed step; out (N, 12, 2) positions."""
+    n = pos.shape[1]
+    n_pass = rel_w.shape[0]
+    h = np.zeros((n, HID), np.float32)  # the state carried from step to step
+    c = np.zeros((n, HID), np.float32)
+    hs = np.zeros((n, HID), np.float32)  # this step's
+    cs = np.zeros((n, HID), np.float32)
+    o = np.zeros((n, HID), np.float32)
+    xh = np.zeros((n, N_EMB + HID), np.float32)
+    gates = np.zeros((n, 4 * HID), np.float32)
+    hij = np.zeros((n, 2 * WIDTH), np.float32)
+    att_in = np.zeros(WIDTH, np.float32)
+    pooled = np.zeros((n, HID), np.float32)
+    acc = np.zeros(HID, np.float32)
+    slot = np.zeros(max(n, 1), np.int64)
+    rel = np.zeros((max(n, 1), 2), np.float32)
+    score = np.zeros(max(n, 1), np.float32)
+    size = max(n, 1) * 4 * HID
+    gbuf = np.zeros(size, np.float32)
+    ebuf = np.zeros(size, np.float32)
+    ibuf = np.zeros(size, np.int32)
+    ebits = ebuf.view(np.int32)
+    num = np.zeros(max(n, 1), np.float32)
+    num_bits = num.view(np.int32)
+    ptr = np.zeros(n + 1, np.int64)
+    idx = np.zeros(max(n * (n - 1), 1), np.int64)
+    vel = offsets[:, OBS_LEN - 1].copy()  # the offset of the step about to be taken
+    cur = pos[OBS_LEN - 1].copy()  # positions now
+    for t in range(OBS_LEN + PRED_LEN - 1):
+        observed = t < OBS_LEN
+        if observed:
+            _neighbours(pos[t], present[t], radius, ptr, idx)  # frozen after the last observed step
+            here = pos[t]
+        else:  # the position reached by the last prediction
+            for i in range(n):
+                cur[i, 0] += vel[i, 0]
+                cur[i, 1] += vel[i, 1]
+                out[i, t - OBS_LEN, 0] = cur[i, 0]
+                out[i, t - OBS_LEN, 1] = cur[i, 1]
+            here = cur
+        for i in range(n):  # e_i = ReLU(W_e R_i^T v_i / s + b_e), next to h_i
+            vx = offsets[i, t, 0] if observed else vel[i, 0]
+            vy = offsets[i, t, 1] if observed else vel[i, 1]
+            lx = vx * ux[i, 0] + vy * ux[i, 1]
+            ly = vx * uy[i, 0] + vy * uy[i, 1]
+            for k in range(N_EMB):
+                xh[i, k] = max(embed_w[0, k] * lx + embed_w[1, k] * ly + embed_b[k], ZERO)
+            for k in range(HID):
+                xh[i, N_EMB + k] = h[i, k]
+        cs[:] = c
+        _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o, gbuf, ebuf, ebits, ibuf)
+        for p in range(n_pass):
+            _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
+                    relb64, pr64, prb64, hij, att_in, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf)
+        for i in range(n):  # absent during an observed step: the state stays
+            if not observed or present[t, i]:
+                for q in range(HID):
+                    h[i, q] = hs[i, q]
+                    c[i, q] = cs[i, q]
+        if t >= OBS_LEN - 1:  # next offset v + s R_i (W_o h + b_o), from this step's states
+            for i in range(n):
+                dx, dy = out_b[0], out_b[1]
+                for k in range(HID):
+                    dx += hs[i, k] * out_w[k, 0]
+                    dy += hs[i, k] * out_w[k, 1]
+                vel[i, 0] += dx * ux[i, 0] + dy * uy[i, 0]
+                vel[i, 1] += dx * ux[i, 1] + dy * uy[i, 1]
+    for i in range(n):
+        out[i, PRED_LEN - 1, 0] = cur[i, 0] + vel[i, 0]
+        out[i, PRED_LEN - 1, 1] = cur[i, 1] + vel[i, 1]
