@@ -1,23 +1,34 @@
-"""Latency of one predict() call on one scene instant, as the closed loop makes it every 0.4 s.
+"""Latency of one predict() call on one scene instant, as the closed loop makes it every 0.4 s: the code as it
+is against an older revision of ecas_mj/prediction/sr_lstm.py, in the same run, and their largest difference.
 
-    python benchmarks/prediction_latency.py [--split zara1] [--repeats 200]
+    python benchmarks/prediction_latency.py [--split zara1] [--repeats 200] [--old 98f7508]
 
-Scenes of 10, 20, 50 and 70 pedestrians (students003 has 50-70 at once), one torch thread; median and
-p95 per model, constant velocity in the same run for comparison. ``predict`` runs SR-LSTM on dense
-(N, N) pair tensors up to ``dense_max`` pedestrians and on the edge list above; the rows "dense path"
-and "edge-list path" time the same model through each path at every size.
+Scenes of 10, 20, 50 and 70 pedestrians (students003 has 50-70 at once), one torch thread. The old module
+is read with ``git show REV:ecas_mj/prediction/sr_lstm.py`` (default: the torch version before the numba
+kernel) and given the same weights; old and new calls alternate, so that both see the same load. Median
+and p95 of the wall time and the median CPU time (thread_time) per call; "max diff" is the largest
+|new - old| over every predicted coordinate of the scene [m]. Constant velocity in the same run for scale.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from ecas_mj.prediction import load_predictor
+from ecas_mj.prediction.train import weights_path
 from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+
+ROOT = Path(__file__).resolve().parents[1]
+OLD_REV = "98f7508"  # the last revision whose predict() ran the torch module (dense (N, N) pair tensors)
 
 
 def scene(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -29,38 +40,65 @@ def scene(n: int, rng: np.random.Generator) -> np.ndarray:
     return hist
 
 
+def old_predictor(rev: str, model_name: str, split: str):
+    """The SRLSTMPredictor of ``sr_lstm.py`` at git revision ``rev``, on the shipped weights."""
+    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:ecas_mj/prediction/sr_lstm.py"],
+                            check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / f"sr_lstm_{rev}.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location(f"sr_lstm_{rev}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    blob = torch.load(weights_path(model_name, split), map_location="cpu", weights_only=True)
+    model = module.SRLSTM(module.SRLSTMConfig(**blob["config"]))
+    model.load_state_dict(blob["state_dict"])
+    return module.SRLSTMPredictor(model.eval(), name=f"{model_name}@{rev}")
+
+
+def timed(call, hist) -> tuple[float, float]:
+    """(wall, CPU) seconds of one call."""
+    w0, c0 = time.perf_counter(), time.thread_time()
+    call(hist)
+    return time.perf_counter() - w0, time.thread_time() - c0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", default="zara1")
     parser.add_argument("--repeats", type=int, default=200)
-    parser.add_argument("--models", nargs="+", default=["cv", "lstm", "sr-lstm"])
-    parser.add_argument("--no-edges", action="store_true", help="skip SR-LSTM's batched edge-list path (the one predict() used before)")
+    parser.add_argument("--models", nargs="+", default=["sr-lstm", "lstm"], help="learned models (old vs new)")
+    parser.add_argument("--old", default=OLD_REV, help="git revision of the old sr_lstm.py (default: %(default)s)")
+    parser.add_argument("--sizes", nargs="+", type=int, default=[10, 20, 50, 70])
     args = parser.parse_args()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
-    print(f"one predict() call, {torch.get_num_threads()} torch thread, split {args.split}, {args.repeats} repeats; "
-          f"date {time.strftime('%Y-%m-%d')}\n")
-    print("| model | pedestrians | median [ms] | p95 [ms] |")
-    print("| --- | --- | --- | --- |")
-    scenes = {n: scene(n, rng) for n in (10, 20, 50, 70)}
+    scenes = {n: scene(n, rng) for n in args.sizes}
+    print(f"one predict() call, {torch.get_num_threads()} torch thread, split {args.split}, {args.repeats} repeats, "
+          f"old = sr_lstm.py at {args.old}; date {time.strftime('%Y-%m-%d %H:%M')} UTC\n")
+    print("| model | pedestrians | old median / p95 [ms] | new median / p95 [ms] | old / new CPU median [ms] | speed-up (median) | max diff [m] |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    cv = load_predictor("cv")
     for name in progress(args.models, "models"):
-        model = load_predictor(name, split=args.split)
-        calls = {name: model.predict}
-        if name == "sr-lstm" and not args.no_edges:  # each path at every size, for comparison
-            dense = load_predictor(name, split=args.split)
-            dense.dense_max = 10**6
-            calls[f"{name} (dense path)"] = dense.predict
-            calls[f"{name} (edge-list path)"] = lambda h, m=model: m.predict_windows(h, np.zeros(h.shape[0], dtype=np.int64))
-        for label, call in calls.items():
-            for n, hist in scenes.items():
-                for _ in range(10):  # warm-up
-                    call(hist)
-                times = []
-                for _ in range(args.repeats):
-                    t0 = time.perf_counter()
-                    call(hist)
-                    times.append((time.perf_counter() - t0) * 1e3)
-                print(f"| {label} | {n} | {np.median(times):.2f} | {np.percentile(times, 95):.2f} |", flush=True)
+        new, old = load_predictor(name, split=args.split), old_predictor(args.old, name, args.split)
+        for n, hist in scenes.items():
+            diff = float(np.abs(new.predict(hist) - old.predict(hist)).max())
+            for _ in range(5):  # warm-up (the first call of the new one compiles or loads the kernel)
+                new.predict(hist)
+                old.predict(hist)
+            times = {"old": [], "new": []}
+            for _ in range(args.repeats):  # interleaved: both see the same load
+                times["old"].append(timed(old.predict, hist))
+                times["new"].append(timed(new.predict, hist))
+            wall = {k: 1e3 * np.array(v)[:, 0] for k, v in times.items()}
+            cpu = {k: 1e3 * np.median(np.array(v)[:, 1]) for k, v in times.items()}
+            print(f"| {name} | {n} | {np.median(wall['old']):.2f} / {np.percentile(wall['old'], 95):.2f} | "
+                  f"{np.median(wall['new']):.2f} / {np.percentile(wall['new'], 95):.2f} | {cpu['old']:.2f} / {cpu['new']:.2f} | "
+                  f"{np.median(wall['old']) / np.median(wall['new']):.1f}x | {diff:.1e} |", flush=True)
+    cv_ms = []
+    for n, hist in scenes.items():
+        cv_ms.append(1e3 * np.median([timed(cv.predict, hist)[0] for _ in range(args.repeats)]))
+    print(f"| cv | {' / '.join(map(str, scenes))} | | {' / '.join(f'{t:.2f}' for t in cv_ms)} (median) | | | |")
 
 
 if __name__ == "__main__":
