@@ -46,7 +46,13 @@ from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, Command, EgoSt
 RECORDED = ("t", "x", "y", "yaw", "speed", "roll", "steer", "accel_cmd", "steer_cmd", "cross_track", "min_distance",
             "nearest_centre", "tracker_mode")  # per control step (units: see Recorder.record)
 CONTACT_MARK_S = 1.0  # s a contact stays marked (red) in the video
-TIMINGS = ("predict_ms", "plan_ms", "speed_ms", "solve_ms", "solve_cpu_ms", "control_ms")
+TIMINGS = ("predict_ms", "plan_ms", "speed_ms", "solve_ms", "solve_cpu_ms", "control_ms")  # wall, per call
+# CPU time (time.process_time) per call of each stage, ms: perception (observe, the emergency brake's look) and
+# prediction per re-plan, the path (the planner) and the speed plan (candidates, their speed plans, the choice)
+# per re-plan, control (tracker and emergency brake) and recording (the control step's record) per control step.
+# The rest of the loop's CPU time (RunResult.cpu_time) is the physics, the pedestrians' poses and contacts, and
+# the loop itself (benchmarks/profile_loop.py); the metrics once per run (RunResult.metrics_cpu_s).
+CPU_TIMINGS = ("perception_cpu_ms", "predict_cpu_ms", "path_cpu_ms", "speed_cpu_ms", "control_cpu_ms", "record_cpu_ms")
 
 
 @dataclass
@@ -58,7 +64,7 @@ class RunResult:
     records: dict  # name (RECORDED) -> np.ndarray, per control step
     contacts: list  # per contact event: {"t", "slot", "speed_mps", "moving"}
     perception: list  # per re-plan: {"t", "ids", "history", "prediction", "path", "candidate", ...}
-    timings: dict  # stage (TIMINGS) -> list of ms
+    timings: dict  # stage (TIMINGS, CPU_TIMINGS) -> list of ms
     outcome: str  # "goal", "fallen", "time limit"
     sim_time: float  # s
     wall_time: float  # s, the loop without video
@@ -66,6 +72,7 @@ class RunResult:
     kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
     emergency: list = field(default_factory=list)  # per emergency-brake onset: {"t", "speed_mps", "ttc_s"}
     cpu_time: float = math.nan  # s, the process's CPU time in the loop without video (what load does not inflate)
+    metrics_cpu_s: float = math.nan  # s, CPU time of compute_metrics (after the loop)
     metrics: dict = field(default_factory=dict)
 
 
@@ -94,7 +101,7 @@ class Episode:
                                       setup.bounds, setup.speed, goal_line=cfg.episode.goal_mode == "line")
         self.perception = Perception(cfg.perception, self.rng, rates.replans_per_step)
         self.emergency = EmergencyBrake(cfg.control.emergency)
-        self.timings: dict = {name: [] for name in TIMINGS}
+        self.timings: dict = {name: [] for name in TIMINGS + CPU_TIMINGS}
         self.log: list = []
 
     def _predictor(self):
@@ -114,23 +121,37 @@ class Episode:
 
     def replan(self, t: float, ego: EgoState):
         """Perceive -> predict -> plan: the new reference (None: keep the one being followed)."""
+        cpu = time.process_time()
         obs = self.perception.observe(self.setup.crowd, t, ego.position())
         step = np.nan_to_num(obs.history[:, -1] - obs.history[:, -2]) if len(obs.ids) else np.zeros((0, 2))
         self.emergency.see(t, obs.xy, step / self.cfg.rates.perception_dt)  # (unseen before: at rest)
+        cpu = self.lap_cpu("perception_cpu_ms", cpu)
         t_pred = time.perf_counter()
         prediction = self.predictor.predict(obs) if len(obs.ids) else np.zeros((0, PRED_LEN, 2))
         self.timings["predict_ms"].append((time.perf_counter() - t_pred) * 1e3)
+        cpu = self.lap_cpu("predict_cpu_ms", cpu)
         plan = self.planning.step(ego, prediction, t, self.rng)
+        planning_ms = (time.process_time() - cpu) * 1e3
+        speed_cpu_ms = plan.speed_cpu_ms if math.isfinite(plan.speed_cpu_ms) else 0.0  # (0: no speed plan ran)
+        self.timings["path_cpu_ms"].append(planning_ms - speed_cpu_ms)
+        self.timings["speed_cpu_ms"].append(speed_cpu_ms)
         self.timings["plan_ms"].append(plan.result.plan_time_ms)
         if plan.reference is not None:
             self.timings["speed_ms"].append(plan.speed_ms)
         self.log.append(_log_entry(obs, prediction, plan))
         return plan.reference, prediction
 
+    def lap_cpu(self, name: str, since: float) -> float:
+        """Append the CPU time since ``since`` (process_time, s) to timings[name] [ms]; returns the time now."""
+        now = time.process_time()
+        self.timings[name].append((now - since) * 1e3)
+        return now
+
     def control(self, ego: EgoState, reference) -> Command:
-        t_ctl = time.perf_counter()
+        t_ctl, cpu = time.perf_counter(), time.process_time()
         command = self.emergency.step(ego, self.tracker.step(ego, reference))
         self.timings["control_ms"].append((time.perf_counter() - t_ctl) * 1e3)
+        self.lap_cpu("control_cpu_ms", cpu)
         status = self.tracker.status
         if np.isfinite(status.solve_ms):
             self.timings["solve_ms"].append(float(status.solve_ms))
@@ -174,7 +195,9 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
         if control_step:
             command = ep.control(ego, reference)
             plant.apply(command)
+            cpu = time.process_time()
             recorder.record(ego, command, reference, *plant.nearest(ego), ep.tracker.status.mode)
+            ep.lap_cpu("record_cpu_ms", cpu)
             ended = "goal" if ep.at_goal(ego) else "fallen" if plant.fallen() else None
             if ended:
                 outcome = ended
@@ -188,7 +211,9 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
     result = RunResult(cfg, ep.setup, recorder.arrays(), plant.contacts, ep.log, ep.timings, outcome,
                        sim_time=plant.time, wall_time=wall, video_time=recorder.video_time,
                        kerb_contacts=plant.kerb_contacts, emergency=ep.emergency.triggers, cpu_time=cpu)
+    cpu = time.process_time()
     result.metrics = compute_metrics(result)
+    result.metrics_cpu_s = time.process_time() - cpu
     return result
 
 

@@ -100,6 +100,7 @@ class Plan:
     speed_plan: SpeedPlan | None  # the timed speed plan of the chosen path (timed mode)
     kind: str  # which candidate was chosen: "planner", "previous", "lane"
     speed_ms: float = float("nan")  # ms, wall time of the candidates, their speed plans and the choice
+    speed_cpu_ms: float = float("nan")  # ms, the same in CPU time (time.process_time)
 
 
 class PlanningStage:
@@ -127,11 +128,12 @@ class PlanningStage:
         if len(path) < 2:
             return Plan(None, path, result, None, "planner")
         v0 = max(ego.speed, 0.0)
-        t_ref = time.perf_counter()
+        t_ref, cpu_ref = time.perf_counter(), time.process_time()
         if cfg.reference.speed_mode != "timed":
             reference, _ = build_reference_plan(path, self.speed, prediction, cfg.reference,
                                                 start_speed=max(ego.speed, cfg.start_speed_floor_mps))
-            return Plan(reference, path, result, None, "planner", (time.perf_counter() - t_ref) * 1e3)
+            return Plan(reference, path, result, None, "planner", (time.perf_counter() - t_ref) * 1e3,
+                        (time.process_time() - cpu_ref) * 1e3)
         candidates, kinds = self.candidates(plan_start, path, result, ego)
         if cfg.rideable:  # as the scooter would ride them, from its pose and present turn
             candidates = rideable_paths(candidates, plan_start, ego.yaw, present_curvature(ego), cfg.rideable_limits,
@@ -143,7 +145,8 @@ class PlanningStage:
         self.previous_path = candidates[chosen]
         if cfg.follow_clock:
             reference = dataclasses.replace(reference, start_time=t)  # followed by the clock
-        return Plan(reference, candidates[chosen], result, speed_plan, kinds[chosen], (time.perf_counter() - t_ref) * 1e3)
+        return Plan(reference, candidates[chosen], result, speed_plan, kinds[chosen], (time.perf_counter() - t_ref) * 1e3,
+                    (time.process_time() - cpu_ref) * 1e3)
 
     def candidates(self, plan_start: np.ndarray, path: np.ndarray, result: PlanResult,
                    ego: EgoState) -> tuple[list[np.ndarray], list[str]]:
