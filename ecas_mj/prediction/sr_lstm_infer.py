@@ -10,16 +10,16 @@ pair (j -> i) one pass computes, without any (N, N, 96) intermediate:
     r_ij  = ReLU(W_r R_i^T (p_i - p_j) / rel_scale + b_r)                        (32)
     pre   = [W_g; W_a]_r r_ij + [b_g; b_a] + [W_g; W_a]_i h_i + [W_g; W_a]_j h_j   (64 + 32)
     g_ij  = sigmoid(pre[:64]),  e_ij = w_a . ReLU(pre[64:])
-    m_i   = W_n sum_j softmax_j(e_ij) g_ij * h_j     (online softmax: one sweep over the neighbours)
+    m_i   = W_n sum_j softmax_j(e_ij) g_ij * h_j     (two sweeps over i's neighbours: e_ij, then g_ij and the sum)
     c_i'  = c_i + m_i,  h_i' = o_i * tanh(c_i')
 
-``[W_g; W_a]_r r_ij`` is piecewise affine in the 2-D relative position: where the sign pattern of
-the 32 pre-activations of r_ij is the same, it is A_s (p_i - p_j) + a_s with A_s, a_s the sum of
-the active units' columns. The pattern's (A_s, a_s) is computed once, in float64, and cached for
+``[W_g; W_a]_r r_ij + [b_g; b_a]`` is piecewise affine in the 2-D relative position: where the sign
+pattern s of the 32 pre-activations of r_ij is the same, it is A_s rel_ij + a_s (rel_ij = R_i^T (p_i -
+p_j) / rel_scale folded in) with A_s, a_s sums over the active units. The pattern's (A_s, a_s) is computed once, in float64, and cached for
 the life of the predictor (32 lines cut the plane into at most 529 patterns), which replaces 3072
 multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (a degree-7 Taylor
-polynomial of 2^f on [-1/2, 1/2] and the exponent bits; relative error about 1e-7) so that the
-loops vectorise.
+polynomial of exp(f ln 2) for f in [-1/2, 1/2] and the exponent bits; relative error about 1e-7) so
+that the loops vectorise. The pattern cache is the predictor's state (one predictor per thread).
 """
 
 from __future__ import annotations
