@@ -310,6 +310,8 @@ class SRLSTMPredictor:
         self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
         state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
         self.scene_weights = SceneWeights.from_state(state, model.cfg) if supports(model.cfg) else None
+        if self.scene_weights is not None:  # load (or compile) the kernel now, not in the first re-plan (0.5 s)
+            predict_scene(self.scene_weights, np.zeros((1, OBS_LEN, 2)))
         # one thread: on 2 cores, two OpenMP threads spinning against the simulator on the other
         # core made each call 30x slower (TOOLCHAIN_NOTES.md); the model is far too small to gain
         torch.set_num_threads(1)
