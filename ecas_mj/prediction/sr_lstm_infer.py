@@ -53,9 +53,9 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32, input-major), plus the pattern cache."""
+    """The model's weights laid out for the kernel (float32; the matrices of the per-pedestrian products in
+    torch's (out, in) layout, the others input-major), plus the pattern cache (filled as patterns are met)."""
 
-    hidden: int
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
     embed_b: np.ndarray  # (32,)
@@ -75,7 +75,7 @@ class SceneWeights:
     keys: np.ndarray  # (P, CACHE_SLOTS) int64: sign pattern + 1 of each hash slot, 0 = empty
     index: np.ndarray  # (P, CACHE_SLOTS) int64: the slot's row of ``affine``
     affine: np.ndarray  # (P, MAX_PATTERNS, 3, H + A): A_s[:, 0], A_s[:, 1], a_s of each pattern met, in order of
-    # first use (dense rows: the ones in use stay in cache; a table over the hash slots was 2x slower)
+    # first use (the rows of the patterns met are contiguous)
     count: np.ndarray  # (P,) int64: rows of ``affine`` in use
 
     @classmethod
@@ -97,7 +97,7 @@ class SceneWeights:
             return out
 
         return cls(
-            hidden=hid, radius=float(cfg.radius),
+            radius=float(cfg.radius),
             embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
             embed_b=s["embed.bias"].astype(F32),
             lstm_xh=np.ascontiguousarray(lin, dtype=F32),
@@ -254,7 +254,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
 
 @njit(cache=True, fastmath=True, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
-            pr64, prb64, hij, att_in, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
+            pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
     h = o tanh(c), in place."""
     n = h.shape[0]
@@ -372,7 +372,6 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
     xh = np.zeros((n, N_EMB + HID), np.float32)
     gates = np.zeros((n, 4 * HID), np.float32)
     hij = np.zeros((n, 2 * WIDTH), np.float32)
-    att_in = np.zeros(WIDTH, np.float32)
     pooled = np.zeros((n, HID), np.float32)
     acc = np.zeros(HID, np.float32)
     slot = np.zeros(max(n, 1), np.int64)
@@ -414,7 +413,7 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
         _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o, gbuf, ebuf, ebits, ibuf)
         for p in range(n_pass):
             _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
-                    relb64, pr64, prb64, hij, att_in, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf)
+                    relb64, pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf)
         for i in range(n):  # absent during an observed step: the state stays
             if not observed or present[t, i]:
                 for q in range(HID):
