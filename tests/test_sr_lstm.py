@@ -188,11 +188,20 @@ def test_compiled_predict_matches_the_torch_module(refine_passes, n):
 
 
 def test_compiled_predict_matches_with_the_shipped_weights():
+    """The shipped SR-LSTM through predict() and predict_windows() (the kernel) against its torch module."""
     from ecas_mj.prediction import load_predictor
 
     sr = load_predictor("sr-lstm", split="zara1")
     h = crowd(60, np.random.default_rng(3))
-    np.testing.assert_allclose(sr.predict(h), sr.predict_windows(h, np.zeros(60, dtype=np.int64)), atol=1e-4, rtol=0)
+    with torch.inference_mode():
+        ref = sr.model(torch.as_tensor(h, dtype=torch.float32), torch.zeros(60, dtype=torch.long))["future"].numpy()
+    seen = ~np.isnan(h[:, -1, 0])  # (the others: constant velocity from where last seen, in both)
+    np.testing.assert_allclose(sr.predict(h)[seen], ref[seen], atol=1e-4, rtol=0)
+    # many windows: each on its own (split in two windows of 30, the second shifted away: no interaction)
+    h2 = np.concatenate([h[:30], h[30:] + 100.0])
+    both = sr.predict_windows(h2, np.repeat([0, 1], 30))
+    np.testing.assert_allclose(both[:30], sr.predict(h[:30]), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(both[30:], sr.predict(h[30:] + 100.0), atol=1e-9, rtol=0)
 
 
 def test_compiled_kernel_refuses_other_sizes():

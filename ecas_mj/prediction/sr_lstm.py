@@ -300,14 +300,16 @@ def _chunks(window: np.ndarray, max_pairs: int) -> list[slice]:
 class SRLSTMPredictor:
     """The Predictor protocol on a trained SR-LSTM (inference mode, dropout off, 1 thread friendly).
 
-    ``predict`` (one scene instant, the simulator's call) runs the compiled numba kernel of
-    ``sr_lstm_infer`` on the model's weights (the same equations; within 1e-5 m of the torch module,
-    tests/test_sr_lstm.py); ``predict_windows`` (many scenes, the evaluation's call) the torch module."""
+    ``predict`` (one scene instant, the simulator's call) and ``predict_windows`` (many scenes, the
+    evaluation's; one kernel call per window) run the compiled numba kernel of ``sr_lstm_infer`` on the
+    model's weights: the same equations, within 1e-5 m of the torch module (tests/test_sr_lstm.py), 8x
+    faster than the torch module's batched pass over all test windows (BENCHMARKS.md). A configuration the
+    kernel is not compiled for runs the torch module."""
 
     def __init__(self, model: SRLSTM, name: str = "sr-lstm", max_pairs: int = 200_000):
         self.model = model.eval()
         self.name = name
-        self.max_pairs = max_pairs  # neighbour pairs per forward pass when predicting many windows
+        self.max_pairs = max_pairs  # neighbour pairs per torch forward pass when predicting many windows
         state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
         self.scene_weights = SceneWeights.from_state(state, model.cfg) if supports(model.cfg) else None
         if self.scene_weights is not None:  # load (or compile) the kernel now, not in the first re-plan (0.5 s)
@@ -317,9 +319,16 @@ class SRLSTMPredictor:
         torch.set_num_threads(1)
 
     def predict_windows(self, history: np.ndarray, window: np.ndarray) -> np.ndarray:
+        """(M, 8, 2) world positions [m] of many scenes, ``window`` (M,) labels each row's scene (rows of a
+        scene contiguous) -> (M, 12, 2); scenes never interact."""
         history = check_history(history)
         window = np.asarray(window)
         out = np.empty((history.shape[0], PRED_LEN, 2))
+        if self.scene_weights is not None:
+            bounds = np.r_[0, np.flatnonzero(np.diff(window)) + 1, window.size] if window.size else np.zeros(1, int)
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                out[a:b] = predict_scene(self.scene_weights, history[a:b])
+            return _extrapolate_gone(history, out)
         hist_t = torch.as_tensor(history, dtype=torch.float32)
         with torch.inference_mode():
             for rows in _chunks(window, self.max_pairs):  # bound the pair list (it grows with size^2)
