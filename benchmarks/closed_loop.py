@@ -184,24 +184,25 @@ def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> t
     """The benchmark's main table (markdown) and its summaries per configuration."""
     lines: list[str] = []
     lines.append("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
-          "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | uncomfortable mean [s] "
-          "| falls | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
+          "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | within 0.5 m mean [s] | uncomfortable mean [s] "
+          "| falls (without a contact) | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
           "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
           "| time limit | pedestrians' lost time mean [s] |")
-    lines.append("|" + " --- |" * 21)
+    lines.append("|" + " --- |" * 22)
     table = {}
     for combo in configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            lines.append(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 19)
+            lines.append(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 20)
             continue
         lines.append(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
               f"{_rate(s['success_rate'], s['success_interval'])} | {100 * s['success_moving_rate']:.0f}% | "
               f"{_rate(s['collision_rate'], s['collision_interval'])} | "
               f"{s['collisions_moving']}/{s['collisions_standing']} | {_rate(s['at_fault_rate'], s['at_fault_interval'])} | "
               f"{100 * s['success_no_at_fault_rate']:.0f}% | {100 * s['ttc_violation_rate']:.0f}% | {s['min_ttc_p5_s']:.2f} | "
-              f"{s['uncomfortable_mean_s']:.1f} | {100 * s['fall_rate']:.0f}% | "
+              f"{s.get('intrusion_mean_s', float('nan')):.2f} | "
+              f"{s['uncomfortable_mean_s']:.1f} | {100 * s['fall_rate']:.0f}% ({s.get('falls_without_contact', '-')}) | "
               f"{100 * s['kerb_rate']:.0f}% | "
               f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "

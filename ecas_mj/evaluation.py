@@ -398,6 +398,7 @@ def summarise(metrics: list[dict]) -> dict:
         "ttc_violation_rate": float(np.mean([not m["ttc_within_bound"] for m in ok])),
         "min_ttc_p5_s": float(np.percentile([m["min_ttc_s"] if m["min_ttc_s"] is not None else np.inf for m in ok], 5)),
         "uncomfortable_mean_s": float(np.mean([m["comfort"]["uncomfortable_s"] for m in ok])),
+        "intrusion_mean_s": float(np.mean([m.get("intrusion_s", 0.0) for m in ok])),  # near-miss time (< 0.5 m)
         "collisions_moving": int(sum(m["n_collisions_moving"] for m in ok)),
         "collisions_standing": int(sum(m["n_collisions_standing"] for m in ok)),
         "goal_rate": float(np.mean([m["outcome"] == "goal" for m in ok])),
