@@ -18,7 +18,7 @@ its change to ``max_curvature_rate`` per metre (the lean has to follow the handl
 with v_i the speed left at that arc length after braking from the present speed (a plan that
 starts fast starts wide), until the ride has passed the candidate's end. The result is a path the scooter can follow; the
 speed plan (``ecas_mj.planning.speed``) judges it, and the tracker gets it as its reference. All
-candidates are ridden at once (numpy over the candidates; one Python loop over the steps).
+candidates are ridden by one compiled loop (numba), each in turn.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ecas_mj.planning.reference import resample_even
 
@@ -87,50 +88,59 @@ def rideable_paths(paths: list[np.ndarray], position: np.ndarray, heading: float
         P[r, :len(xy)] = xy
         P[r, len(xy):] = xy[-1] + ds * np.arange(1, extra + 1)[:, None] * tail
         ends.append(len(xy) - 1)
-    ends = np.array(ends)
-    C = len(rows)
-    x = np.full(C, position[0])
-    y = np.full(C, position[1])
-    yaw = np.full(C, float(heading))
-    kappa = np.full(C, float(np.clip(curvature, -cfg.max_curvature, cfg.max_curvature)))
-    idx = np.zeros(C, dtype=np.intp)
-    window = np.arange(int(math.ceil(cfg.search_m / ds)) + 1)
-    ahead = int(round(cfg.lookahead_m / ds))
-    done = np.zeros(C, bool)
-    trace_x, trace_y, alive = [x.copy()], [y.copy()], [np.ones(C, bool)]
-    crow = np.arange(C)[:, None]
-    v2 = max(float(speed), 0.0) ** 2
-    for n_step in range(int(2.0 * ends.max()) + pad):
-        # the turn limit at the speed left after braking over the arc so far (all rides have the same)
-        v2_here = max(v2 - 2.0 * cfg.braking_mps2 * n_step * ds, 1e-9)
-        k_max = min(cfg.max_curvature, cfg.lateral_accel_mps2 / v2_here)
-        cand = np.minimum(idx[:, None] + window[None, :], width - 1)  # (C, W)
-        d2 = (P[crow, cand, 0] - x[:, None]) ** 2 + (P[crow, cand, 1] - y[:, None]) ** 2
-        idx = cand[np.arange(C), np.argmin(d2, axis=1)]
-        done |= idx >= ends
-        if done.all():
-            break
-        target = P[np.arange(C), np.minimum(idx + ahead, width - 1)]
-        dx, dy = target[:, 0] - x, target[:, 1] - y
-        dist = np.maximum(np.hypot(dx, dy), ds)
-        alpha = np.arctan2(dy, dx) - yaw
-        want = 2.0 * np.sin(alpha) / dist
-        kappa = np.clip(np.clip(want, kappa - cfg.max_curvature_rate * ds, kappa + cfg.max_curvature_rate * ds),
-                        -k_max, k_max)
-        mid = yaw + 0.5 * kappa * ds
-        step = ~done
-        x = np.where(step, x + ds * np.cos(mid), x)
-        y = np.where(step, y + ds * np.sin(mid), y)
-        yaw = np.where(step, yaw + kappa * ds, yaw)
-        trace_x.append(x.copy())
-        trace_y.append(y.copy())
-        alive.append(step)
-    tx, ty, live = np.array(trace_x), np.array(trace_y), np.array(alive)  # (steps, C)
-    for r, (n, xy) in enumerate(rows):
-        keep = live[:, r]
-        ride = np.stack([tx[keep, r], ty[keep, r]], axis=1)
-        out[n] = ride
+    ends = np.array(ends, dtype=np.int64)
+    steps = int(2.0 * ends.max()) + pad
+    kappa0 = float(np.clip(curvature, -cfg.max_curvature, cfg.max_curvature))
+    trace = np.empty((len(rows), steps + 1, 2))
+    count = np.empty(len(rows), dtype=np.int64)
+    _ride(P, ends, float(position[0]), float(position[1]), float(heading), kappa0, max(float(speed), 0.0) ** 2,
+          ds, int(math.ceil(cfg.search_m / ds)) + 1, int(round(cfg.lookahead_m / ds)), steps, cfg.max_curvature,
+          cfg.max_curvature_rate * ds, cfg.lateral_accel_mps2, 2.0 * cfg.braking_mps2, trace, count)
+    for r, (n, _) in enumerate(rows):
+        out[n] = trace[r, :count[r]].copy()
     return out
+
+
+@njit(cache=True)
+def _ride(P: np.ndarray, ends: np.ndarray, x0: float, y0: float, yaw0: float, kappa0: float, v2: float, ds: float,
+          window: int, ahead: int, steps: int, max_curvature: float, rate_ds: float, lateral_accel: float,
+          braking2: float, trace: np.ndarray, count: np.ndarray) -> None:
+    """Each candidate's ride (module docstring), one after another: trace[r, :count[r]] the points of
+    candidate r (P[r], its end point ends[r]) from (x0, y0), until its nearest point reaches its end or
+    ``steps`` steps have passed. The arithmetic of the numpy version over all candidates at once it replaced
+    (git eefb9c6), element by element."""
+    C, width, _ = P.shape
+    for r in range(C):
+        x, y, yaw, kappa = x0, y0, yaw0, kappa0
+        idx = 0
+        trace[r, 0, 0], trace[r, 0, 1] = x, y
+        n = 1
+        for n_step in range(steps):
+            v2_here = max(v2 - braking2 * n_step * ds, 1e-9)
+            k_max = min(max_curvature, lateral_accel / v2_here)
+            best, arg = np.inf, 0
+            for q in range(window):
+                c = min(idx + q, width - 1)
+                dx, dy = P[r, c, 0] - x, P[r, c, 1] - y
+                d2 = dx * dx + dy * dy
+                if d2 < best:
+                    best, arg = d2, c
+            idx = arg
+            if idx >= ends[r]:
+                break
+            t = min(idx + ahead, width - 1)
+            dx, dy = P[r, t, 0] - x, P[r, t, 1] - y
+            dist = max(math.hypot(dx, dy), ds)
+            alpha = math.atan2(dy, dx) - yaw
+            want = 2.0 * math.sin(alpha) / dist
+            kappa = min(max(min(max(want, kappa - rate_ds), kappa + rate_ds), -k_max), k_max)
+            mid = yaw + 0.5 * kappa * ds
+            x = x + ds * math.cos(mid)
+            y = y + ds * math.sin(mid)
+            yaw = yaw + kappa * ds
+            trace[r, n, 0], trace[r, n, 1] = x, y
+            n += 1
+        count[r] = n
 
 
 def path_curvature(path: np.ndarray) -> np.ndarray:

@@ -248,30 +248,25 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
     forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
 
-    # the stage costs of every (k, s, v), without the input's (K+1, S, V)
+    # the clearance's part of the stage cost, per (k, s): soft (K+1, S), the forbidden depth (K+1, S), and the
+    # same with a foot down (below walking pace a foot is down, a leg's length to the side: the forbidden
+    # distance grows); the stage cost of (k, s, v) is put together node by node in _bellman, as
+    # static + soft + forbid (inside + foot [v < foot speed])  (with standing_is_safe: static + [v > 0] (...))
     dh = d_hard[:, None]
     d_foot = dh + cfg.foot_clearance_m
-
-    def clearance_cost(clear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # soft (K+1, S, 1), hard (K+1, S, V)
-        short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
-        inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
-        # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
-        foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
-            * foot_down[None]
-        return (dt * cfg.w_clear * short ** 2)[:, :, None], forbid[:, None, None] * (inside[:, :, None] + foot)
-
-    if cfg.standing_is_safe:  # the clearance binds only the moving nodes
-        moving = grid_v > 1e-9
-        terms = sum(clearance_cost(clear)) * moving[None, None, :]
-        stage = static_cost[None] + terms
-    else:
-        soft, hard = clearance_cost(clear)
-        stage = static_cost[None] + soft + hard  # (in this order: the plans as they were, bit for bit)
+    short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
+    soft = dt * cfg.w_clear * short ** 2
+    inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
+    foot = (clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0))
 
     flat0, w, input_cost = _transitions(cfg, S, V)
     accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
+    steps = [int(round(a / (cfg.dv_mps / dt))) for a in cfg.accelerations_mps2]
     value = np.empty((K + 1, S * V))
-    _bellman(np.ascontiguousarray(stage.reshape(K + 1, S * V)), flat0, w, input_cost, V, value)
+    j0 = int(min(max(float(v0) / cfg.dv_mps, 0.0), V - 1 - 1e-9))
+    _bellman(np.ascontiguousarray(static_cost), np.ascontiguousarray(soft), np.ascontiguousarray(inside),
+             np.ascontiguousarray(foot), forbid, foot_down[0], grid_v > 1e-9, cfg.standing_is_safe,
+             flat0, w, input_cost, V, j0, min(steps), max(steps), dt, cfg.ds_m, cfg.dv_mps, value)
     value = value.reshape(K + 1, S, V)
 
     ss_arr, vs_arr, a_arr = _rollout(value, float(v0), accel, dt, cfg.ds_m, cfg.dv_mps, cfg.w_accel, float(grid_v[-1]),
@@ -320,27 +315,55 @@ def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.n
 
 
 @njit(cache=True)
-def _bellman(stage: np.ndarray, flat0: np.ndarray, w: np.ndarray, input_cost: np.ndarray, V: int,
+def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.ndarray, forbid: np.ndarray,
+             foot_down: np.ndarray, moving: np.ndarray, standing_is_safe: bool, flat0: np.ndarray, w: np.ndarray,
+             input_cost: np.ndarray, V: int, j0: int, step_min: int, step_max: int, dt: float, ds: float, dv: float,
              value: np.ndarray) -> None:
-    """V_K = stage[K]; V_k = stage[k] + min over the inputs a of (V_{k+1} linear in s between the nodes
-    flat0[a] and flat0[a] + V of V_{k+1} flattened (S V), weight w[a], + input_cost[a]), k = K-1 .. 0.
-    The arithmetic of the numpy expression ``lo + w (hi - lo) + cost`` and its minimum, node by node."""
-    K1, n = stage.shape
+    """V_K = c_K; V_k = c_k + min over the inputs a of (V_{k+1} linear in s between the nodes flat0[a] and
+    flat0[a] + V of V_{k+1} flattened (S V), weight w[a], + input_cost[a]), k = K-1 .. 0, with the stage cost
+    c_k(s, v) put together from static (S, V) and the clearance's parts soft, inside, foot (K+1, S) as the
+    numpy expression it replaced did (``static + soft + forbid (inside + foot [v below foot speed])``).
+
+    Only where the roll-out from (0, v0) (speed node j0) can read, and what that depends on: at stage k the
+    s nodes up to shi[k] and the speed nodes jlo[k] .. jhi[k], a box that grows by the largest input's step
+    (and one node of margin) and the farthest a step travels, per stage. Every node computed reads only
+    nodes computed at the next stage, so its value is the one the whole grid gives, bit for bit; the other
+    nodes of ``value`` are left as they are."""
+    K1, S = soft.shape
     A = flat0.shape[0]
-    value[K1 - 1] = stage[K1 - 1]
-    for k in range(K1 - 2, -1, -1):
-        nxt = value[k + 1]
+    shi = np.empty(K1, np.int64)
+    jlo = np.empty(K1, np.int64)
+    jhi = np.empty(K1, np.int64)
+    shi[0], jlo[0], jhi[0] = min(S - 1, 2), max(0, j0 - 1), min(V - 1, j0 + 2)
+    for k in range(K1 - 1):
+        jlo[k + 1] = max(0, jlo[k] + step_min - 1)
+        jhi[k + 1] = min(V - 1, jhi[k] + step_max + 1)
+        travel = 0.5 * ((jhi[k] + 1) + (jhi[k + 1] + 1)) * dv * dt
+        shi[k + 1] = min(S - 1, shi[k] + int(travel / ds) + 3)
+    for k in range(K1 - 1, -1, -1):
         out = value[k]
-        st = stage[k]
-        for e in range(n):
-            best = np.inf
-            for a in range(A):
-                f = flat0[a, e]
-                lo = nxt[f]
-                q = lo + w[a, e] * (nxt[f + V] - lo) + input_cost[a, e]
-                if q < best:
-                    best = q
-            out[e] = st[e] + best
+        fk = forbid[k]
+        for i in range(shi[k] + 1):
+            sk, ik, fo = soft[k, i], inside[k, i], foot[k, i]
+            for j in range(jlo[k], jhi[k] + 1):
+                e = i * V + j
+                hard = fk * (ik + (fo if foot_down[j] else 0.0))
+                if standing_is_safe:
+                    c = static[i, j] + ((sk + hard) if moving[j] else 0.0)
+                else:
+                    c = static[i, j] + sk + hard
+                if k == K1 - 1:
+                    out[e] = c
+                    continue
+                nxt = value[k + 1]
+                best = np.inf
+                for a in range(A):
+                    f = flat0[a, e]
+                    lo = nxt[f]
+                    q = lo + w[a, e] * (nxt[f + V] - lo) + input_cost[a, e]
+                    if q < best:
+                        best = q
+                out[e] = c + best
 
 
 @njit(cache=True)
