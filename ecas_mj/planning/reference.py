@@ -64,12 +64,15 @@ def choose_reference(paths: list[np.ndarray], speed: float, prediction: np.ndarr
         ref, plan = build_reference_plan(paths[0], speed, prediction, config, start_speed)
         return ref, plan, 0
     best = None
-    kept: list[np.ndarray] = []
+    kept: list[np.ndarray] = []  # the kept paths, resampled as _same_path compares them
     for i, path in enumerate(paths):
         path = np.asarray(path, dtype=np.float64)
-        if path.shape[0] < 2 or any(_same_path(path, other) for other in kept):
+        if path.shape[0] < 2:
             continue
-        kept.append(path)
+        here = resample(path, SAME_PATH_SAMPLES)
+        if any(_same_resampled(here, other) for other in kept):
+            continue
+        kept.append(here)
         ref, plan = build_reference_plan(path, speed, prediction, config, start_speed, bounds)
         if best is None or plan.cost < best[1].cost:
             best = (ref, plan, i)
@@ -106,9 +109,17 @@ def blend_heading(path: np.ndarray, heading: float, length: float, lead: float =
     return np.vstack([straight, curve, path[s > d + 1e-9]])
 
 
-def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = 24) -> bool:
+SAME_PATH_SAMPLES = 24  # points per path _same_path compares
+
+
+def _same_path(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15, samples: int = SAME_PATH_SAMPLES) -> bool:
     """Do two paths stay within ``tolerance`` m of each other at every fraction of their length?"""
-    return bool(np.hypot(*(resample(a, samples) - resample(b, samples)).T).max() < tolerance)
+    return _same_resampled(resample(a, samples), resample(b, samples), tolerance)
+
+
+def _same_resampled(a: np.ndarray, b: np.ndarray, tolerance: float = 0.15) -> bool:
+    """_same_path of two paths already resampled at the same number of points."""
+    return bool(np.hypot(*(a - b).T).max() < tolerance)
 
 
 def resample_even(path: np.ndarray, spacing: float) -> np.ndarray:

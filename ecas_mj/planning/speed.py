@@ -411,14 +411,30 @@ def speed_profile(s: np.ndarray, cap: np.ndarray, v0: float, v_end: float, accel
     """(M,) m/s: the fastest profile under ``cap`` (M,) reachable from ``v0`` with ``accel`` and
     coming down to ``v_end`` with ``decel`` (forward then backward pass, v^2 = v_prev^2 + 2 a ds)."""
     v = np.minimum(cap, np.inf)
-    ds = np.diff(s)
-    v[0] = min(v[0], v0)
-    for i in range(1, v.size):
-        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
-    v[-1] = min(v[-1], v_end)
-    for i in range(v.size - 2, -1, -1):
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * decel * ds[i]))
+    _profile_passes(np.asarray(s, dtype=np.float64), v, float(v0), float(v_end), float(accel), float(decel), 2.0)
     return v
+
+
+@njit(cache=True)
+def _profile_passes(s: np.ndarray, v: np.ndarray, v0: float, v_end: float, accel: float, decel: float,
+                    two: float) -> None:
+    """speed_profile's two passes over ``v`` in place, with the arithmetic of the Python loops they replaced:
+    min(a, b) as Python's (a unless b < a), and the square as ``pow(x, two)`` with ``two`` = 2.0 passed in
+    at run time, so that it is libm's pow, as numpy's scalar ``x ** 2`` is, rather than the x * x it would
+    be compiled to (the two differ in the last bit for about 1 in 1000 numbers)."""
+    n = v.size
+    if v0 < v[0]:
+        v[0] = v0
+    for i in range(1, n):
+        q = math.sqrt(v[i - 1] ** two + 2.0 * accel * (s[i] - s[i - 1]))
+        if q < v[i]:
+            v[i] = q
+    if v_end < v[n - 1]:
+        v[n - 1] = v_end
+    for i in range(n - 2, -1, -1):
+        q = math.sqrt(v[i + 1] ** two + 2.0 * decel * (s[i + 1] - s[i]))
+        if q < v[i]:
+            v[i] = q
 
 
 def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -461,23 +477,21 @@ def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: floa
     roll-out's end the speed follows the usual forward/backward profile under ``cap`` (M,) from
     the plan's last speed, the times continuing from its last stage.
     """
-    # the roll-out sampled finely (constant acceleration within a step)
+    # the roll-out sampled finely (constant acceleration within a step), all steps at once (K, sub)
     sub = 10
     tau = np.linspace(0.0, 1.0, sub, endpoint=False)
-    t_f, s_f, v_f = [], [], []
     dt = float(plan.t[1] - plan.t[0]) if plan.t.size > 1 else 1.0
-    for k in range(plan.a.size):
-        h = tau * dt
-        v_k = np.maximum(plan.v[k] + plan.a[k] * h, 0.0)
-        t_stop = plan.v[k] / -plan.a[k] if plan.a[k] < 0 else np.inf
-        hs = np.minimum(h, t_stop)
-        s_k = plan.s[k] + plan.v[k] * hs + 0.5 * plan.a[k] * hs ** 2
-        t_f.append(plan.t[k] + h)
-        s_f.append(s_k)
-        v_f.append(v_k)
-    t_f.append(plan.t[-1:])
-    s_f.append(plan.s[-1:])
-    v_f.append(plan.v[-1:])
+    K = plan.a.size
+    h = tau * dt
+    a_k, v_k0, s_k0 = plan.a[:K, None], plan.v[:K, None], plan.s[:K, None]
+    v_k = np.maximum(v_k0 + a_k * h, 0.0)
+    t_stop = np.full((K, 1), np.inf)
+    np.divide(v_k0, -a_k, out=t_stop, where=a_k < 0)
+    hs = np.minimum(h, t_stop)
+    s_k = s_k0 + v_k0 * hs + (0.5 * a_k) * hs ** 2
+    t_f = [(plan.t[:K, None] + h).ravel(), plan.t[-1:]]
+    s_f = [s_k.ravel(), plan.s[-1:]]
+    v_f = [v_k.ravel(), plan.v[-1:]]
     t_f, s_f, v_f = np.concatenate(t_f), np.maximum.accumulate(np.concatenate(s_f)), np.concatenate(v_f)
     t_out = np.empty(s.size)
     v_out = np.empty(s.size)
