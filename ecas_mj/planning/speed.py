@@ -287,9 +287,9 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
 @functools.lru_cache(maxsize=64)
 def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where every (s, v, a) of an S x V grid lands, laid out (A, S V): the flat index of V_{k+1} at
-    or below it in s, the weight of the node above, and the input's cost (the same at every stage
-    and for every path of the same grid size, so built once: read-only)."""
+    """Where every (s, v, a) of an S x V grid lands, laid out (S V, A): the flat index of V_{k+1} at
+    or below it in s, the weight of the node above; and the input's cost (V, A) (the same at every s,
+    stage and for every path of the same grid size, so built once: read-only)."""
     dt = cfg.dt_s
     grid_s = np.arange(S) * cfg.ds_m
     grid_v = np.arange(V) * cfg.dv_mps
@@ -304,11 +304,9 @@ def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.n
     f = np.minimum((grid_s[:, None, None] + travel[None]) / cfg.ds_m, S - 1 - 1e-9)  # (S, V, A) fractional s index
     i0 = f.astype(np.intp)
     w = f - i0
-    flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).transpose(2, 0, 1).reshape(accel.size, -1))
-    w = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(accel.size, -1))
-    input_cost = np.ascontiguousarray(np.broadcast_to(
-        dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None], (S, V, accel.size)
-    ).transpose(2, 0, 1).reshape(accel.size, -1))
+    flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).reshape(S * V, accel.size).astype(np.int32))
+    w = np.ascontiguousarray(w.reshape(S * V, accel.size))
+    input_cost = np.ascontiguousarray(dt * cfg.w_accel * accel[None, :] ** 2 + cfg.collision_cost * over)  # (V, A)
     for a in (flat0, w, input_cost):
         a.setflags(write=False)
     return flat0, w, input_cost
@@ -319,8 +317,8 @@ def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.
              foot_down: np.ndarray, moving: np.ndarray, standing_is_safe: bool, flat0: np.ndarray, w: np.ndarray,
              input_cost: np.ndarray, V: int, j0: int, step_min: int, step_max: int, dt: float, ds: float, dv: float,
              value: np.ndarray) -> None:
-    """V_K = c_K; V_k = c_k + min over the inputs a of (V_{k+1} linear in s between the nodes flat0[a] and
-    flat0[a] + V of V_{k+1} flattened (S V), weight w[a], + input_cost[a]), k = K-1 .. 0, with the stage cost
+    """V_K = c_K; V_k = c_k + min over the inputs a of (V_{k+1} linear in s between the nodes flat0[:, a] and
+    flat0[:, a] + V of V_{k+1} flattened (S V), weight w[:, a], + input_cost[v, a]), k = K-1 .. 0, with the stage cost
     c_k(s, v) put together from static (S, V) and the clearance's parts soft, inside, foot (K+1, S) as the
     numpy expression it replaced did (``static + soft + forbid (inside + foot [v below foot speed])``).
 
@@ -330,7 +328,7 @@ def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.
     nodes computed at the next stage, so its value is the one the whole grid gives, bit for bit; the other
     nodes of ``value`` are left as they are."""
     K1, S = soft.shape
-    A = flat0.shape[0]
+    A = flat0.shape[1]
     shi = np.empty(K1, np.int64)
     jlo = np.empty(K1, np.int64)
     jhi = np.empty(K1, np.int64)
@@ -338,10 +336,11 @@ def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.
     for k in range(K1 - 1):
         jlo[k + 1] = max(0, jlo[k] + step_min - 1)
         jhi[k + 1] = min(V - 1, jhi[k] + step_max + 1)
-        travel = 0.5 * ((jhi[k] + 1) + (jhi[k + 1] + 1)) * dv * dt
-        shi[k + 1] = min(S - 1, shi[k] + int(travel / ds) + 3)
+        travel = 0.5 * (jhi[k] + jhi[k + 1] + 1) * dv * dt  # m, the farthest a step from the box goes
+        shi[k + 1] = min(S - 1, shi[k] + int(travel / ds) + 2)
     for k in range(K1 - 1, -1, -1):
         out = value[k]
+        nxt = value[min(k + 1, K1 - 1)]
         fk = forbid[k]
         for i in range(shi[k] + 1):
             sk, ik, fo = soft[k, i], inside[k, i], foot[k, i]
@@ -355,12 +354,11 @@ def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.
                 if k == K1 - 1:
                     out[e] = c
                     continue
-                nxt = value[k + 1]
                 best = np.inf
                 for a in range(A):
-                    f = flat0[a, e]
+                    f = flat0[e, a]
                     lo = nxt[f]
-                    q = lo + w[a, e] * (nxt[f + V] - lo) + input_cost[a, e]
+                    q = lo + w[e, a] * (nxt[f + V] - lo) + input_cost[j, a]
                     if q < best:
                         best = q
                 out[e] = c + best
