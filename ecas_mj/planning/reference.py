@@ -162,10 +162,9 @@ def geometry(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if xy.shape[0] < 3:
         yaw = np.full(xy.shape[0], math.atan2(*(xy[-1] - xy[0])[::-1]))
         return s, yaw, np.zeros(xy.shape[0])
-    dx = np.gradient(xy[:, 0], s)
-    dy = np.gradient(xy[:, 1], s)
-    ddx = np.gradient(dx, s)
-    ddy = np.gradient(dy, s)
+    d = np.gradient(xy, s, axis=0)  # both coordinates at once (per element the 1-D gradient's arithmetic)
+    dd = np.gradient(d, s, axis=0)
+    dx, dy, ddx, ddy = d[:, 0], d[:, 1], dd[:, 0], dd[:, 1]
     yaw = np.unwrap(np.arctan2(dy, dx))
     curvature = (dx * ddy - dy * ddx) / np.maximum(dx * dx + dy * dy, 1e-12) ** 1.5
     return s, yaw, curvature

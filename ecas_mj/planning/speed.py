@@ -154,7 +154,7 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
     if prediction.shape[0] == 0:
         return np.full((times.size, grid_s.size), np.inf)
     foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
-    peds = predicted_positions(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
+    peds = _pedestrians_at(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
     # only pedestrians that come within the soft clearance of the path's reach matter
     lo, hi = foot.min(axis=0) - cfg.soft_clearance_m, foot.max(axis=0) + cfg.soft_clearance_m
     near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
@@ -192,11 +192,37 @@ def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np
     (the ride ends there: a run-out past the finish line may leave the area); inf without bounds."""
     if bounds is None:
         return np.full(grid_s.size, np.inf)
-    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+    bounds = np.asarray(bounds, dtype=np.float64)
+    normals, offsets = _halfplanes(bounds.tobytes(), bounds.shape)
     q = grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :]  # (S, E) m
     pts = path_points(xy, s, q)  # (S, E, 2)
     d = geometry.edge_distances(pts, normals, offsets).min(axis=-1)  # (S, E)
     return np.where(q <= until_s, d, np.inf).min(axis=1)
+
+
+@functools.lru_cache(maxsize=8)
+def _halfplanes(data: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """geometry.halfplanes of the convex polygon stored in ``data`` (float64, ``shape``): a run has one
+    drivable area, checked and turned into half-planes once rather than for every candidate (read-only)."""
+    out = geometry.halfplanes(geometry.convex_polygon(np.frombuffer(data, dtype=np.float64).reshape(shape)))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _pedestrians_at(prediction: np.ndarray, times: np.ndarray, dt: float) -> np.ndarray:
+    """predicted_positions(prediction, times, dt), the last answer kept: the candidates of one re-plan
+    share their prediction and stage times (read-only)."""
+    key = (prediction.shape, prediction.tobytes(), times.tobytes(), dt)
+    if _PEDS_CACHE and _PEDS_CACHE[0] == key:
+        return _PEDS_CACHE[1]
+    peds = predicted_positions(prediction, times, dt)
+    peds.setflags(write=False)
+    _PEDS_CACHE[:] = [key, peds]
+    return peds
+
+
+_PEDS_CACHE: list = []
 
 
 def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.ndarray,
