@@ -36,9 +36,9 @@ function on the grid,
 
     V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
 
-is computed backwards over the whole grid at once (V_{k+1} linear in s between grid nodes); the
-plan is the forward roll-out from the scooter's measured (s = 0, v0) choosing the best a at every
-step (V interpolated in s and v). Re-planned every perception step, only its start is ridden.
+is computed backwards (compiled) over the nodes the roll-out can reach and those they read (V_{k+1}
+linear in s between grid nodes); the plan is the forward roll-out from the scooter's measured
+(s = 0, v0) choosing the best a at every step (V interpolated in s and v). Re-planned every perception step, only its start is ridden.
 """
 
 from __future__ import annotations
