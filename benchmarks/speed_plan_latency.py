@@ -16,7 +16,7 @@ chosen candidate, its plan's t, s, v, a and cost, and its reference.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import subprocess
 import sys
 import time
@@ -52,10 +52,7 @@ def old_modules(rev: str):
             path.write_text(src)
     (pkg / "__init__.py").touch()
     sys.path.insert(0, str(pkg.parent))
-    spec = importlib.util.spec_from_file_location(name, pkg / "__init__.py", submodule_search_locations=[str(pkg)])
-    sys.modules[name] = importlib.util.module_from_spec(spec)
-    import importlib as il
-    return tuple(il.import_module(f"{name}.{m}") for m in ("rideable", "reference", "speed"))
+    return tuple(importlib.import_module(f"{name}.{m}") for m in ("rideable", "reference", "speed"))
 
 
 def record(window: str, predictor: str, data_dir: str | None) -> list[tuple]:
@@ -165,8 +162,9 @@ def main() -> None:
               f"**{np.median(n):.2f}** / {np.percentile(n, 95):.2f} | {np.median(o) / np.median(n):.1f}x |")
     both_o = np.array(times["old", "ride"]) + np.array(times["old", "choose"])
     both_n = np.array(times["new", "ride"]) + np.array(times["new", "choose"])
-    print(f"| re-plan: both | {len(both_o) // args.repeats} calls | {np.median(both_o):.2f} / {np.percentile(both_o, 95):.2f} | "
-          f"**{np.median(both_n):.2f}** / {np.percentile(both_n, 95):.2f} | {np.median(both_o) / np.median(both_n):.1f}x |")
+    print(f"| re-plan: both | {len(both_o) // args.repeats} calls | {np.median(both_o):.2f} / "
+          f"{np.percentile(both_o, 95):.2f} | **{np.median(both_n):.2f}** / {np.percentile(both_n, 95):.2f} | "
+          f"{np.median(both_o) / np.median(both_n):.1f}x |")
     print(f"\nlargest difference old - new: ridden paths {ride_diff:.3g} m; chosen plan and reference "
           f"(index, t, s, v, a, cost, xy, speed, t) {plan_diff:.3g}")
 

@@ -38,7 +38,8 @@ function on the grid,
 
 is computed backwards (compiled) over the nodes the roll-out can reach and those they read (V_{k+1}
 linear in s between grid nodes); the plan is the forward roll-out from the scooter's measured
-(s = 0, v0) choosing the best a at every step (V interpolated in s and v). Re-planned every perception step, only its start is ridden.
+(s = 0, v0) choosing the best a at every step (V interpolated in s and v). Re-planned every perception
+step, only its start is ridden.
 """
 
 from __future__ import annotations
