@@ -10,7 +10,8 @@ this process and interleaved, with the installed code ("new") and with ``ecas_mj
 ``reference`` and ``speed`` as they were at git revision ``--old`` ("old", loaded from ``git show``; the
 rest of the package is today's). CPU time (``time.process_time``); median and p95 per re-plan, and per
 ``plan_speed`` call. Also the largest difference between the two versions' outputs: ridden paths, the
-chosen candidate, its plan's t, s, v, a and cost, and its reference.
+chosen candidate, its plan's t, s, v, a and cost, and its reference. Then ``plan_spacetime`` (the joint
+space-time search, new code only) once per re-plan of the first window.
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ def old_modules(rev: str):
     return tuple(importlib.import_module(f"{name}.{m}") for m in ("rideable", "reference", "speed"))
 
 
-def record(window: str, predictor: str, data_dir: str | None) -> list[tuple]:
-    """(rideable_paths args, kwargs, choose_reference args, kwargs) of every re-plan of one ride."""
+def record(window: str, predictor: str, data_dir: str | None) -> tuple[list[tuple], object]:
+    """(rideable_paths args, kwargs, choose_reference args, kwargs) of every re-plan of one ride, and the ride."""
     spec = next((w for per, seed in ((10, 0), (2, 0)) for w in benchmark_windows(per_scene=per, seed=seed,
                                                                                     data_dir=data_dir)
                  if w.label() == window), None)
@@ -75,10 +76,10 @@ def record(window: str, predictor: str, data_dir: str | None) -> list[tuple]:
 
     candidates.rideable_paths, candidates.choose_reference = ride_rec, choose_rec
     try:
-        run(with_overrides(RunConfig(scenario=spec), {"prediction.model": predictor, "video.enabled": False}))
+        result = run(with_overrides(RunConfig(scenario=spec), {"prediction.model": predictor, "video.enabled": False}))
     finally:
         candidates.rideable_paths, candidates.choose_reference = orig_ride, orig_choose
-    return calls
+    return calls, result
 
 
 def difference(a, b) -> float:
@@ -104,7 +105,8 @@ def main() -> None:
     parser.add_argument("--data-dir", default=None)
     args = parser.parse_args()
     old_ride, old_ref, old_speed = old_modules(args.old)
-    calls = [c for w in args.window for c in record(w, args.predictor, args.data_dir)]
+    rides = [record(w, args.predictor, args.data_dir) for w in args.window]
+    calls = [c for ride_calls, _ in rides for c in ride_calls]
     n_plans = sum(len(c[2][0]) for c in calls)
     print(f"{', '.join(args.window)} ({args.predictor}): {len(calls)} re-plans, {n_plans / len(calls):.1f} candidates "
           f"each, {np.mean([len(c[2][2]) for c in calls]):.0f} pedestrians perceived on average")
@@ -167,6 +169,30 @@ def main() -> None:
           f"{np.median(both_o) / np.median(both_n):.1f}x |")
     print(f"\nlargest difference old - new: ridden paths {ride_diff:.3g} m; chosen plan and reference "
           f"(index, t, s, v, a, cost, xy, speed, t) {plan_diff:.3g}")
+
+    spacetime(rides[0][1])
+
+
+def spacetime(result) -> None:
+    """The joint space-time search (``plan_spacetime``, new code only) once per re-plan of the first ride."""
+    try:
+        from ecas_mj.planning.spacetime import plan_spacetime
+    except ImportError:
+        return
+    rows = result.records
+    goal, start = np.asarray(result.setup.goal, float), np.asarray(result.setup.start, float)
+    axis = (goal - start) / np.hypot(*(goal - start))
+    inputs = []
+    for e in (e for e in result.perception if e.get("speed_plan") is not None):
+        j = int(np.argmin(np.abs(rows["t"] - e["t"])))
+        inputs.append((np.array([rows["x"][j], rows["y"][j]]), e["prediction"], max(float(rows["speed"][j]), 0.0)))
+    plan_spacetime(inputs[0][0], (goal, axis), inputs[0][1], inputs[0][2], result.setup.speed, result.setup.bounds)
+    joint = []
+    for q, pred, v in inputs:
+        t0 = time.process_time()
+        plan_spacetime(q, (goal, axis), pred, v, result.setup.speed, result.setup.bounds)
+        joint.append((time.process_time() - t0) * 1e3)
+    print(f"plan_spacetime: median {np.median(joint):.2f} ms, p95 {np.percentile(joint, 95):.2f} ms CPU a re-plan")
 
 
 if __name__ == "__main__":
