@@ -6,7 +6,7 @@
 Rides each closed-loop benchmark window once (the code on the path), recording the inputs of every
 re-plan's ``rideable_paths`` (the candidates as ridden) and ``choose_reference`` (each candidate's
 reference and timed speed plan, ``plan_speed``, and the choice), then times both, ``--repeats`` passes, in
-this process and interleaved, with the installed code ("new") and with ``ecas_mj.planning.rideable``,
+this process and interleaved, with the code on the path ("new") and with ``ecas_mj.planning.rideable``,
 ``reference`` and ``speed`` as they were at git revision ``--old`` ("old", loaded from ``git show``; the
 rest of the package is today's). CPU time (``time.process_time``); median and p95 per re-plan, and per
 ``plan_speed`` call. Also the largest difference between the two versions' outputs: ridden paths, the
