@@ -36,9 +36,10 @@ function on the grid,
 
     V_K(s, v) = c_K,     V_k(s, v) = min_a [ c_k(s, v, a) + V_{k+1}(s', v') ]    (Bellman)
 
-is computed backwards over the whole grid at once (V_{k+1} linear in s between grid nodes); the
-plan is the forward roll-out from the scooter's measured (s = 0, v0) choosing the best a at every
-step (V interpolated in s and v). Re-planned every perception step, only its start is ridden.
+is computed backwards (compiled) over the nodes the roll-out can reach and those they read (V_{k+1}
+linear in s between grid nodes); the plan is the forward roll-out from the scooter's measured
+(s = 0, v0) choosing the best a at every step (V interpolated in s and v). Re-planned every perception
+step, only its start is ridden.
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ def clearance_table(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, times: np
     if prediction.shape[0] == 0:
         return np.full((times.size, grid_s.size), np.inf)
     foot = path_points(xy, s, grid_s[:, None] + np.asarray(cfg.footprint_m)[None, :]).reshape(-1, 2)  # (S F, 2)
-    peds = predicted_positions(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
+    peds = _pedestrians_at(prediction, times, cfg.prediction_dt_s)  # (N, K+1, 2)
     # only pedestrians that come within the soft clearance of the path's reach matter
     lo, hi = foot.min(axis=0) - cfg.soft_clearance_m, foot.max(axis=0) + cfg.soft_clearance_m
     near = ((peds >= lo) & (peds <= hi)).all(axis=2).any(axis=1)
@@ -192,11 +193,37 @@ def edge_clearance(xy: np.ndarray, s: np.ndarray, grid_s: np.ndarray, bounds: np
     (the ride ends there: a run-out past the finish line may leave the area); inf without bounds."""
     if bounds is None:
         return np.full(grid_s.size, np.inf)
-    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+    bounds = np.asarray(bounds, dtype=np.float64)
+    normals, offsets = _halfplanes(bounds.tobytes(), bounds.shape)
     q = grid_s[:, None] + np.asarray(cfg.edge_points_m)[None, :]  # (S, E) m
     pts = path_points(xy, s, q)  # (S, E, 2)
     d = geometry.edge_distances(pts, normals, offsets).min(axis=-1)  # (S, E)
     return np.where(q <= until_s, d, np.inf).min(axis=1)
+
+
+@functools.lru_cache(maxsize=8)
+def _halfplanes(data: bytes, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """geometry.halfplanes of the convex polygon stored in ``data`` (float64, ``shape``): a run has one
+    drivable area, checked and turned into half-planes once rather than for every candidate (read-only)."""
+    out = geometry.halfplanes(geometry.convex_polygon(np.frombuffer(data, dtype=np.float64).reshape(shape)))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _pedestrians_at(prediction: np.ndarray, times: np.ndarray, dt: float) -> np.ndarray:
+    """predicted_positions(prediction, times, dt), the last answer kept: the candidates of one re-plan
+    share their prediction and stage times (read-only)."""
+    key = (prediction.shape, prediction.tobytes(), times.tobytes(), dt)
+    if _PEDS_CACHE and _PEDS_CACHE[0] == key:
+        return _PEDS_CACHE[1]
+    peds = predicted_positions(prediction, times, dt)
+    peds.setflags(write=False)
+    _PEDS_CACHE[:] = [key, peds]
+    return peds
+
+
+_PEDS_CACHE: list = []
 
 
 def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.ndarray,
@@ -248,30 +275,25 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
     forbid = cfg.collision_cost * np.exp(-times / cfg.forbidden_decay_s)  # (K+1,)
 
-    # the stage costs of every (k, s, v), without the input's (K+1, S, V)
+    # the clearance's part of the stage cost, per (k, s): soft (K+1, S), the forbidden depth (K+1, S), and the
+    # same with a foot down (below walking pace a foot is down, a leg's length to the side: the forbidden
+    # distance grows); the stage cost of (k, s, v) is put together node by node in _bellman, as
+    # static + soft + forbid (inside + foot [v < foot speed])  (with standing_is_safe: static + [v > 0] (...))
     dh = d_hard[:, None]
     d_foot = dh + cfg.foot_clearance_m
-
-    def clearance_cost(clear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # soft (K+1, S, 1), hard (K+1, S, V)
-        short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
-        inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
-        # below walking pace a foot is down, a leg's length to the side: the forbidden distance grows
-        foot = ((clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0)))[:, :, None] \
-            * foot_down[None]
-        return (dt * cfg.w_clear * short ** 2)[:, :, None], forbid[:, None, None] * (inside[:, :, None] + foot)
-
-    if cfg.standing_is_safe:  # the clearance binds only the moving nodes
-        moving = grid_v > 1e-9
-        terms = sum(clearance_cost(clear)) * moving[None, None, :]
-        stage = static_cost[None] + terms
-    else:
-        soft, hard = clearance_cost(clear)
-        stage = static_cost[None] + soft + hard  # (in this order: the plans as they were, bit for bit)
+    short = np.maximum(cfg.soft_clearance_m - clear, 0.0)  # (K+1, S)
+    soft = dt * cfg.w_clear * short ** 2
+    inside = (clear < dh) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / dh, 0.0, 1.0))
+    foot = (clear < d_foot) * (1.0 + cfg.forbidden_depth_weight * np.clip(1.0 - clear / d_foot, 0.0, 1.0))
 
     flat0, w, input_cost = _transitions(cfg, S, V)
     accel = np.array(cfg.accelerations_mps2, dtype=np.float64)
+    steps = [int(round(a / (cfg.dv_mps / dt))) for a in cfg.accelerations_mps2]
     value = np.empty((K + 1, S * V))
-    _bellman(np.ascontiguousarray(stage.reshape(K + 1, S * V)), flat0, w, input_cost, V, value)
+    j0 = int(min(max(float(v0) / cfg.dv_mps, 0.0), V - 1 - 1e-9))
+    _bellman(np.ascontiguousarray(static_cost), np.ascontiguousarray(soft), np.ascontiguousarray(inside),
+             np.ascontiguousarray(foot), forbid, foot_down[0], grid_v > 1e-9, cfg.standing_is_safe,
+             flat0, w, input_cost, V, j0, min(steps), max(steps), dt, cfg.ds_m, cfg.dv_mps, value)
     value = value.reshape(K + 1, S, V)
 
     ss_arr, vs_arr, a_arr = _rollout(value, float(v0), accel, dt, cfg.ds_m, cfg.dv_mps, cfg.w_accel, float(grid_v[-1]),
@@ -292,9 +314,9 @@ def plan_speed(xy: np.ndarray, s: np.ndarray, cap: np.ndarray, prediction: np.nd
 
 @functools.lru_cache(maxsize=64)
 def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where every (s, v, a) of an S x V grid lands, laid out (A, S V): the flat index of V_{k+1} at
-    or below it in s, the weight of the node above, and the input's cost (the same at every stage
-    and for every path of the same grid size, so built once: read-only)."""
+    """Where every (s, v, a) of an S x V grid lands, laid out (S V, A): the flat index of V_{k+1} at
+    or below it in s, the weight of the node above; and the input's cost (V, A) (the same at every s,
+    stage and for every path of the same grid size, so built once: read-only)."""
     dt = cfg.dt_s
     grid_s = np.arange(S) * cfg.ds_m
     grid_v = np.arange(V) * cfg.dv_mps
@@ -309,38 +331,64 @@ def _transitions(cfg: SpeedPlanConfig, S: int, V: int) -> tuple[np.ndarray, np.n
     f = np.minimum((grid_s[:, None, None] + travel[None]) / cfg.ds_m, S - 1 - 1e-9)  # (S, V, A) fractional s index
     i0 = f.astype(np.intp)
     w = f - i0
-    flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).transpose(2, 0, 1).reshape(accel.size, -1))
-    w = np.ascontiguousarray(w.transpose(2, 0, 1).reshape(accel.size, -1))
-    input_cost = np.ascontiguousarray(np.broadcast_to(
-        dt * cfg.w_accel * accel[None, None, :] ** 2 + cfg.collision_cost * over[None], (S, V, accel.size)
-    ).transpose(2, 0, 1).reshape(accel.size, -1))
+    flat0 = np.ascontiguousarray((i0 * V + nxt_v[None]).reshape(S * V, accel.size).astype(np.int32))
+    w = np.ascontiguousarray(w.reshape(S * V, accel.size))
+    input_cost = np.ascontiguousarray(dt * cfg.w_accel * accel[None, :] ** 2 + cfg.collision_cost * over)  # (V, A)
     for a in (flat0, w, input_cost):
         a.setflags(write=False)
     return flat0, w, input_cost
 
 
 @njit(cache=True)
-def _bellman(stage: np.ndarray, flat0: np.ndarray, w: np.ndarray, input_cost: np.ndarray, V: int,
+def _bellman(static: np.ndarray, soft: np.ndarray, inside: np.ndarray, foot: np.ndarray, forbid: np.ndarray,
+             foot_down: np.ndarray, moving: np.ndarray, standing_is_safe: bool, flat0: np.ndarray, w: np.ndarray,
+             input_cost: np.ndarray, V: int, j0: int, step_min: int, step_max: int, dt: float, ds: float, dv: float,
              value: np.ndarray) -> None:
-    """V_K = stage[K]; V_k = stage[k] + min over the inputs a of (V_{k+1} linear in s between the nodes
-    flat0[a] and flat0[a] + V of V_{k+1} flattened (S V), weight w[a], + input_cost[a]), k = K-1 .. 0.
-    The arithmetic of the numpy expression ``lo + w (hi - lo) + cost`` and its minimum, node by node."""
-    K1, n = stage.shape
-    A = flat0.shape[0]
-    value[K1 - 1] = stage[K1 - 1]
-    for k in range(K1 - 2, -1, -1):
-        nxt = value[k + 1]
+    """V_K = c_K; V_k = c_k + min over the inputs a of (V_{k+1} linear in s between the nodes flat0[:, a] and
+    flat0[:, a] + V of V_{k+1} flattened (S V), weight w[:, a], + input_cost[v, a]), k = K-1 .. 0, with the stage cost
+    c_k(s, v) put together from static (S, V) and the clearance's parts soft, inside, foot (K+1, S) as the
+    numpy expression it replaced did (``static + soft + forbid (inside + foot [v below foot speed])``).
+
+    Only where the roll-out from (0, v0) (speed node j0) can read, and what that depends on: at stage k the
+    s nodes up to shi[k] and the speed nodes jlo[k] .. jhi[k], a box that grows by the largest input's step
+    (and one node of margin) and the farthest a step travels, per stage. Every node computed reads only
+    nodes computed at the next stage, so its value is the one the whole grid gives, bit for bit; the other
+    nodes of ``value`` are left as they are."""
+    K1, S = soft.shape
+    A = flat0.shape[1]
+    shi = np.empty(K1, np.int64)
+    jlo = np.empty(K1, np.int64)
+    jhi = np.empty(K1, np.int64)
+    shi[0], jlo[0], jhi[0] = min(S - 1, 2), max(0, j0 - 1), min(V - 1, j0 + 2)
+    for k in range(K1 - 1):
+        jlo[k + 1] = max(0, jlo[k] + step_min - 1)
+        jhi[k + 1] = min(V - 1, jhi[k] + step_max + 1)
+        travel = 0.5 * (jhi[k] + jhi[k + 1] + 1) * dv * dt  # m, the farthest a step from the box goes
+        shi[k + 1] = min(S - 1, shi[k] + int(travel / ds) + 2)
+    for k in range(K1 - 1, -1, -1):
         out = value[k]
-        st = stage[k]
-        for e in range(n):
-            best = np.inf
-            for a in range(A):
-                f = flat0[a, e]
-                lo = nxt[f]
-                q = lo + w[a, e] * (nxt[f + V] - lo) + input_cost[a, e]
-                if q < best:
-                    best = q
-            out[e] = st[e] + best
+        nxt = value[min(k + 1, K1 - 1)]
+        fk = forbid[k]
+        for i in range(shi[k] + 1):
+            sk, ik, fo = soft[k, i], inside[k, i], foot[k, i]
+            for j in range(jlo[k], jhi[k] + 1):
+                e = i * V + j
+                hard = fk * (ik + (fo if foot_down[j] else 0.0))
+                if standing_is_safe:
+                    c = static[i, j] + ((sk + hard) if moving[j] else 0.0)
+                else:
+                    c = static[i, j] + sk + hard
+                if k == K1 - 1:
+                    out[e] = c
+                    continue
+                best = np.inf
+                for a in range(A):
+                    f = flat0[e, a]
+                    lo = nxt[f]
+                    q = lo + w[e, a] * (nxt[f + V] - lo) + input_cost[j, a]
+                    if q < best:
+                        best = q
+                out[e] = c + best
 
 
 @njit(cache=True)
@@ -388,14 +436,30 @@ def speed_profile(s: np.ndarray, cap: np.ndarray, v0: float, v_end: float, accel
     """(M,) m/s: the fastest profile under ``cap`` (M,) reachable from ``v0`` with ``accel`` and
     coming down to ``v_end`` with ``decel`` (forward then backward pass, v^2 = v_prev^2 + 2 a ds)."""
     v = np.minimum(cap, np.inf)
-    ds = np.diff(s)
-    v[0] = min(v[0], v0)
-    for i in range(1, v.size):
-        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * accel * ds[i - 1]))
-    v[-1] = min(v[-1], v_end)
-    for i in range(v.size - 2, -1, -1):
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * decel * ds[i]))
+    _profile_passes(np.asarray(s, dtype=np.float64), v, float(v0), float(v_end), float(accel), float(decel), 2.0)
     return v
+
+
+@njit(cache=True)
+def _profile_passes(s: np.ndarray, v: np.ndarray, v0: float, v_end: float, accel: float, decel: float,
+                    two: float) -> None:
+    """speed_profile's two passes over ``v`` in place, with the arithmetic of the Python loops they replaced:
+    min(a, b) as Python's (a unless b < a), and the square as ``pow(x, two)`` with ``two`` = 2.0 passed in
+    at run time, so that it is libm's pow, as numpy's scalar ``x ** 2`` is, rather than the x * x it would
+    be compiled to (the two differ in the last bit for about 1 in 1000 numbers)."""
+    n = v.size
+    if v0 < v[0]:
+        v[0] = v0
+    for i in range(1, n):
+        q = math.sqrt(v[i - 1] ** two + 2.0 * accel * (s[i] - s[i - 1]))
+        if q < v[i]:
+            v[i] = q
+    if v_end < v[n - 1]:
+        v[n - 1] = v_end
+    for i in range(n - 2, -1, -1):
+        q = math.sqrt(v[i + 1] ** two + 2.0 * decel * (s[i + 1] - s[i]))
+        if q < v[i]:
+            v[i] = q
 
 
 def time_stamps(s: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -438,23 +502,21 @@ def profile_on_path(plan: SpeedPlan, s: np.ndarray, cap: np.ndarray, accel: floa
     roll-out's end the speed follows the usual forward/backward profile under ``cap`` (M,) from
     the plan's last speed, the times continuing from its last stage.
     """
-    # the roll-out sampled finely (constant acceleration within a step)
+    # the roll-out sampled finely (constant acceleration within a step), all steps at once (K, sub)
     sub = 10
     tau = np.linspace(0.0, 1.0, sub, endpoint=False)
-    t_f, s_f, v_f = [], [], []
     dt = float(plan.t[1] - plan.t[0]) if plan.t.size > 1 else 1.0
-    for k in range(plan.a.size):
-        h = tau * dt
-        v_k = np.maximum(plan.v[k] + plan.a[k] * h, 0.0)
-        t_stop = plan.v[k] / -plan.a[k] if plan.a[k] < 0 else np.inf
-        hs = np.minimum(h, t_stop)
-        s_k = plan.s[k] + plan.v[k] * hs + 0.5 * plan.a[k] * hs ** 2
-        t_f.append(plan.t[k] + h)
-        s_f.append(s_k)
-        v_f.append(v_k)
-    t_f.append(plan.t[-1:])
-    s_f.append(plan.s[-1:])
-    v_f.append(plan.v[-1:])
+    K = plan.a.size
+    h = tau * dt
+    a_k, v_k0, s_k0 = plan.a[:K, None], plan.v[:K, None], plan.s[:K, None]
+    v_k = np.maximum(v_k0 + a_k * h, 0.0)
+    t_stop = np.full((K, 1), np.inf)
+    np.divide(v_k0, -a_k, out=t_stop, where=a_k < 0)
+    hs = np.minimum(h, t_stop)
+    s_k = s_k0 + v_k0 * hs + (0.5 * a_k) * hs ** 2
+    t_f = [(plan.t[:K, None] + h).ravel(), plan.t[-1:]]
+    s_f = [s_k.ravel(), plan.s[-1:]]
+    v_f = [v_k.ravel(), plan.v[-1:]]
     t_f, s_f, v_f = np.concatenate(t_f), np.maximum.accumulate(np.concatenate(s_f)), np.concatenate(v_f)
     t_out = np.empty(s.size)
     v_out = np.empty(s.size)
