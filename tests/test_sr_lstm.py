@@ -233,3 +233,23 @@ def test_time_resampling_stretches_the_steps():
     assert seen.nonzero()[0].tolist() == [6, 7, 8, 9, 10, 11]
     np.testing.assert_allclose(out.positions[seen, 1], [[1.0, 2.0]] * 6)
     assert resample_scene(scene, 1.0) is scene
+
+
+def test_a_freshly_compiled_kernel_predicts_as_a_cached_one(tmp_path):
+    """The numba kernel's floating point may not depend on whether it was compiled in this process or
+    loaded from the cache (no reassociation: fastmath=True made a machine's first run ride differently)."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "predict.py"
+    script.write_text(
+        "import sys, numpy as np\n"
+        "from ecas_mj.prediction.registry import load_predictor\n"
+        "rng = np.random.default_rng(0)\n"
+        "h = np.cumsum(rng.normal(0, 0.3, size=(25, 8, 2)), axis=1) + rng.uniform(0, 12, size=(25, 1, 2))\n"
+        "np.save(sys.argv[1], load_predictor('sr-lstm', split='zara1').predict(h))\n")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    for name in ("cold", "warm"):
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"{name}.npy")], env=env, check=True, timeout=600)
+    assert (np.load(tmp_path / "cold.npy") == np.load(tmp_path / "warm.npy")).all()

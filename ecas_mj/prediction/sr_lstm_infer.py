@@ -161,7 +161,7 @@ T2, T3, T4, T5, T6, T7 = (F32(1.0 / 2.0), F32(1.0 / 6.0), F32(1.0 / 24.0), F32(1
                           F32(1.0 / 5040.0))
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _exp_into(x, out, bits, ibuf, n):
     """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
     2^f = exp(f ln 2) by its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before
@@ -177,7 +177,7 @@ def _exp_into(x, out, bits, ibuf, n):
         bits[k] += ibuf[k] << 23
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _matmul_into(a, w, out, n):
     """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
     whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
@@ -215,7 +215,7 @@ def _matmul_into(a, w, out, n):
         i += 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _neighbours(pos, present, radius, ptr, idx):
     """CSR neighbour lists (ptr (N + 1,), idx) of one step: j != i, both present, |dx|, |dy| <= radius."""
     n = pos.shape[0]
@@ -230,7 +230,7 @@ def _neighbours(pos, present, radius, ptr, idx):
     ptr[n] = e
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64):
     """Hash slot s of pass p for sign pattern ``code`` (bit k set: unit k of r_ij active), with a new row of
     ``affine``: A_s = sum over the active k of pair_r[k] (x) rel_w[:, k], a_s = sum of pair_r[k] rel_b[k] + pair_b."""
@@ -252,7 +252,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
     keys[p, s] = code + 1
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
             pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
@@ -321,7 +321,7 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
     _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)  # h_i' = o_i tanh(c_i')
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
     """h = o * tanh(c) elementwise, tanh(x) = 2 / (1 + exp(-2x)) - 1."""
     n = c.shape[0]
@@ -334,7 +334,7 @@ def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
             h[i, q] = o[i, q] * (TWO / (ONE + ebuf[i * HID + q]) - ONE)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
     """gates = W [e; h] + b (torch's order i, f, g, o) -> c = f c + i g, o, h = o tanh(c) (in place)."""
     n = c.shape[0]
@@ -357,7 +357,7 @@ def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
     _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, lstm_b, out_w, out_b, rel_w, rel_b,
              pair_ij, att, message, rel64, relb64, pr64, prb64, keys, index, affine, count, out):
     """The 8 observed steps (h, c kept where a pedestrian is absent), then 11 steps on the model's own
