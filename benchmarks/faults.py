@@ -11,7 +11,7 @@ metrics.json: ``faults``, ``fault_responses``):
   solves that fail (``ecas_mj.faults``; stage faults from 1 s for 2 s of run time).
 
 Run: ``ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/faults.py [--per-scene 10] [--workers 2]
-[--parts examples conditions] [--conditions NAME ...] [--results FILE.jsonl] [--json FILE]``
+[--parts examples conditions] [--conditions NAME ...] [--results FILE.jsonl] [--json FILE] [--table-from FILE]``
 (the full 52-ride table is about 16 conditions x 2 min on two workers).
 """
 
@@ -57,13 +57,14 @@ def rate(s: dict, key: str, interval: str) -> str:
 
 def table(metrics: list[dict], keys: list[str], order: list[str]) -> str:
     lines = ["| condition | rides | success [95%] | at fault [95%] | contacts (rides) | falls | falls without contact "
-             "| emergency brakes (rides) | closest approach p5 [m] | side flips per ride | responses logged |", "|" + "---|" * 11]
+             "| TTC < 0.95 s | within 0.5 m mean [s] | uncomfortable mean [s] | emergency brakes (rides) "
+             "| closest approach p5 [m] | side flips per ride | responses logged |", "|" + "---|" * 14]
     for name in order:
         ms = [m for m, k in zip(metrics, keys) if k == name]
         s = summarise(ms)
         ok = [m for m in ms if "error" not in m]
         if not ok:
-            lines.append(f"| {name} | {len(ms)} | all failed |" + " |" * 8)
+            lines.append(f"| {name} | {len(ms)} | all failed |" + " |" * 11)
             continue
         responses: dict = {}
         for m in ok:
@@ -74,7 +75,8 @@ def table(metrics: list[dict], keys: list[str], order: list[str]) -> str:
         lines.append(f"| {name} | {s['runs']}{errors} | "
                      f"{rate(s, 'success_rate', 'success_interval')} | {rate(s, 'at_fault_rate', 'at_fault_interval')} | "
                      f"{sum(bool(m['collision']) for m in ok)} | {sum(m['outcome'] == 'fallen' for m in ok)} | "
-                     f"{s['falls_without_contact']} | {sum(m['emergency_brakes'] > 0 for m in ok)} | "
+                     f"{s['falls_without_contact']} | {100 * s['ttc_violation_rate']:.0f}% | {s['intrusion_mean_s']:.2f} | "
+                     f"{s['uncomfortable_mean_s']:.1f} | {sum(m['emergency_brakes'] > 0 for m in ok)} | "
                      f"{s['min_distance_p5_m']:.2f} | {s['side_flips_mean']:.1f} | {text} |")
     return "\n".join(lines)
 
@@ -89,7 +91,13 @@ def main(argv=None) -> int:
                     help=f"conditions to ride (default all): {', '.join(CONDITIONS)}")
     ap.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl", help="stream and resume the rides")
     ap.add_argument("--json", type=Path, default=None, help="write every ride's metrics here")
+    ap.add_argument("--table-from", type=Path, default=None, metavar="RUN.json",
+                    help="print the table of an earlier run's --json (this version's columns) and stop")
     args = ap.parse_args(argv)
+    if args.table_from is not None:
+        saved = json.loads(args.table_from.read_text())
+        print(table(saved["runs"], saved["keys"], list(dict.fromkeys(saved["keys"]))))
+        return 0
     unknown = [c for c in args.conditions if c not in CONDITIONS]
     if unknown:
         ap.error(f"--conditions: unknown {unknown}; known: {list(CONDITIONS)}")
