@@ -2,7 +2,8 @@
 
 ``Perception`` is the loop's perception stage, built once per run: every re-plan, ``observe(crowd, t,
 position)`` reads the crowd's true positions, keeps those within ``range_m``, drops each with probability
-``miss_prob``, adds Gaussian noise of ``noise_std`` to what is left, optionally filters it through
+``miss_prob`` (and for ``occlusion_s`` in a row once an occlusion begins, ``occlusion_prob``), reads the
+crowd ``latency_s`` late, adds Gaussian noise of ``noise_std`` to what is left, optionally filters it through
 ``TrackFilter`` (below), and returns the ``Observation``: the ids, the positions now and the history
 (N, 8, 2) at the data's 0.4 s steps back from now, NaN where a pedestrian was not observed.
 

@@ -80,13 +80,7 @@ def pose_scooter(world: World, x: float, y: float, yaw: float, roll: float, stee
     ``foot`` -1 / +1: the right / left foot on the ground (0: both on the deck). Positions only (no
     kinematics: call mj_kinematics after)."""
     d = world.data
-    q = world.qadr_root
-    cz, sz = math.cos(yaw / 2), math.sin(yaw / 2)
-    cx, sx = math.cos(-roll / 2), math.sin(-roll / 2)
-    qw, qx, qy, qz = cz * cx, cz * sx, sz * sx, sz * cx
-    d.qpos[q + 3: q + 7] = [qw, qx, qy, qz]
-    r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
-    d.qpos[q: q + 3] = [x - C.WHEEL_RADIUS * r02, y - C.WHEEL_RADIUS * r12, 0.0]
+    world.place_root(x, y, yaw, roll)
     d.qpos[world.q_lean] = 0.0
     d.qpos[world.q_steer] = steer
     d.qpos[world.q_foot] = d.qpos[world.q_foot_left] = 0.0

@@ -74,9 +74,7 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
     rng = np.random.default_rng(seed)
     specs: list[ScenarioSpec] = []
     for name in BENCH_SCENES:
-        tracks = read_scene_file(scene_file(name, "all", data_dir))
-        dt = scene_dt(name, real_time=True)
-        total = (tracks.n_steps - 1) * dt
+        tracks, dt, total = _scene(name, data_dir)
         x0, y0, x1, y1 = SCENE_AREAS[name]
         along_x = (x1 - x0) >= (y1 - y0)
         found, tries = 0, 0
@@ -95,16 +93,11 @@ def benchmark_windows(per_scene: int = 10, seed: int = 0, data_dir=None, conflic
                 x = x0 + u * (x1 - x0)
                 a, b = np.array([x, y0 + END_MARGIN]), np.array([x, y1 - END_MARGIN])
             start, goal = (b, a) if flip else (a, b)
-            replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
-            crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
-            ids, xy = crowd.observe(0.0)
-            if len(ids) and np.hypot(*(xy - start).T).min() < START_CLEARANCE + 0.5:
+            spec = _window(tracks, dt, name, t0, start, goal, speed, data_dir, START_CLEARANCE + 0.5, conflict_m,
+                           (react_s, math.inf))
+            if spec is None:
                 continue
-            closest, first = straight_conflict(crowd, start, goal, speed, within_m=conflict_m)
-            if closest >= conflict_m or first < react_s:
-                continue
-            specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
-                                      goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))
+            specs.append(spec)
             found += 1
             taken.append(t0)
     return specs
@@ -116,9 +109,7 @@ def _wide_windows(per_scene: int, seed: int, data_dir, conflict_m: float, speed:
     first_range = (0.6, 2.0) if hard else (2.0, math.inf)
     specs: list[ScenarioSpec] = []
     for name in BENCH_SCENES:
-        tracks = read_scene_file(scene_file(name, "all", data_dir))
-        dt = scene_dt(name, real_time=True)
-        total = (tracks.n_steps - 1) * dt
+        tracks, dt, total = _scene(name, data_dir)
         x0, y0, x1, y1 = SCENE_AREAS[name]
         long_x = (x1 - x0) >= (y1 - y0)
         short = min(x1 - x0, y1 - y0)
@@ -137,16 +128,33 @@ def _wide_windows(per_scene: int, seed: int, data_dir, conflict_m: float, speed:
             start, goal = (b, a) if rng.random() < 0.5 else (a, b)
             if t0 in taken:  # one ride per moment: a window's label (scene@t0) names it
                 continue
-            replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
-            crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
-            ids, xy = crowd.observe(0.0)
-            if len(ids) and np.hypot(*(xy - start).T).min() < 2.0:
+            spec = _window(tracks, dt, name, t0, start, goal, speed, data_dir, 2.0, conflict_m, first_range)
+            if spec is None:
                 continue
-            closest, first = straight_conflict(crowd, start, goal, speed, within_m=conflict_m)
-            if closest >= conflict_m or not first_range[0] <= first < first_range[1]:
-                continue
-            specs.append(ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
-                                      goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir))
+            specs.append(spec)
             found += 1
             taken.add(t0)
     return specs
+
+
+def _scene(name: str, data_dir):
+    """A test scene's tracks, their real-time step [s] and the file's length [s]."""
+    tracks = read_scene_file(scene_file(name, "all", data_dir))
+    dt = scene_dt(name, real_time=True)
+    return tracks, dt, (tracks.n_steps - 1) * dt
+
+
+def _window(tracks, dt: float, name: str, t0: float, start: np.ndarray, goal: np.ndarray, speed: float, data_dir,
+            clear_m: float, conflict_m: float, first_range: tuple[float, float]) -> ScenarioSpec | None:
+    """The window start -> goal at t0, if nobody stands within ``clear_m`` of the start and the straight ride
+    comes within ``conflict_m`` of someone, first at a time in [first_range); else None."""
+    replay = PedestrianReplay(tracks, dt, t0 - LEAD, LEAD + 40.0)
+    crowd = ReplayCrowd(replay, lead=LEAD, walk_in=ScenarioSpec.walk_in_s)
+    ids, xy = crowd.observe(0.0)
+    if len(ids) and np.hypot(*(xy - start).T).min() < clear_m:
+        return None
+    closest, first = straight_conflict(crowd, start, goal, speed, within_m=conflict_m)
+    if closest >= conflict_m or not first_range[0] <= first < first_range[1]:
+        return None
+    return ScenarioSpec(name=None, scene=name, t0=t0, start=tuple(np.round(start, 2).tolist()),
+                        goal=tuple(np.round(goal, 2).tolist()), speed=speed, data_dir=data_dir)

@@ -365,6 +365,19 @@ class World:
                 total += float(force[0])
         return total
 
+    def place_root(self, x: float, y: float, yaw: float, roll: float) -> None:
+        """The scooter's free joint (qpos only) with the rear axle over (x, y) [m], heading ``yaw`` and the deck
+        rolled ``roll`` [rad] (positive = left) about the tyres' contact line."""
+        d, q = self.data, self.qadr_root
+        # heading, then the roll about the tyres' contact line (positive = left = about -x)
+        cz, sz = math.cos(yaw / 2), math.sin(yaw / 2)
+        cx, sx = math.cos(-roll / 2), math.sin(-roll / 2)
+        qw, qx, qy, qz = cz * cx, cz * sx, sz * sx, sz * cx
+        d.qpos[q + 3 : q + 7] = [qw, qx, qy, qz]
+        # the frame sits on the ground under the rear axle: place it so that the axle is over (x, y)
+        r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
+        d.qpos[q : q + 3] = [x - C.WHEEL_RADIUS * r02, y - C.WHEEL_RADIUS * r12, 0.0]
+
     def reset_scooter(self, x: float, y: float, yaw: float, speed: float = 0.0, foot_down: bool | None = None) -> None:
         """Put the scooter at rear-axle point (x, y) [m], heading yaw [rad], forward speed [m/s].
 
@@ -378,16 +391,8 @@ class World:
         d.mocap_pos[:], d.mocap_quat[:] = mocap_pos, mocap_quat
         if foot_down is None:
             foot_down = speed < self.config.foot_down_below
-        q = self.qadr_root
         roll = self.config.foot_roll if foot_down else 0.0
-        # heading, then the roll about the tyres' contact line (positive = left = about -x)
-        cz, sz = math.cos(yaw / 2), math.sin(yaw / 2)
-        cx, sx = math.cos(-roll / 2), math.sin(-roll / 2)
-        qw, qx, qy, qz = cz * cx, cz * sx, sz * sx, sz * cx
-        d.qpos[q + 3 : q + 7] = [qw, qx, qy, qz]
-        # the frame sits on the ground under the rear axle: place it so that the axle is over (x, y)
-        r02, r12 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx)
-        d.qpos[q : q + 3] = [x - C.WHEEL_RADIUS * r02, y - C.WHEEL_RADIUS * r12, 0.0]
+        self.place_root(x, y, yaw, roll)
         v = self.vadr_root
         d.qvel[v : v + 3] = [speed * math.cos(yaw), speed * math.sin(yaw), 0.0]
         d.qvel[self.v_front] = d.qvel[self.v_rear] = speed / C.WHEEL_RADIUS
