@@ -33,11 +33,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.linalg import get_lapack_funcs
 
 from ecas_mj import geometry
 from ecas_mj.planning import potential
-from ecas_mj.planning.base import PlanInputs, PlanResult, check_inputs, predicted_positions, resample
+from ecas_mj.planning.base import PlanInputs, PlanResult, check_inputs, resample
 from ecas_mj.planning.descent import APFConfig, gradient_walk
 from ecas_mj.types import SPEED_LIMIT
 
@@ -99,9 +100,9 @@ class TimedPedestrians:
         self.window = cfg.time_window_s
         self.table_dt = cfg.table_dt_s
         times = np.arange(0.0, duration + cfg.time_window_s + 2 * cfg.table_dt_s, cfg.table_dt_s)
-        table = predicted_positions(prediction, times, cfg.prediction_dt_s)
-        self.tx = np.ascontiguousarray(table[..., 0].T)  # (rows, N) m, x of every pedestrian at every row
-        self.ty = np.ascontiguousarray(table[..., 1].T)  # (rows, N) m
+        # (rows, N) m: x and y of every pedestrian at every row (``predicted_positions``, compiled)
+        self.tx, self.ty = _position_table(np.ascontiguousarray(prediction, dtype=np.float64), times,
+                                           cfg.prediction_dt_s)
         self.last = self.tx.shape[0] - 1
 
     def _rows(self, t: np.ndarray) -> np.ndarray:
@@ -123,47 +124,94 @@ class TimedPedestrians:
         m = x.shape[0]
         if self.n == 0:
             return np.full(m, np.inf), np.zeros(m), np.zeros(m)
-        r0 = self._rows(times - self.window)
-        ax, ay = self.tx[r0], self.ty[r0]  # (M, N)
-        rx = x[:, None] - ax
-        ry = y[:, None] - ay
-        if self.window > 0:
-            r1 = self._rows(times + self.window)
-            bx = self.tx[r1] - ax
-            by = self.ty[r1] - ay
-            u = (rx * bx + ry * by) / np.maximum(bx * bx + by * by, 1e-12)
-            np.clip(u, 0.0, 1.0, out=u)
-            rx -= u * bx
-            ry -= u * by
-        d2 = rx * rx + ry * ry
-        k = np.argmin(d2, axis=1)
-        rows = np.arange(m)
-        dm = np.sqrt(d2[rows, k])
-        inv = 1.0 / np.maximum(dm, 1e-12)
-        return dm, rx[rows, k] * inv, ry[rows, k] * inv
+        return _nearest_points(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(y, dtype=np.float64),
+                               np.ascontiguousarray(times, dtype=np.float64), self.tx, self.ty, self.window,
+                               self.table_dt)
 
     def nearest_one(self, x: float, y: float, t: float) -> tuple[float, float, float]:
         """:meth:`nearest` for one point (x, y) m at time t s: (D m, unit vector x, y); the walk's hot path."""
         if self.n == 0:
             return math.inf, 0.0, 0.0
-        r0 = min(max(int(round((t - self.window) / self.table_dt)), 0), self.last)
-        ax, ay = self.tx[r0], self.ty[r0]
+        return _nearest_point(float(x), float(y), float(t), self.tx, self.ty, self.window, self.table_dt)
+
+
+@njit(cache=True)
+def _position_table(prediction: np.ndarray, times: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """x, y (J, N) m of the pedestrians of ``prediction`` (N, T, 2) at ``times`` (J,) s: the arithmetic of
+    ``planning.base.predicted_positions`` (linear between steps, continued at both ends), written out."""
+    n, steps = prediction.shape[0], prediction.shape[1]
+    tx, ty = np.empty((times.shape[0], n)), np.empty((times.shape[0], n))
+    for j in range(times.shape[0]):
+        if steps == 1:
+            for i in range(n):
+                tx[j, i], ty[j, i] = prediction[i, 0, 0], prediction[i, 0, 1]
+            continue
+        u = times[j] / dt - 1.0
+        k = int(min(max(np.floor(u), 0.0), steps - 2))
+        f = u - k
+        for i in range(n):
+            ax, ay = prediction[i, k, 0], prediction[i, k, 1]
+            tx[j, i] = ax + f * (prediction[i, k + 1, 0] - ax)
+            ty[j, i] = ay + f * (prediction[i, k + 1, 1] - ay)
+    return tx, ty
+
+
+@njit(cache=True)
+def _table_row(t: float, table_dt: float, last: int) -> int:
+    """The lookup table's row nearest to time t (rounded half to even), clamped to [0, last]."""
+    return min(max(int(np.rint(t / table_dt)), 0), last)
+
+
+@njit(cache=True)
+def _nearest_sq(x: float, y: float, t: float, tx: np.ndarray, ty: np.ndarray, window: float,
+                table_dt: float) -> tuple[float, float, float]:
+    """(squared distance, rx, ry): the offset from the closest point of the closest pedestrian's segment
+    p_i(t - w) .. p_i(t + w) (the first such pedestrian on ties) to (x, y); the arithmetic of
+    ``TimedPedestrians`` step by step, so that the result is the same to the bit as the array form."""
+    last = tx.shape[0] - 1
+    r0 = _table_row(t - window, table_dt, last)
+    r1 = _table_row(t + window, table_dt, last)
+    best, best_x, best_y = np.inf, 0.0, 0.0
+    for i in range(tx.shape[1]):
+        ax, ay = tx[r0, i], ty[r0, i]
         rx = x - ax
         ry = y - ay
-        if self.window > 0:
-            r1 = min(max(int(round((t + self.window) / self.table_dt)), 0), self.last)
-            bx = self.tx[r1] - ax
-            by = self.ty[r1] - ay
-            u = (rx * bx + ry * by) / np.maximum(bx * bx + by * by, 1e-12)
-            np.clip(u, 0.0, 1.0, out=u)
+        if window > 0:
+            bx = tx[r1, i] - ax
+            by = ty[r1, i] - ay
+            u = (rx * bx + ry * by) / max(bx * bx + by * by, 1e-12)
+            u = min(max(u, 0.0), 1.0)
             rx -= u * bx
             ry -= u * by
         d2 = rx * rx + ry * ry
-        k = int(np.argmin(d2))
-        d = math.sqrt(float(d2[k]))
-        if d <= 0:
-            return 0.0, 0.0, 0.0
-        return d, float(rx[k]) / d, float(ry[k]) / d
+        if d2 < best:
+            best, best_x, best_y = d2, rx, ry
+    return best, best_x, best_y
+
+
+@njit(cache=True)
+def _nearest_points(x: np.ndarray, y: np.ndarray, times: np.ndarray, tx: np.ndarray, ty: np.ndarray, window: float,
+                    table_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """D, unit x, unit y (M,) of points (x, y) reached at ``times`` (M,): ``TimedPedestrians.nearest_xy``."""
+    m = x.shape[0]
+    d, ux, uy = np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        d2, rx, ry = _nearest_sq(x[k], y[k], times[k], tx, ty, window, table_dt)
+        dm = math.sqrt(d2)
+        inv = 1.0 / max(dm, 1e-12)
+        d[k], ux[k], uy[k] = dm, rx * inv, ry * inv
+    return d, ux, uy
+
+
+@njit(cache=True)
+def _nearest_point(x: float, y: float, t: float, tx: np.ndarray, ty: np.ndarray, window: float,
+                   table_dt: float) -> tuple[float, float, float]:
+    """``TimedPedestrians.nearest_one``: (D, unit x, unit y) of one point, (0, 0, 0) inside a pedestrian."""
+    d2, rx, ry = _nearest_sq(x, y, t, tx, ty, window, table_dt)
+    d = math.sqrt(d2)
+    if d <= 0:
+        return 0.0, 0.0, 0.0
+    return d, rx / d, ry / d
 
 
 def static_nearest(static: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
