@@ -372,11 +372,11 @@ class Recorder:
             overlay.add_path(self.state["path"])
         for traj in self.state["prediction"]:
             overlay.add_points(traj, radius=0.05)
-        overlay.add_path(footprint_outline(ego), rgba=(0.9, 0.1, 0.9, 0.9), width=0.08)  # legible from the top
+        overlay.add_path(footprint_outline(ego), rgba=(0.9, 0.1, 0.9, 1.0), width=0.08)  # legible from the top
         now = self.plant.time
         marks = [c["point"] for c in self.plant.contacts if now - c["t"] < CONTACT_MARK_S]
         if marks:  # where a contact happened, for a second
-            overlay.add_points(np.asarray(marks), rgba=(1.0, 0.0, 0.0, 0.9), radius=0.18)
+            overlay.add_points(np.asarray(marks), rgba=(1.0, 0.0, 0.0, 1.0), radius=0.18)
         body = self.rows["min_distance"][-1] if self.rows["min_distance"] else math.inf
         alert = "contact" if marks else ("near miss" if body < self.near_miss_m else None)
         lines = [f"t {now:5.2f} s   {ego.speed * 3.6:4.1f} km/h ({ego.speed:.2f} m/s)",

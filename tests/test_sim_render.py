@@ -32,6 +32,19 @@ def test_frames_are_not_blank(world, camera):
         assert img.std() > 15.0
 
 
+@pytest.mark.parametrize("cameras", ["chase+top", "follow+top", "top+chase"])
+def test_a_frame_of_several_views_is_the_views_side_by_side(world, cameras):
+    """The scene and markers are built once per frame and each further view only moves the camera (and the
+    headlight with it): the frame is, to the pixel, each view rendered on its own."""
+    overlay = Overlay().add_path([[0, 0], [3, 1], [6, 0]]).add_points([[2, -1], [2.5, -1]]).add_goal([8, 0])
+    with SceneRenderer(world.model, RenderConfig(width=160, height=120)) as r:
+        ego = world.ego_state()
+        for _ in range(2):  # a second frame: nothing is carried over from the first
+            both = r.render(world.data, cameras, overlay=overlay, ego=ego)
+            alone = [r.render(world.data, name, overlay=overlay, ego=ego) for name in cameras.split("+")]
+            np.testing.assert_array_equal(both, np.concatenate(alone, axis=1))
+
+
 def test_overlay_markers_are_drawn(world):
     overlay = Overlay().add_path([[0, 0], [3, 1], [6, 0]]).add_points([[2, -1], [2.5, -1], [np.nan, np.nan]]).add_goal([8, 0])
     with SceneRenderer(world.model, RenderConfig(width=320, height=240, camera="top")) as r:

@@ -3,13 +3,17 @@
 ``SceneRenderer`` wraps ``mujoco.Renderer`` with the CPU-friendly settings measured in
 TOOLCHAIN_NOTES (no multisampling, no shadows, no reflections: about 10x faster on llvmpipe).
 Markers (a predicted trajectory, a planned path, a goal) are extra geoms appended to the
-renderer's ``mjvScene`` after ``update_scene``; they are drawn only, never simulated.
+renderer's ``mjvScene`` after ``update_scene``; they are drawn only, never simulated. Paths and dots are
+opaque by default: on llvmpipe a translucent geom goes through the sorted blending pass, about 1.6x the
+cost, and a crowd's predictions are a thousand dots. A frame of several views updates the scene and adds
+the markers once, then only moves the camera for each view.
 ``VideoWriter`` streams frames to MP4 through mediapy with imageio-ffmpeg's ffmpeg binary.
 Set ``MUJOCO_GL=egl`` before MuJoCo is first imported (the CLI and tests do).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -47,12 +51,12 @@ class Overlay:
     points: list = field(default_factory=list)  # (points (K, 2|3) [m], rgba, radius [m])
     goals: list = field(default_factory=list)  # (xy (2,) [m], rgba, radius [m])
 
-    def add_path(self, points, rgba=(0.1, 0.4, 1.0, 0.9), width: float = 0.04) -> "Overlay":
+    def add_path(self, points, rgba=(0.1, 0.4, 1.0, 1.0), width: float = 0.04) -> "Overlay":
         """A polyline (e.g. the planned path), drawn as capsules just above the ground."""
         self.paths.append((np.asarray(points, float), tuple(rgba), float(width)))
         return self
 
-    def add_points(self, points, rgba=(1.0, 0.5, 0.0, 0.8), radius: float = 0.06) -> "Overlay":
+    def add_points(self, points, rgba=(1.0, 0.5, 0.0, 1.0), radius: float = 0.06) -> "Overlay":
         """Dots (e.g. a predicted trajectory, NaN rows skipped)."""
         self.points.append((np.asarray(points, float), tuple(rgba), float(radius)))
         return self
@@ -75,48 +79,40 @@ def _lift(points: np.ndarray, z: float) -> np.ndarray:
 
 
 def draw_overlay(scene: mujoco.MjvScene, overlay: Overlay, z: float = 0.03) -> int:
-    """Append the overlay's markers to an mjvScene; returns how many geoms were added."""
-    added = 0
+    """Append the overlay's markers to an mjvScene; returns how many geoms were added (until the scene is full)."""
+    start = scene.ngeom
+    zero = np.zeros(3)
+    capsule, sphere, cylinder = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CYLINDER
 
-    def next_geom():
-        nonlocal added
+    def add(kind, size, pos, rgba) -> mujoco.MjvGeom | None:
         if scene.ngeom >= scene.maxgeom:
             return None
         g = scene.geoms[scene.ngeom]
         scene.ngeom += 1
-        added += 1
+        mujoco.mjv_initGeom(g, kind, size, pos, _IDENTITY, rgba)
         return g
 
     for pts, rgba, width in overlay.paths:
         p = _lift(pts, z)
-        for a, b in zip(p[:-1], p[1:]):
-            if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))) or np.allclose(a, b):
-                continue
-            g = next_geom()
+        colour = np.asarray(rgba, np.float32)
+        ok = np.isfinite(p[:-1]).all(axis=1) & np.isfinite(p[1:]).all(axis=1) & (np.abs(p[1:] - p[:-1]).max(axis=1) > 1e-8)
+        for i in np.flatnonzero(ok):
+            g = add(capsule, zero, zero, colour)
             if g is None:
-                return added
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), _IDENTITY, np.asarray(rgba, np.float32))
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width / 2, a, b)
+                return scene.ngeom - start
+            mujoco.mjv_connector(g, capsule, width / 2, p[i], p[i + 1])
     for pts, rgba, radius in overlay.points:
-        for p in _lift(pts, z + radius):
-            if not np.all(np.isfinite(p)):
-                continue
-            g = next_geom()
-            if g is None:
-                return added
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]), p, _IDENTITY, np.asarray(rgba, np.float32))
+        p = _lift(pts, z + radius)
+        colour, size = np.asarray(rgba, np.float32), np.array([radius, 0.0, 0.0])
+        for q in p[np.isfinite(p).all(axis=1)]:
+            if add(sphere, size, q, colour) is None:
+                return scene.ngeom - start
     for xy, rgba, radius in overlay.goals:
-        g = next_geom()
-        if g is None:
-            return added
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, radius, 0.01]),
-                            np.array([xy[0], xy[1], 0.01]), _IDENTITY, np.asarray(rgba, np.float32))
-        g = next_geom()
-        if g is None:
-            return added
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([0.03, 0.03, 0.75]),
-                            np.array([xy[0], xy[1], 0.75]), _IDENTITY, np.asarray(rgba, np.float32))
-    return added
+        colour = np.asarray(rgba, np.float32)
+        if (add(cylinder, np.array([radius, radius, 0.01]), np.array([xy[0], xy[1], 0.01]), colour) is None
+                or add(cylinder, np.array([0.03, 0.03, 0.75]), np.array([xy[0], xy[1], 0.75]), colour) is None):
+            return scene.ngeom - start
+    return scene.ngeom - start
 
 
 class SceneRenderer:
@@ -165,15 +161,29 @@ class SceneRenderer:
         return self.config.width * n, self.config.height
 
     def render(self, data: mujoco.MjData, camera: str | None = None, overlay: Overlay | None = None, ego=None) -> np.ndarray:
-        """One frame (H, W, 3) uint8 from ``camera`` (default: the config's) with the overlay's markers drawn in."""
+        """One frame (H, W, 3) uint8 from ``camera`` (default: the config's) with the overlay's markers drawn in.
+        Several views ("a+b"): the scene and its markers are built once, each view only moves the camera."""
         views = []
-        for name in (camera or self.config.camera).split("+"):
+        for k, name in enumerate((camera or self.config.camera).split("+")):
             cam = self._camera(data, name, ego)
-            self._renderer.update_scene(data, camera=cam)
-            if overlay is not None:
-                draw_overlay(self._renderer.scene, overlay)
+            if k == 0:
+                self._renderer.update_scene(data, camera=cam)
+                if overlay is not None:
+                    draw_overlay(self._renderer.scene, overlay)
+            else:
+                mujoco.mjv_updateCamera(self.model, data, self._view(cam), self._renderer.scene)
+                mujoco.mjv_makeLights(self.model, data, self._renderer.scene)  # the headlight follows the camera
             views.append(self._renderer.render())
         return views[0] if len(views) == 1 else np.concatenate(views, axis=1)
+
+    def _view(self, cam) -> mujoco.MjvCamera:
+        """An MjvCamera for ``cam`` (a named camera or the follow camera, as ``_camera`` returns it)."""
+        if isinstance(cam, mujoco.MjvCamera):
+            return cam
+        view = mujoco.MjvCamera()
+        view.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        view.fixedcamid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, cam)
+        return view
 
     def close(self) -> None:
         self._renderer.close()
@@ -189,18 +199,26 @@ LEGEND = (("plan", (0.1, 0.4, 1.0)), ("predictions", (1.0, 0.5, 0.0)), ("footpri
           ("goal", (0.1, 0.8, 0.2)), ("contact", (1.0, 0.0, 0.0)))  # the overlay colours (Overlay calls in the loop)
 
 
+@functools.lru_cache(maxsize=8)
+def _hud_font(size: int):
+    """The HUD's font at ``size`` px (DejaVu Sans, else PIL's default), loaded once."""
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.truetype("DejaVuSans.ttf", size)
+    except OSError:
+        return ImageFont.load_default()
+
+
 def draw_hud(frame: np.ndarray, lines: list[str], alert: str | None = None, legend=LEGEND) -> np.ndarray:
     """The frame with text drawn on it: ``lines`` top left, the legend bottom left, and, with ``alert``
     ("contact" or "near miss"), a red (contact) or amber border and the word top right."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
     size = max(12, frame.shape[0] // 24)
-    try:
-        font = ImageFont.truetype("DejaVuSans.ttf", size)
-    except OSError:
-        font = ImageFont.load_default()
+    font = _hud_font(size)
     x, y = 8, 6
     for line in lines:
         draw.text((x, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))

@@ -119,6 +119,10 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), to
     getattr(arena.visual, "global").offwidth = int(cfg.offscreen_size[0])
     getattr(arena.visual, "global").offheight = int(cfg.offscreen_size[1])
     arena.visual.quality.offsamples = 0  # no multisampling: about 10x faster on a CPU renderer
+    # the primitives' tessellation (MuJoCo's default 28 x 16): 16 x 8 looks the same at video sizes and renders
+    # a crowd with its predicted dots about 1.5x faster on a CPU (benchmarks/video.py)
+    arena.visual.quality.numslices = 16
+    arena.visual.quality.numstacks = 8
     if n_pedestrians > LARGE_CROWD:  # the collision broad phase needs room that grows with the geom count squared
         arena.size.memory = f"{16 + (16 * n_pedestrians ** 2) // 2 ** 20}M"
     arena.visual.map.znear = 0.01
