@@ -88,7 +88,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--parts", nargs="+", choices=["examples", "conditions"], default=["examples", "conditions"])
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), metavar="NAME",
-                    help=f"conditions to ride (default all): {', '.join(CONDITIONS)}")
+                    help="conditions to ride (default all): " + ", ".join(CONDITIONS).replace("%", "%%"))
     ap.add_argument("--results", type=Path, default=None, metavar="FILE.jsonl", help="stream and resume the rides")
     ap.add_argument("--json", type=Path, default=None, help="write every ride's metrics here")
     ap.add_argument("--table-from", type=Path, default=None, metavar="RUN.json",

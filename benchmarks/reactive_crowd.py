@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from benchmarks._table import fmt, progress
+from _table import fmt, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 from ecas_mj.scenarios import benchmark_windows, build_setup, default_time_limit
 from ecas_mj.sim.reactive import MODELS, ReactiveConfig, ReactiveCrowd
 
