@@ -12,7 +12,7 @@ from ecas_mj.control.registry import load_tracker
 from ecas_mj.control.kinematic_sim import KinematicSim
 from ecas_mj.control.mpc import SOLVERS, MPCConfig, MPCController
 from ecas_mj.control.paths import PATHS, builtin_path, read_path_csv, reference_from_points
-from ecas_mj.control.progress import project
+from ecas_mj.control.progress import along_prediction, project
 from ecas_mj.control.tracking import TrackingConfig, run_tracking
 from ecas_mj.control.vehicle_model import IDCMD, IV, IX, IY, IYAW, VehicleParams, effective_steer, initial_state, simulate
 from ecas_mj.types import Command, EgoState
@@ -249,3 +249,38 @@ def test_mpc_rides_on_into_a_turn_the_other_way(kappa):
         min_speed[weight] = float(mpc.plan.z[:, IV].min())
     assert min_speed[0.0] < 0.5  # the pathology: a planned stop the reference never asked for
     assert min_speed[MPCConfig().w_underspeed] > 2.5
+
+
+def test_along_prediction_is_the_reference_by_place():
+    ref = builtin_path("straight", 2.0)
+    xy = np.array([[0.0, 0.0], [1.0, 0.3], [0.9, -0.2], [2.5, 0.1], [99.0, 99.0]])  # the last is never projected
+    s, v = along_prediction(ref, 0.2, xy, v_end=3.0, dt_end=0.1)
+    assert s[0] == 0.2  # the vehicle's own progress
+    assert s[1] == pytest.approx(1.0) and s[3] == pytest.approx(2.5)
+    assert s[2] == pytest.approx(1.0)  # a prediction that runs back holds the progress
+    assert s[4] == pytest.approx(2.8)  # continued at v_end for dt_end
+    assert np.allclose(v, 2.0)
+
+
+# students003@71.9s, profile "limits" of the clairvoyant audit (2026-12-18, rounded): (accel m/s^2, curvature
+# rate 1/(m s)) per 0.25 s from 3 m/s; it slows to 0.9 m/s and turns at full lock 60-75 deg off its axis
+_AUDIT_RIDE = [[-3.5, -0.9], [-3.5, 0.39], [-2.39, 0.7], [0.7, 0.55], [1.5, 0.9], [1.5, 0.9], [1.5, -0.63], [-3.5, 0.9],
+               [-0.22, 0.38], [0.63, -0.04], [1.14, -0.9], [0.81, -0.11], [-0.9, -0.9], [-2.93, -0.9], [-3.5, -0.29],
+               [1.5, 0.37], [1.5, -0.9], [-2.09, -0.9], [1.21, 0.27], [0.0, 0.49], [0.0, 0.61], [-0.82, 0.77],
+               [0.18, 0.0], [-3.5, 0.28], [-0.9, 0.81], [0.91, -0.42], [1.18, -0.79], [-3.5, 0.73]]
+
+
+def test_mpc_rides_a_slow_tight_path_by_place_not_faster():
+    """A path file with its speeds (an audit ride): the MPC keeps to the path through the slow detour.
+    It once judged each stage against the heading of a point laid out by the profile's clock, and at
+    full lock rode faster to turn faster: 0.16 m RMS, at the end in 5.3 s of the ride's 6.85 s."""
+    from ecas_mj.scenarios.clairvoyant import integrate
+
+    states = integrate(np.array([0.0, 0.0, 0.0, 3.0, 0.0]), np.array(_AUDIT_RIDE))
+    states = states[: int(np.argmax(states[:, 0] >= 10.2)) + 1]
+    ref = reference_from_points(states[:, :2], np.maximum(states[:, 3], 0.3))
+    tracker = MPCController(PARAMS, MPCConfig(timeout=10.0))
+    r = run_tracking(tracker, KinematicSim(PARAMS), ref, "audit", "kinematic", TrackingConfig())
+    assert r.completed and r.fallback_steps == 0
+    assert r.cross_track_rms_m < 0.07
+    assert r.duration_s > 5.4

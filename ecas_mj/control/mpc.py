@@ -2,18 +2,27 @@
 
 The optimal control problem (states and inputs as in ``vehicle_model``), over stages k = 0..N:
 
-    min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k))
-                       + w_speed (v_k - v_ref,k)^2 + w_underspeed min(0, v_k - v_ref,k)^2
+    min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k - kappa_k d_k))
+                       + w_speed (v_k - v_here,k)^2 + w_underspeed min(0, v_k - v_here,k)^2
                        + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
         + sum_k  c_k [ w_steer_rate s_k u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
     s.t.  z_0 = z_measured,   z_{k+1} = F_k(z_k, u_k)                 (RK4 of the identified model)
           |dcmd_k| <= max_steer, |u_k,0| <= max_steer_rate,  -max_decel <= acmd_k <= max_accel,
           0 <= v_k <= max_speed                                          (k >= 1, hard)
 
-e_lat / e_lon are the lateral / longitudinal offsets of the stage's position from the reference
-point the vehicle should have reached at that stage riding the reference speed profile from where
-it is now (a contouring-style error: e_lat is the cross-track error, e_lon a weak pull along the
-path). s_k = (v_ref,k^2 / L)^2 turns the steering terms into the lateral acceleration and jerk of
+e_lat / e_lon are the lateral / longitudinal offsets of the stage's position from its reference
+point (a contouring-style error: e_lat is the cross-track error, e_lon a weak pull along the path).
+The points: for a timed plan (``Reference.start_time`` finite: the closed loop's) where the vehicle
+should be at that stage by the plan's clock, riding its speed profile from where it is now; for an
+untimed path (a path file, the built-in paths) where the last plan puts the vehicle at that stage,
+projected onto the path: the reference by place (``progress.along_prediction``). For an untimed
+path the cost also follows the path from the point to where the stage is, to first order in
+d_k = e_lon saturated at ``contour_reach``: heading yaw_ref + kappa d, speed v_here = v_ref + (dv/ds) d,
+and e_lat less kappa d^2 / 2 (kappa = dv/ds = 0 for a timed plan: v_here = v_ref). Without it a
+stage ahead of its point was judged against the point's heading, and where the steering is at its
+limit the cheapest way to that heading was to ride faster than the profile (yaw rate grows with
+speed): on the audit's slow rides (benchmarks/clairvoyant.py --track-rides) the MPC raced through
+the slow parts and cut the turns. s_k = (v_ref,k^2 / L)^2 turns the steering terms into the lateral acceleration and jerk of
 the demand (the same weight rides alike at 3 and 5 m/s).
 c_k = (length of stage k) / dt, the terminal stage weighted by ``terminal_factor``. The first
 stage lasts one control period (the command is re-planned then), the others ``dt``.
@@ -40,14 +49,14 @@ import numpy as np
 
 from ecas_mj.control import jit_cache
 from ecas_mj.control.base import ActuationLimits, ControlStatus, checked_command
-from ecas_mj.control.progress import horizon, project, sample
+from ecas_mj.control.progress import along_prediction, horizon, project, sample
 from ecas_mj.control.vehicle_model import (IACMD, IDCMD, IV, IX, IY, IYAW, NU, NX, VehicleParams,
                                            NTHETA, OperatingSchedule, discrete_model, settled_filters, stable_substeps, steer_output,
                                            steer_theta)
 from ecas_mj.types import Command, EgoState
 
 SOLVERS = ("fatrop", "ipopt", "sqp-qrqp", "sqp-osqp", "sqp-hpipm")
-_NREF = 4  # reference values per stage: x, y, yaw, v
+_NREF = 6  # reference values per stage: x, y, yaw, v, and the curvature [1/m] and speed slope dv/ds [1/s] there
 _WEIGHTS = ("w_lateral", "w_longitudinal", "w_heading", "w_speed", "w_steer", "w_accel", "w_steer_rate", "w_jerk",
             "w_underspeed")
 
@@ -98,6 +107,9 @@ class MPCConfig:
     # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
+    contour_reach: float = 1.0  # m, how far along an untimed path from a stage's reference point (its e_lon,
+    # smoothly saturated) the cost follows the path's bend and speed profile to first order: a stage ahead of
+    # its point is judged by the heading and speed of the path where it is (the module docstring)
     smoothness_min_speed: float = 1.0  # m/s, floor of v_ref in the steering terms' (v_ref^2 / L)^2 weighting
     bias_rate: float = 0.088  # 1/s, how fast the steering-bias estimate follows the measured-minus-predicted steering (0: no bias estimate)
     max_bias: float = 0.03  # rad, bound of the steering-bias estimate
@@ -115,6 +127,8 @@ class MPCConfig:
             raise ValueError(f"MPCConfig.dt must be > 0 s, got {self.dt}")
         if not 0 < self.stop_decel <= self.limits.max_decel:
             raise ValueError(f"MPCConfig.stop_decel must be in (0, {self.limits.max_decel}] m/s^2, got {self.stop_decel}")
+        if not self.contour_reach > 0:
+            raise ValueError(f"MPCConfig.contour_reach must be > 0 m, got {self.contour_reach}")
         for name in _WEIGHTS + ("terminal_factor",):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"MPCConfig.{name} must be >= 0, got {getattr(self, name)}")
@@ -228,13 +242,17 @@ class MPCController:
             return (v2 / p.wheelbase) ** 2
 
         for k in range(n + 1):
-            xr, yr, th, vr = ref[0, k], ref[1, k], ref[2, k], ref[3, k]
+            xr, yr, th, vr, kr, dvr = (ref[i, k] for i in range(_NREF))
             c = self.stage_dt[min(k, n - 1)] / cfg.dt
             dx, dy = X[k][IX] - xr, X[k][IY] - yr
             e_lat = -ca.sin(th) * dx + ca.cos(th) * dy
             e_lon = ca.cos(th) * dx + ca.sin(th) * dy
+            # the path where the stage is, to first order in how far along it is from its point
+            d = e_lon * cfg.contour_reach / ca.sqrt(cfg.contour_reach**2 + e_lon**2)  # (smoothly no farther than the reach)
+            e_lat = e_lat - 0.5 * kr * d * d
+            th, vr_here = th + kr * d, vr + dvr * d
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
-                     + w_speed * (X[k][IV] - vr) ** 2 + w_under * _below(X[k][IV], vr) ** 2)
+                     + w_speed * (X[k][IV] - vr_here) ** 2 + w_under * _below(X[k][IV], vr_here) ** 2)
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
@@ -316,6 +334,7 @@ class MPCController:
     # ------------------------------------------------------------------ step many
     def reset(self) -> None:
         self.plan: Plan | None = None  # last successful horizon
+        self._plan_ref: int | None = None  # id of the reference it was solved for
         self._guess: np.ndarray | None = None  # last solver output, successful or not (warm start)
         self._guess_t0 = 0.0
         self._lam_x: np.ndarray | None = None
@@ -372,19 +391,33 @@ class MPCController:
         return z
 
     def _reference_window(self, ego: EgoState, reference, yaw0: float) -> tuple[np.ndarray, np.ndarray]:
-        """The (4, N+1) reference (x, y, yaw, v) at the stages and its curvature (N+1,) [1/m]."""
+        """The (_NREF, N+1) reference at the stages and its curvature (N+1,) [1/m]."""
         if self._ref_id != id(reference):
             self._ref_id = id(reference)
             proj = project(reference, ego.position())
         else:
             proj = project(reference, ego.position(), s_hint=self._s)
         self._s = proj.s
-        s_k, v = horizon(reference, proj.s, self.stage_dt, t_now=ego.t)
+        plan = self.plan
+        if (not math.isfinite(reference.start_time) and plan is not None and self._plan_ref == id(reference)
+                and 0.0 <= ego.t - plan.t0 <= self.config.max_shift_time):
+            # the reference by place: where the last plan puts the vehicle at each stage
+            tau = self.stage_times + (ego.t - plan.t0)
+            xy = np.c_[np.interp(tau, plan.times, plan.z[:, IX]), np.interp(tau, plan.times, plan.z[:, IY])]
+            s_k, v = along_prediction(reference, proj.s, xy, float(plan.z[-1, IV]), float(self.stage_dt[-1]))
+        else:
+            s_k, v = horizon(reference, proj.s, self.stage_dt, t_now=ego.t)
         x, y, th, _ = sample(reference, s_k)
         th = th + 2 * math.pi * round((yaw0 - th[0]) / (2 * math.pi))
         curvature = np.interp(s_k, reference.s, reference.curvature)  # 0 past the ends' straight continuation
         curvature[(s_k < reference.s[0]) | (s_k > reference.s[-1])] = 0.0
-        return np.vstack([x, y, th, v]), curvature
+        if math.isfinite(reference.start_time):  # a timed plan: each stage's point is where to be then
+            bend = slope = np.zeros_like(s_k)
+        else:
+            bend = curvature
+            slope = np.interp(s_k, reference.s, np.gradient(reference.speed, reference.s))
+            slope[(s_k < reference.s[0]) | (s_k > reference.s[-1])] = 0.0
+        return np.vstack([x, y, th, v, bend, slope]), curvature
 
     def _initial_guess(self, z0: np.ndarray, window: np.ndarray, t: float) -> np.ndarray:
         n = self.config.horizon
@@ -455,6 +488,7 @@ class MPCController:
         self._lam_x = np.asarray(sol["lam_x"]).ravel()
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
         self.plan = Plan(t0=ego.t, times=self.stage_times, z=w[self._xi].copy(), u=w[self._ui].copy())
+        self._plan_ref = id(reference)
         z1 = self.plan.z[1]
         cmd = Command(accel=float(z1[IACMD]), steer=float(z1[IDCMD]))  # an acceleration demand; the speed loop integrates it
         self._failures, self._failed_since = 0, None

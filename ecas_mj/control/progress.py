@@ -185,6 +185,25 @@ def horizon(ref, s0: float, dts: np.ndarray, min_speed: float = 0.0,
     return out, np.interp(out, s, speed)
 
 
+def along_prediction(ref, s0: float, xy: np.ndarray, v_end: float, dt_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arc lengths (K+1,) [m] of the path's points closest to predicted positions ``xy`` (K+1, 2) [m],
+    and the speeds (K+1,) [m/s] the reference asks for there: the reference by place, not by clock.
+
+    ``xy[0]`` is replaced by the vehicle's own progress ``s0``; each later point is projected near
+    the one before (the progress never runs back). The last point is not projected but continued
+    ``v_end * dt_end`` m beyond the one before it (a prediction shifted by one control period has
+    no position of its own for its last stage).
+    """
+    xy = np.asarray(xy, dtype=float)
+    s_last = float(np.asarray(ref.s)[-1])
+    out = np.empty(len(xy))
+    out[0] = s0
+    for k in range(1, len(xy) - 1):  # (a hint past the end searches the last segment, which runs on straight)
+        out[k] = max(project(ref, xy[k], s_hint=min(out[k - 1], s_last), back=0.5).s, out[k - 1])
+    out[-1] = out[-2] + max(v_end, 0.0) * dt_end
+    return out, np.interp(out, np.asarray(ref.s, dtype=float), np.asarray(ref.speed, dtype=float))
+
+
 def reference_speed_ahead(ref, s0: float, preview: float) -> float:
     """The reference speed [m/s] where the reference's timing puts the vehicle ``preview`` s after s0 [m]."""
     return float(horizon(ref, s0, np.array([preview]))[1][-1])
