@@ -210,6 +210,24 @@ def _hud_font(size: int):
         return ImageFont.load_default()
 
 
+@functools.lru_cache(maxsize=8)
+def _legend_stamp(size: int, legend: tuple) -> np.ndarray:
+    """(h, w, 4) uint8 RGBA: the HUD's legend (a swatch and a name per overlay colour) on a clear background."""
+    from PIL import Image, ImageDraw
+
+    font = _hud_font(size)
+    width = size + 8 + max(int(ImageDraw.Draw(Image.new("RGBA", (1, 1))).textlength(name, font=font)) for name, _ in legend)
+    image = Image.new("RGBA", (width + 4, (size + 6) * len(legend)), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    y = 0
+    for name, rgb in legend:
+        colour = tuple(int(255 * c) for c in rgb) + (255,)
+        draw.rectangle((0, y + 2, size - 2, y + size), fill=colour, outline=(0, 0, 0, 255))
+        draw.text((size + 4, y), name, fill=(255, 255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0, 255))
+        y += size + 6
+    return np.asarray(image)
+
+
 def draw_hud(frame: np.ndarray, lines: list[str], alert: str | None = None, legend=LEGEND) -> np.ndarray:
     """The frame with text drawn on it: ``lines`` top left, the legend bottom left, and, with ``alert``
     ("contact" or "near miss"), a red (contact) or amber border and the word top right."""
@@ -223,12 +241,13 @@ def draw_hud(frame: np.ndarray, lines: list[str], alert: str | None = None, lege
     for line in lines:
         draw.text((x, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
         y += size + 4
-    y = frame.shape[0] - (size + 6) * len(legend) - 4
-    for name, rgb in legend:
-        colour = tuple(int(255 * c) for c in rgb)
-        draw.rectangle((x, y + 2, x + size - 2, y + size), fill=colour, outline=(0, 0, 0))
-        draw.text((x + size + 4, y), name, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
-        y += size + 6
+    stamp = _legend_stamp(size, tuple(legend))  # the same every frame: drawn once, blended in
+    y = frame.shape[0] - stamp.shape[0] - 4
+    if 0 <= y and x + stamp.shape[1] <= frame.shape[1]:
+        under = np.asarray(image)[y:y + stamp.shape[0], x:x + stamp.shape[1]].astype(np.float32)
+        alpha = stamp[..., 3:].astype(np.float32) / 255.0
+        image.paste(Image.fromarray((under * (1.0 - alpha) + stamp[..., :3] * alpha + 0.5).astype(np.uint8)), (x, y))
+        draw = ImageDraw.Draw(image)
     if alert is not None:
         colour = (255, 0, 0) if alert == "contact" else (255, 170, 0)
         w, h = image.size
