@@ -73,3 +73,17 @@ def test_replay_cli_writes_a_video(data_dir, tmp_path):
     assert rc == 0 and out.is_file()
     frame = read_video_frame(out, 5)
     assert frame.shape == (240, 640, 3) and frame.std() > 15.0
+
+
+def test_hud_draws_the_legend_and_the_alert():
+    from ecas_mj.sim.render import LEGEND, draw_hud
+
+    frame = np.full((240, 320, 3), 90, np.uint8)
+    plain = draw_hud(frame, ["t 1.00 s"])
+    assert plain.shape == frame.shape and plain.dtype == np.uint8
+    corner = plain[120:, :120].reshape(-1, 3).astype(int)
+    for _, rgb in LEGEND:  # every swatch's colour in the bottom-left corner
+        assert (np.abs(corner - np.array(rgb) * 255).max(axis=1) <= 2).any()
+    assert (plain[:, 200:] == 90).all()  # nothing on the right without an alert
+    contact = draw_hud(frame, ["t 1.00 s"], "contact")
+    assert (contact[0, :] == [255, 0, 0]).all() and (contact[:, -1] == [255, 0, 0]).all()
