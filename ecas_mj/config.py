@@ -211,6 +211,7 @@ DERIVED = {
     "planning.paper.prediction_dt_s": "rates.perception_dt",
     "planning.temporal.prediction_dt_s": "rates.perception_dt",
     "planning.social_force.prediction_dt_s": "rates.perception_dt",
+    "planning.kinodynamic.prediction_dt_s": "rates.perception_dt",
     "planning.reference.prediction_dt_s": "rates.perception_dt",
     "planning.reference.speed_plan.prediction_dt_s": "rates.perception_dt",
     "world.model.physics_dt": "rates.physics_dt",

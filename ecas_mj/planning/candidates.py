@@ -26,6 +26,7 @@ import numpy as np
 from ecas_mj import geometry
 from ecas_mj.planning.base import PlanResult
 from ecas_mj.planning.descent import APFConfig
+from ecas_mj.planning.kinodynamic import KinodynamicConfig, KinodynamicPlanner, plan_result, ride_reference
 from ecas_mj.planning.lanes import lane_shift_paths
 from ecas_mj.planning.reference import ReferenceConfig, blend_heading, build_reference_plan, choose_reference
 from ecas_mj.planning.registry import make_planner
@@ -35,7 +36,7 @@ from ecas_mj.planning.speed import SpeedPlan
 from ecas_mj.planning.temporal import TemporalConfig
 from ecas_mj.types import EgoState, Reference
 
-PLANNERS = ("temporal", "paper", "straight", "social-force")
+PLANNERS = ("temporal", "paper", "straight", "social-force", "kinodynamic")
 
 
 def _run_reference() -> ReferenceConfig:
@@ -51,7 +52,9 @@ class PlanningConfig:
     """The planner, its candidates, and how a path becomes the tracker's reference."""
 
     planner: str = "temporal"  # "temporal" (time-aware APF), "paper" (the paper's APF), "straight", "social-force"
-    # (the scooter as an agent of pysocialforce's social force model: a baseline)
+    # (the scooter as an agent of pysocialforce's social force model: a baseline), "kinodynamic" (a beam search
+    # over the scooter's own accelerations and curvature rates in space-time, ``planning.kinodynamic``: its ride
+    # is the reference, none of the fields below but follow_clock and kinodynamic apply to it)
     candidates: int = 4  # the planner's lowest-energy paths the speed plan chooses among (beside its own plan)
     lane_offsets_m: tuple[float, ...] = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the time-aware planner's lane-shift
     # candidates (left positive)
@@ -68,6 +71,7 @@ class PlanningConfig:
     paper: APFConfig = field(default_factory=APFConfig)  # the paper's planner
     temporal: TemporalConfig = field(default_factory=_run_temporal)  # the time-aware planner
     social_force: SocialForceConfig = field(default_factory=SocialForceConfig)  # the social-force baseline
+    kinodynamic: KinodynamicConfig = field(default_factory=KinodynamicConfig)  # the kinodynamic search
     reference: ReferenceConfig = field(default_factory=_run_reference)  # path -> reference; its speed_mode:
     # "timed" (a speed plan over time: yield, wait, go first), "proximity" (slow where near), "constant";
     # its speed_plan: the timed speed plan; extend_m: the reference runs on this far past the goal
@@ -81,7 +85,8 @@ class PlanningConfig:
 
     def planner_config(self):
         """The chosen planner's own section (None: the straight line has none)."""
-        return {"paper": self.paper, "temporal": self.temporal, "social-force": self.social_force}.get(self.planner)
+        return {"paper": self.paper, "temporal": self.temporal, "social-force": self.social_force,
+                "kinodynamic": self.kinodynamic}.get(self.planner)
 
     def with_prediction_dt(self, dt: float) -> "PlanningConfig":
         """A copy whose prediction time steps are ``dt`` s (the run's perception_dt)."""
@@ -90,6 +95,7 @@ class PlanningConfig:
             self, paper=dataclasses.replace(self.paper, prediction_dt_s=dt),
             temporal=dataclasses.replace(self.temporal, prediction_dt_s=dt),
             social_force=dataclasses.replace(self.social_force, prediction_dt_s=dt),
+            kinodynamic=dataclasses.replace(self.kinodynamic, prediction_dt_s=dt),
             reference=dataclasses.replace(ref, prediction_dt_s=dt,
                                           speed_plan=dataclasses.replace(ref.speed_plan, prediction_dt_s=dt)))
 
@@ -102,7 +108,7 @@ class Plan:
     path: np.ndarray  # (M, 2) m, the chosen path
     result: PlanResult  # the planner's own result
     speed_plan: SpeedPlan | None  # the timed speed plan of the chosen path (timed mode)
-    kind: str  # which candidate was chosen: "planner", "previous", "lane"
+    kind: str  # which candidate was chosen: "planner", "previous", "lane" ("kinodynamic": that planner's ride)
     speed_ms: float = float("nan")  # ms, wall time of the candidates, their speed plans and the choice
     speed_cpu_ms: float = float("nan")  # ms, the same in CPU time (time.process_time)
 
@@ -118,13 +124,19 @@ class PlanningStage:
         self.speed = float(speed)
         self.goal_line = goal_line
         self.axis = (self.goal - self.start) / max(float(np.hypot(*(self.goal - self.start))), 1e-9)
-        self.planner = make_planner(config.planner, config.planner_config())
+        self.search = None  # the kinodynamic planner (it keeps its last plan: the warm start)
+        if config.planner == "kinodynamic":
+            self.search = KinodynamicPlanner(config.kinodynamic, self.goal, self.axis, self.bounds)
+        else:
+            self.planner = make_planner(config.planner, config.planner_config())
         self.normals, self.offsets = geometry.halfplanes(geometry.convex_polygon(self.bounds))
         self.previous_path: np.ndarray | None = None  # the path the scooter follows (a candidate of the next plan)
 
     def step(self, ego: EgoState, prediction: np.ndarray, t: float, rng: np.random.Generator) -> Plan:
         cfg, goal = self.config, self.goal
         plan_start = self.plan_start(ego)
+        if self.search is not None:
+            return self.ride(ego, plan_start, prediction, t)
         result = self.planner(plan_start, goal, prediction, self.bounds, None, None, rng, speed=self.speed)
         path = result.path
         if result.reached_goal and np.hypot(*(path[-1] - goal)) > 1e-6:
@@ -151,6 +163,18 @@ class PlanningStage:
             reference = dataclasses.replace(reference, start_time=t)  # followed by the clock
         return Plan(reference, candidates[chosen], result, speed_plan, kinds[chosen], (time.perf_counter() - t_ref) * 1e3,
                     (time.process_time() - cpu_ref) * 1e3)
+
+    def ride(self, ego: EgoState, plan_start: np.ndarray, prediction: np.ndarray, t: float) -> Plan:
+        """The kinodynamic planner's plan: its ride is the reference (no candidates, no speed plan)."""
+        t_ref, cpu_ref = time.perf_counter(), time.process_time()
+        kcfg = self.config.kinodynamic
+        ride, info = self.search.plan(plan_start, ego.yaw, ego.speed, present_curvature(ego), prediction, self.speed, t)
+        reference = ride_reference(ride, kcfg.spacing_m, kcfg.extend_m)
+        if self.config.follow_clock:
+            reference = dataclasses.replace(reference, start_time=t)
+        crossed = bool(((np.column_stack([ride.x, ride.y]) - self.goal) @ self.axis >= 0).any())
+        return Plan(reference, reference.xy, plan_result(ride, info, crossed), None, "kinodynamic",
+                    (time.perf_counter() - t_ref) * 1e3, (time.process_time() - cpu_ref) * 1e3)
 
     def candidates(self, plan_start: np.ndarray, path: np.ndarray, result: PlanResult,
                    ego: EgoState) -> tuple[list[np.ndarray], list[str]]:

@@ -1,0 +1,496 @@
+"""A receding-horizon search over the scooter's own kinematics among the predicted pedestrians.
+
+The time-aware planner offers the speed plan a fixed list of geometries (its path, lane shifts) and
+times each; where a ride exists only as a crawl followed by a sharp cut through a gap, or as a
+shift that starts late, none of the geometries is it. Here the geometry and the timing are one
+search, over what the scooter can ride:
+
+    state   x, y (rear axle), yaw, speed v, path curvature kappa
+    inputs  per stage (``stage_s``, 0.4 s: one re-plan), constant: an acceleration a from
+            ``accelerations_mps2`` and a curvature rate q as a fraction of its limit (``curvature_rates``)
+    model   per substep h (``substep_s``, 0.1 s: where every conflict and edge is checked):
+              a is clipped to the lean-braking limit (no braking harder than ``lean_brake_mps2`` while
+              the lean atan(v^2 kappa / g) exceeds ``lean_brake_rad``) and to the push-off limit
+              (below ``pushoff_speed_mps`` at most ``pushoff_accel_mps2``);
+              v' = clip(v + a h, 0, v_top)
+              kappa' = clip(kappa + q q_max(v) h, +-min(max_curvature, lateral_accel / v'^2))
+                  q_max(v) = min(curvature_rate_max, max(curvature_rate_per_m v, curvature_rate_rest))
+              yaw' = yaw + mean(v) kappa' h, x, y move mean(v) h along the mean heading
+            (``ecas_mj.planning.rideable``'s limits: curvature, curvature per metre, lateral acceleration)
+
+The cost of a ride is, per substep at t s ahead (nothing once the rear axle has crossed the finish
+line: the ride is over there)::
+
+    h [ w_progress r                                      r: m still to the finish line
+      + w_accel a^2 + w_curvature_rate q^2 + w_crawl [0 < v < crawl_speed]
+      + w_clear max(0, d_soft(t) - d)^2
+      + C exp(-t / forbidden_decay) (1 + w_depth (d_hard(t) - d) / d_hard(t))   if d < d_hard(t)
+      + w_edge max(0, edge_soft - e)^2 + C [e < edge_hard] + C [e_foot < foot_edge_hard] ]
+
+with d the body-to-body clearance of the footprint (discs along the deck and rider, the rider's
+shifted sideways by the lean, and the foot below ``foot_speed_mps`` on either side) to every
+pedestrian's body (``PEDESTRIAN_RADIUS``) where the prediction puts them (linear between its steps,
+constant velocity past them), d_hard(t) = hard_clearance_m + hard_growth_mps t and d_soft(t) =
+d_hard(t) + soft_clearance_m + error_growth_mps t (the prediction's measured p90 error grows about
+0.3 m per second ahead, BENCHMARKS "Error by time ahead"), e the wheels' distance to the drivable
+area's edges, e_foot the foot's. Beyond the horizon a cost to go::
+
+    w_progress (r^2 / (2 v_ref) + lag r / v_ref),   lag = min(r, max(0, v_ref - v cos(yaw - axis))^2 / (2 accel_ref))
+
+(riding on at v_ref after getting up to it, heading for the line).
+
+The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
+children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``),
+the best ``beam`` of those go on. The previous plan's inputs, shifted by the time since, are
+replayed from the new state as one lineage that is always kept (the warm start). The best ride
+at the horizon is the plan; its first re-plan period is what gets ridden.
+
+Its reference is the ride itself (``ride_reference``): points every ``spacing_m`` of arc length (two
+at each wait: where it comes to rest and just past, the time jumping between), with the ride's
+yaw, speed, curvature and time, then straight on along the last heading for ``extend_m``; the
+tracker follows it by the clock.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ecas_mj import geometry
+from ecas_mj.data import DT
+from ecas_mj.planning.base import PlanResult, check_prediction, predicted_positions
+from ecas_mj.types import PEDESTRIAN_RADIUS, SPEED_LIMIT, Reference
+
+G = 9.81  # m/s^2
+
+
+@dataclass(frozen=True)
+class KinodynamicConfig:
+    """The kinodynamic search's model, footprint, margins, weights and beam (SI units)."""
+
+    stage_s: float = 0.4  # s, inputs are constant over a stage (a re-plan period: the warm start shifts by stages)
+    substep_s: float = 0.1  # s, integration step, where every conflict and edge is checked
+    horizon_s: float = 6.0  # s (past the prediction's 4.8 s: constant velocity)
+    beam: int = 160  # nodes kept per stage
+    accelerations_mps2: tuple[float, ...] = (-3.0, -1.5, -0.5, 0.0, 0.5, 1.0)  # m/s^2, the inputs
+    curvature_rates: tuple[float, ...] = (-1.0, -0.4, 0.0, 0.4, 1.0)  # fractions of q_max(v), the inputs
+    # --- what the scooter can ride (``planning.rideable``'s limits, the rider's lean braking)
+    max_curvature: float = 0.38  # 1/m, a 2.6 m radius (full lock: 2.4 m)
+    curvature_rate_per_m: float = 0.5  # 1/m per m ridden: the lean has to follow the handlebar
+    curvature_rate_rest_mps: float = 0.2  # 1/(m s), at walking pace and below (the handlebar turns anyway)
+    curvature_rate_max: float = 0.9  # 1/(m s), the fastest the curvature changes at any speed
+    lateral_accel_mps2: float = 1.5  # m/s^2, v^2 |kappa| at most this
+    lean_brake_rad: float = 0.08  # rad, leaning more than this the rider brakes at most ...
+    lean_brake_mps2: float = 1.5  # m/s^2 ... this hard
+    pushoff_speed_mps: float = 0.75  # m/s, below this (pushing off with a foot) the scooter speeds up ...
+    pushoff_accel_mps2: float = 0.5  # m/s^2 ... at most this much
+    # --- the footprint, scooter frame (x forward from the rear axle, y left)
+    disc_x_m: tuple[float, ...] = (0.0, 0.3, 0.6, 0.9)  # m, discs along the deck and rider ...
+    disc_radius_m: float = 0.36  # m ... of this radius: they cover the capsule of types.FOOTPRINT_*
+    disc_lean_height_m: tuple[float, ...] = (0.3, 1.2, 1.2, 0.8)  # m, each disc's height: it shifts by
+    # height x sin(lean) towards the inside of a turn (the rider's shoulders, the handlebar)
+    foot_speed_mps: float = 1.6  # m/s, below this a foot is down or on its way (the rider's v_foot_up) ...
+    foot_x_m: float = 0.3  # m ... here along the deck ...
+    foot_y_m: float = 0.38  # m ... this far to the side (either: the lean decides which) ...
+    foot_radius_m: float = 0.1  # m ... of this size
+    # --- the margins (body-to-body) and the cost
+    hard_clearance_m: float = 0.2  # m, closer than this to a pedestrian is forbidden ...
+    hard_growth_mps: float = 0.05  # m/s ... growing by this per second ahead
+    soft_clearance_m: float = 0.5  # m, beyond the forbidden distance, closer than this costs ...
+    error_growth_mps: float = 0.3  # m/s ... a band that widens with the prediction's p90 error per second ahead
+    w_progress: float = 1.0  # per m still to the finish line per s
+    w_accel: float = 0.3  # per (m/s^2)^2 per s
+    w_curvature_rate: float = 2.0  # per (1/(m s))^2 per s
+    w_clear: float = 20.0  # per m^2 per s of clearance short of the soft distance
+    w_crawl: float = 1.0  # per s rolling (not at rest) slower than crawl_speed_mps
+    crawl_speed_mps: float = 1.0  # m/s
+    collision_cost: float = 4e4  # per s forbidden ...
+    forbidden_decay_s: float = 2.0  # ... times exp(-t / this) for a pedestrian at t s ahead (the edges: no decay)
+    forbidden_depth_weight: float = 3.0  # ... times 1 + this x how deep inside (the deeper, the worse)
+    accel_ref_mps2: float = 1.0  # m/s^2, the speed-up the cost to go assumes
+    # --- the drivable area's edges
+    wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
+    edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
+    edge_soft_m: float = 1.0  # m, closer than this costs w_edge per m^2 per s
+    w_edge: float = 20.0
+    foot_edge_hard_m: float = 0.1  # m, the foot (below foot_speed_mps) closer than this to an edge is forbidden
+    # --- the beam's cells: one node per cell goes on
+    cell_xy_m: float = 0.3  # m
+    cell_yaw_rad: float = 0.12  # rad
+    cell_speed_mps: float = 0.4  # m/s
+    # --- the reference
+    spacing_m: float = 0.25  # m between reference points
+    extend_m: float = 3.0  # m, straight on past the ride's end along its last heading
+    prediction_dt_s: float = DT  # s between predicted steps, step j at (j + 1) dt
+
+    def __post_init__(self) -> None:
+        for name in ("stage_s", "substep_s", "horizon_s", "max_curvature", "curvature_rate_per_m",
+                     "curvature_rate_rest_mps", "curvature_rate_max", "lateral_accel_mps2", "disc_radius_m",
+                     "cell_xy_m", "cell_yaw_rad", "cell_speed_mps", "spacing_m", "prediction_dt_s", "accel_ref_mps2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"KinodynamicConfig.{name} must be positive, got {getattr(self, name)}")
+        ratio = self.stage_s / self.substep_s
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"KinodynamicConfig: stage_s {self.stage_s} must be a multiple of substep_s {self.substep_s}")
+        if isinstance(self.beam, bool) or not isinstance(self.beam, int) or self.beam < 1:
+            raise ValueError(f"KinodynamicConfig.beam must be an integer >= 1, got {self.beam!r}")
+        if not self.accelerations_mps2 or not self.curvature_rates or 0.0 not in self.accelerations_mps2 \
+                or 0.0 not in self.curvature_rates:
+            raise ValueError("KinodynamicConfig: the inputs must include a = 0 and q = 0")
+        if any(abs(q) > 1 for q in self.curvature_rates):
+            raise ValueError(f"KinodynamicConfig.curvature_rates are fractions in [-1, 1], got {self.curvature_rates}")
+        if len(self.disc_x_m) != len(self.disc_lean_height_m) or not self.disc_x_m:
+            raise ValueError("KinodynamicConfig: disc_x_m and disc_lean_height_m must be as long, and not empty")
+
+
+@dataclass(frozen=True, eq=False)
+class Ride:
+    """A ride of the model, every substep from now (K S + 1 samples)."""
+
+    t: np.ndarray  # s
+    x: np.ndarray  # m
+    y: np.ndarray  # m
+    yaw: np.ndarray  # rad
+    v: np.ndarray  # m/s
+    kappa: np.ndarray  # 1/m
+    a: np.ndarray  # m/s^2, the acceleration applied over each substep (K S,)
+    controls: np.ndarray  # (K,) input indices (acceleration index x len(curvature_rates) + rate index)
+
+
+@njit(cache=True, inline="always")
+def _substep(x, y, yaw, v, k, a, qf, h, v_top, k_max, rate_per_m, rate_rest, rate_max, lat, lean_lat, lean_brake,
+             push_v, push_a):
+    """One substep of the model (module docstring): the new (x, y, yaw, v, kappa) and the applied acceleration."""
+    if v * v * abs(k) > lean_lat and a < -lean_brake:
+        a = -lean_brake
+    if v < push_v and a > push_a:
+        a = push_a
+    v1 = min(max(v + a * h, 0.0), v_top)
+    q_max = min(rate_max, max(rate_per_m * v, rate_rest))
+    k1 = k + qf * q_max * h
+    k_lim = min(k_max, lat / max(v1 * v1, 1e-9))
+    k1 = min(max(k1, -k_lim), k_lim)
+    vm = 0.5 * (v + v1)
+    dyaw = vm * k1 * h
+    mid = yaw + 0.5 * dyaw
+    return x + vm * h * math.cos(mid), y + vm * h * math.sin(mid), yaw + dyaw, v1, k1, a
+
+
+@njit(cache=True)
+def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
+    """The ride of input indices ``controls`` (K,) from (x, y, yaw, v, k): (K S + 1, 6) rows of
+    t, x, y, yaw, v, kappa and the applied accelerations (K S,)."""
+    K = controls.size
+    out = np.empty((K * S + 1, 6))
+    acc = np.empty(K * S)
+    out[0] = (0.0, x, y, yaw, v, k)
+    nq = Q.size
+    m = 0
+    for st in range(K):
+        a, qf = A[controls[st] // nq], Q[controls[st] % nq]
+        for _ in range(S):
+            x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim[0], lim[1], lim[2], lim[3], lim[4], lim[5],
+                                              lim[6], lim[7], lim[8], lim[9])
+            acc[m] = a_eff
+            m += 1
+            out[m] = (m * h, x, y, yaw, v, k)
+    return out, acc
+
+
+@njit(cache=True)
+def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog):
+    if done:
+        return 0.0
+    r = max((gx - x) * ax + (gy - y) * ay, 0.0)
+    v_eff = max(v * (math.cos(yaw) * ax + math.sin(yaw) * ay), 0.0)
+    lag = min(r, max(v_ref - v_eff, 0.0) ** 2 / (2.0 * acc_ref))
+    return w_prog * (r * r / (2.0 * v_ref) + lag * r / v_ref)
+
+
+@njit(cache=True)
+def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, lim, disc_x, disc_h, foot, margin,
+            weights, goal, cells):
+    """The beam search (module docstring). P (N, K S + 1, 2): the pedestrians at every substep.
+    Returns the best ride's input indices (K,), its cost and its smallest clearance to a pedestrian (m)."""
+    U = A.size * Q.size
+    nq = Q.size
+    gx, gy, ax, ay, v_ref = goal[0], goal[1], goal[2], goal[3], goal[4]
+    hard0, hard_g, soft0, err_g, ped_r = margin[0], margin[1], margin[2], margin[3], margin[4]
+    w_prog, w_acc, w_q, w_clear, w_crawl, crawl_v = weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]
+    coll, decay, depth, acc_ref = weights[6], weights[7], weights[8], weights[9]
+    w_edge, edge_soft, edge_hard, foot_hard = weights[10], weights[11], weights[12], weights[13]
+    wheel0, wheel1 = weights[14], weights[15]
+    foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
+    disc_r = foot[4]
+    N = P.shape[0]
+    E = offsets.size
+    reach = disc_x.max() + disc_r + ped_r + hard0 + soft0 + (hard_g + err_g) * K * S * h + 1.0
+    # the beam: state and cost per node, and per stage each node's parent and input
+    bx, by, byaw, bv, bk = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    bg, bclr = np.empty(B), np.empty(B)
+    bdone = np.zeros(B, dtype=np.bool_)
+    bx[0], by[0], byaw[0], bv[0], bk[0], bg[0], bclr[0] = x0, y0, yaw0, v0, k0, 0.0, np.inf
+    n_beam = 1
+    parent = np.zeros((K, B), dtype=np.int64)
+    ctrl = np.zeros((K, B), dtype=np.int64)
+    C = B * U
+    cx, cy, cyaw, cv, ck = np.empty(C), np.empty(C), np.empty(C), np.empty(C), np.empty(C)
+    cg, cf, cclr = np.empty(C), np.empty(C), np.empty(C)
+    cdone = np.zeros(C, dtype=np.bool_)
+    table_size = 1
+    while table_size < 4 * C:
+        table_size *= 2
+    table = np.empty(table_size, dtype=np.int64)
+    nx_, ny_, nyaw, nv_ = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    nk, ng, nclr = np.empty(B), np.empty(B), np.empty(B)
+    ndone = np.zeros(B, dtype=np.bool_)
+    for st in range(K):
+        n_child = n_beam * U
+        for b in range(n_beam):
+            for u in range(U):
+                c = b * U + u
+                a, qf = A[u // nq], Q[u % nq]
+                x, y, yaw, v, k = bx[b], by[b], byaw[b], bv[b], bk[b]
+                g, clr_min, done = bg[b], bclr[b], bdone[b]
+                for j in range(S):
+                    x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim[0], lim[1], lim[2], lim[3],
+                                                      lim[4], lim[5], lim[6], lim[7], lim[8], lim[9])
+                    if done:
+                        continue
+                    m = st * S + j + 1
+                    t = m * h
+                    r = (gx - x) * ax + (gy - y) * ay
+                    if r <= 0.0:
+                        done = True
+                        continue
+                    q_rate = qf * min(lim[4], max(lim[2] * v, lim[3]))
+                    g += h * (w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate)
+                    if 1e-6 < v < crawl_v:
+                        g += h * w_crawl
+                    cs, sn = math.cos(yaw), math.sin(yaw)
+                    # the edges: the wheels, and the foot when it is down
+                    e_w = np.inf
+                    for wpt in (wheel0, wheel1):
+                        px, py = x + wpt * cs, y + wpt * sn
+                        for e in range(E):
+                            e_w = min(e_w, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                    if e_w < edge_soft:
+                        g += h * w_edge * (edge_soft - e_w) ** 2
+                    if e_w < edge_hard:
+                        g += h * coll
+                    footing = v < foot_v
+                    if footing:
+                        e_f = np.inf
+                        for side in (-1.0, 1.0):
+                            px = x + foot_x * cs - side * foot_y * sn
+                            py = y + foot_x * sn + side * foot_y * cs
+                            for e in range(E):
+                                e_f = min(e_f, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                        if e_f < foot_hard:
+                            g += h * coll
+                    # the pedestrians
+                    shift = math.sin(math.atan(v * v * k / G))
+                    hard = hard0 + hard_g * t
+                    soft = hard + soft0 + err_g * t
+                    for n in range(N):
+                        dx, dy = P[n, m, 0] - x, P[n, m, 1] - y
+                        if dx * dx + dy * dy > reach * reach:
+                            continue
+                        fx, fy = cs * dx + sn * dy, -sn * dx + cs * dy
+                        d = np.inf
+                        for i in range(disc_x.size):
+                            d = min(d, math.hypot(fx - disc_x[i], fy - disc_h[i] * shift) - disc_r)
+                        if footing:
+                            d = min(d, math.hypot(fx - foot_x, abs(fy) - foot_y) - foot_r)
+                        d -= ped_r
+                        clr_min = min(clr_min, d)
+                        if d < soft:
+                            g += h * w_clear * (soft - d) ** 2
+                        if d < hard:
+                            g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
+                cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
+                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog)
+        # the next beam: the warm lineage first, then the best child of each cell
+        order = np.argsort(cf[:n_child])
+        table[:] = -1
+        taken = 0
+        first = -1
+        if warm[st] >= 0 and n_beam > 0:
+            first = warm[st]  # node 0 is the warm lineage
+        if first >= 0:
+            c = first
+            nx_[0], ny_[0], nyaw[0], nv_[0], nk[0], ng[0], nclr[0], ndone[0] = \
+                cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c]
+            parent[st, 0], ctrl[st, 0] = c // U, c % U
+            taken = 1
+        for o in range(n_child):
+            if taken >= B:
+                break
+            c = order[o]
+            if c == first:
+                continue
+            key = (np.int64(math.floor(cx[c] / cells[0])) * 73856093) ^ (np.int64(math.floor(cy[c] / cells[0])) * 19349663) \
+                ^ (np.int64(math.floor(cyaw[c] / cells[1])) * 83492791) ^ (np.int64(math.floor(cv[c] / cells[2])) * 2654435761) \
+                ^ np.int64(cdone[c])
+            slot = key & (table_size - 1)
+            dup = False
+            while table[slot] != -1:
+                if table[slot] == key:
+                    dup = True
+                    break
+                slot = (slot + 1) & (table_size - 1)
+            if dup:
+                continue
+            table[slot] = key
+            nx_[taken], ny_[taken], nyaw[taken], nv_[taken], nk[taken], ng[taken], nclr[taken], ndone[taken] = \
+                cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c]
+            parent[st, taken], ctrl[st, taken] = c // U, c % U
+            taken += 1
+        n_beam = taken
+        bx[:n_beam], by[:n_beam], byaw[:n_beam], bv[:n_beam], bk[:n_beam] = \
+            nx_[:n_beam], ny_[:n_beam], nyaw[:n_beam], nv_[:n_beam], nk[:n_beam]
+        bg[:n_beam], bclr[:n_beam], bdone[:n_beam] = ng[:n_beam], nclr[:n_beam], ndone[:n_beam]
+    best, best_f = 0, np.inf
+    for b in range(n_beam):
+        f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog)
+        if f < best_f:
+            best, best_f = b, f
+    controls = np.empty(K, dtype=np.int64)
+    b = best
+    for st in range(K - 1, -1, -1):
+        controls[st] = ctrl[st, b]
+        b = parent[st, b]
+    return controls, best_f, bclr[best]
+
+
+def _warm_index(warm: np.ndarray | None, K: int, stay: int) -> np.ndarray:
+    """(K,) the warm lineage's input per stage as child indices of node 0 (-1: none)."""
+    out = np.full(K, -1, dtype=np.int64)
+    if warm is None:
+        return out
+    n = min(K, warm.size)
+    out[:n] = warm[:n]
+    out[n:] = stay
+    return out
+
+
+class KinodynamicPlanner:
+    """The search with its warm start: built once per run, ``plan`` once per re-plan (module docstring)."""
+
+    def __init__(self, config: KinodynamicConfig, goal: np.ndarray, axis: np.ndarray, bounds: np.ndarray):
+        self.config = config
+        self.goal = np.asarray(goal, dtype=np.float64)
+        axis = np.asarray(axis, dtype=np.float64)
+        self.axis = axis / max(float(np.hypot(*axis)), 1e-12)
+        self.normals, self.offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+        c = config
+        self.A = np.asarray(c.accelerations_mps2, dtype=np.float64)
+        self.Q = np.asarray(c.curvature_rates, dtype=np.float64)
+        self.S = int(round(c.stage_s / c.substep_s))
+        self.K = max(1, int(round(c.horizon_s / c.stage_s)))
+        self.stay = int(np.argmin(np.abs(self.A))) * self.Q.size + int(np.argmin(np.abs(self.Q)))  # a = 0, q = 0
+        self._warm: tuple[float, np.ndarray] | None = None  # (run time, input indices) of the last plan
+
+    def limits(self, v_top: float) -> np.ndarray:
+        c = self.config
+        return np.array([v_top, c.max_curvature, c.curvature_rate_per_m, c.curvature_rate_rest_mps, c.curvature_rate_max,
+                         c.lateral_accel_mps2, G * math.tan(c.lean_brake_rad), c.lean_brake_mps2, c.pushoff_speed_mps,
+                         c.pushoff_accel_mps2])
+
+    def plan(self, position: np.ndarray, yaw: float, speed: float, curvature: float, prediction: np.ndarray,
+             v_ref: float, t: float = 0.0) -> tuple[Ride, dict]:
+        """The best ride from the scooter's rear axle ``position`` (2,) m, ``yaw`` rad, ``speed`` m/s and
+        path ``curvature`` 1/m among ``prediction`` (N, T, 2) m, at most ``v_ref`` m/s; ``t`` s: the run
+        time (the warm start shifts by the stages since the last plan). Returns the ride and an info dict."""
+        c = self.config
+        t0 = time.perf_counter()
+        pred = check_prediction(prediction) if np.size(prediction) else np.zeros((0, 1, 2))
+        K, S, h = self.K, self.S, c.substep_s
+        v_top = min(float(v_ref), SPEED_LIMIT)
+        v0 = min(max(float(speed), 0.0), v_top)
+        lim = self.limits(v_top)
+        k_lim = min(c.max_curvature, c.lateral_accel_mps2 / max(v0 * v0, 1e-9))
+        k0 = float(np.clip(curvature, -k_lim, k_lim))
+        times = np.arange(K * S + 1) * h
+        P = np.ascontiguousarray(predicted_positions(pred, times, c.prediction_dt_s)) if pred.shape[0] \
+            else np.zeros((0, K * S + 1, 2))
+        warm = None
+        if self._warm is not None:
+            shift = int(round((t - self._warm[0]) / c.stage_s))
+            if 0 <= shift < K:
+                warm = self._warm[1][shift:]
+        warm_idx = _warm_index(warm, K, self.stay)
+        goal = np.array([self.goal[0], self.goal[1], self.axis[0], self.axis[1], max(v_top, 0.5)])
+        margin = np.array([c.hard_clearance_m, c.hard_growth_mps, c.soft_clearance_m, c.error_growth_mps, PEDESTRIAN_RADIUS])
+        weights = np.array([c.w_progress, c.w_accel, c.w_curvature_rate, c.w_clear, c.w_crawl, c.crawl_speed_mps,
+                            c.collision_cost, c.forbidden_decay_s, c.forbidden_depth_weight, c.accel_ref_mps2, c.w_edge,
+                            c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1]])
+        foot = np.array([c.foot_speed_mps, c.foot_x_m, c.foot_y_m, c.foot_radius_m, c.disc_radius_m])
+        controls, cost, clearance = _search(
+            float(position[0]), float(position[1]), float(yaw), v0, k0, P, self.normals, self.offsets, self.A, self.Q,
+            K, S, h, int(c.beam), warm_idx, lim, np.asarray(c.disc_x_m, dtype=np.float64),
+            np.asarray(c.disc_lean_height_m, dtype=np.float64), foot, margin, weights, goal,
+            np.array([c.cell_xy_m, c.cell_yaw_rad, c.cell_speed_mps]))
+        rows, acc = _rollout(float(position[0]), float(position[1]), float(yaw), v0, k0, controls, self.A, self.Q, S, h, lim)
+        self._warm = (float(t), controls.copy())
+        ride = Ride(*rows.T, a=acc, controls=controls)
+        info = {"cost": float(cost), "clearance_m": float(clearance), "plan_time_ms": (time.perf_counter() - t0) * 1e3,
+                "forbidden": bool(clearance < c.hard_clearance_m)}
+        return ride, info
+
+    def reset(self) -> None:
+        self._warm = None
+
+
+def ride_reference(ride: Ride, spacing: float, extend_m: float) -> Reference:
+    """The tracker's reference of ``ride`` (module docstring)."""
+    ds_f = np.concatenate([[0.0], 0.5 * (ride.v[1:] + ride.v[:-1]) * np.diff(ride.t)])
+    s_f = np.cumsum(ds_f)
+    length = float(s_f[-1])
+    s = np.linspace(0.0, length, max(2, int(math.ceil(length / spacing - 1e-9)) + 1)) if length > 1e-6 else np.zeros(1)
+    rest = ride.v < 1e-6
+    # each wait as two points: where it comes to rest and a hair on (the time jumps between them)
+    starts = np.nonzero(rest[1:] & ~rest[:-1])[0] + 1
+    extra = np.concatenate([s_f[starts], s_f[starts] + 0.002])
+    s = np.unique(np.concatenate([s, extra[(extra > 0) & (extra < length)]]))
+    if s.size > 1:
+        s = s[np.concatenate([[True], np.diff(s) > 1e-6])]
+    # the time the ride first reaches each point (the last sample short of it: a wait's end)
+    i = np.clip(np.searchsorted(s_f, s, side="left"), 1, s_f.size - 1)
+    span = np.maximum(s_f[i] - s_f[i - 1], 1e-12)
+    w = np.clip((s - s_f[i - 1]) / span, 0.0, 1.0)
+
+    def at(values: np.ndarray) -> np.ndarray:
+        return values[i - 1] + w * (values[i] - values[i - 1])
+
+    t, x, y, yaw, v, kappa = (at(a) for a in (ride.t, ride.x, ride.y, ride.yaw, ride.v, ride.kappa))
+    t[s <= 0.0], v[0] = 0.0, ride.v[0]
+    if s.size == 1:  # at rest for the whole horizon: a stub along the heading to hold the pose
+        s, t = np.array([0.0, 0.002]), np.array([0.0, float(ride.t[-1])])
+        x = ride.x[0] + s * math.cos(ride.yaw[0])
+        y = ride.y[0] + s * math.sin(ride.yaw[0])
+        yaw, v, kappa = np.full(2, ride.yaw[0]), np.zeros(2), np.zeros(2)
+    if extend_m > 0:
+        n = max(1, int(math.ceil(extend_m / spacing)))
+        d = np.arange(1, n + 1) * (extend_m / n)
+        v_end = float(ride.v[-1])
+        x = np.concatenate([x, x[-1] + d * math.cos(yaw[-1])])
+        y = np.concatenate([y, y[-1] + d * math.sin(yaw[-1])])
+        t = np.concatenate([t, t[-1] + d / max(v_end, 0.5)])
+        s = np.concatenate([s, s[-1] + d])
+        yaw = np.concatenate([yaw, np.full(n, yaw[-1])])
+        v = np.concatenate([v, np.full(n, v_end)])
+        kappa = np.concatenate([kappa, np.zeros(n)])
+    t = np.maximum.accumulate(t) + 1e-6 * np.arange(t.size)  # strictly increasing for the trackers
+    return Reference(xy=np.column_stack([x, y]), yaw=yaw, speed=v, t=t, s=s, curvature=kappa)
+
+
+def plan_result(ride: Ride, info: dict, crossed: bool) -> PlanResult:
+    """The PlanResult the loop logs for a ride."""
+    path = np.column_stack([ride.x, ride.y])
+    return PlanResult(path=path, reached_goal=crossed, iterations=int(ride.controls.size), escapes=0,
+                      indirect_points=np.zeros((0, 2)), plan_time_ms=info["plan_time_ms"], info=info)
