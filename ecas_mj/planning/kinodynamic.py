@@ -116,7 +116,7 @@ class KinodynamicConfig:
     wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
     edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
     edge_soft_m: float = 1.0  # m, closer than this costs w_edge per m^2 per s
-    w_edge: float = 20.0
+    w_edge: float = 20.0  # per m^2 per s a wheel comes closer than edge_soft_m to an edge
     foot_edge_hard_m: float = 0.1  # m, the foot (below foot_speed_mps) closer than this to an edge is forbidden
     # --- the beam's cells: one node per cell goes on
     cell_xy_m: float = 0.3  # m
