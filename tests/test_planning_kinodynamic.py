@@ -1,0 +1,168 @@
+"""The kinodynamic search: rides straight when clear, goes round a standing person, waits for a crossing
+stream and then goes, stays inside the area, rides only what the scooter can, is deterministic, keeps
+its previous plan as a warm start, and its ride becomes a timed reference in the loop's planning stage."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ecas_mj import geometry
+from ecas_mj.planning.base import predicted_positions
+from ecas_mj.planning.kinodynamic import G, KinodynamicConfig, KinodynamicPlanner, ride_reference
+from ecas_mj.types import PEDESTRIAN_RADIUS, EgoState
+
+DT = 0.4
+STEPS = (np.arange(12) + 1) * DT
+GOAL, AXIS = np.array([20.0, 0.0]), np.array([1.0, 0.0])
+BOUNDS = np.array([[-2.0, -4.0], [30.0, -4.0], [30.0, 4.0], [-2.0, 4.0]])
+NONE = np.zeros((0, 12, 2))
+NARROW = np.array([[-2.0, -2.5], [30.0, -2.5], [30.0, 2.5], [-2.0, 2.5]])
+
+
+def planner(config=None, bounds=BOUNDS):
+    return KinodynamicPlanner(config or KinodynamicConfig(), GOAL, AXIS, bounds)
+
+
+def standing(x, y):
+    return np.tile(np.array([x, y], float), (1, 12, 1))
+
+
+def walking(x0, y0, vx, vy):
+    return np.stack([x0 + vx * STEPS, y0 + vy * STEPS], axis=-1)[None]
+
+
+def centre_distance(ride, prediction):
+    """Smallest distance from the rear axle and the footprint's front to any pedestrian at the same time."""
+    peds = predicted_positions(prediction, ride.t, DT)  # (N, M, 2)
+    best = np.inf
+    for f in (0.0, 0.9):
+        xy = np.column_stack([ride.x + f * np.cos(ride.yaw), ride.y + f * np.sin(ride.yaw)])
+        best = min(best, float(np.hypot(*(peds - xy[None]).transpose(2, 0, 1)).min()))
+    return best
+
+
+STREAM_Y = 2.3 - 0.7 * np.arange(8)
+STREAM = np.concatenate([walking(6.0, y, 0.0, 1.5) for y in STREAM_Y])
+
+
+def before_line(ride):
+    return ride.x < GOAL[0]
+
+
+def test_clear_corridor_rides_straight_at_the_reference_speed():
+    ride, info = planner().plan(np.zeros(2), 0.0, 3.0, 0.0, NONE, 3.0)
+    np.testing.assert_allclose(ride.y, 0.0, atol=1e-9)
+    np.testing.assert_allclose(ride.v, 3.0)
+    assert not info["forbidden"] and info["clearance_m"] == math.inf
+    from_rest, _ = planner().plan(np.zeros(2), 0.0, 0.0, 0.0, NONE, 3.0)
+    assert from_rest.v[5] > 0 and from_rest.v[-1] > 2.5 and abs(from_rest.y).max() < 0.05
+
+
+def test_goes_round_a_standing_person_without_stopping():
+    pred = standing(7.0, 0.0)
+    ride, info = planner().plan(np.zeros(2), 0.0, 3.0, 0.0, pred, 3.0)
+    assert centre_distance(ride, pred) > 0.36 + PEDESTRIAN_RADIUS + 0.2  # body to body beyond the hard clearance
+    assert ride.x[-1] > 15.0  # and on at speed
+    assert ride.v.min() > 1.5
+    assert abs(ride.y).max() > 0.8
+
+
+def test_waits_for_a_crossing_stream_and_then_goes():
+    # a stream crossing a narrow street 3 m ahead, walking +y at 1.5 m/s, one every 0.7 m across the whole
+    # street: no way round it nor through it until its tail has passed
+    ride, info = planner(bounds=NARROW).plan(np.array([3.0, 0.0]), 0.0, 2.0, 0.0, STREAM, 3.0)
+    assert info["clearance_m"] > 0.2 and not info["forbidden"]
+    assert centre_distance(ride, STREAM) > 0.36 + PEDESTRIAN_RADIUS + 0.2
+    front = ride.x + 0.9 * np.cos(ride.yaw)
+    k = int(np.argmax(front > 6.0 - 0.36 - PEDESTRIAN_RADIUS))  # the footprint reaches the stream's line
+    tail = STREAM_Y.min() + 1.5 * ride.t[k]
+    assert tail > ride.y[k] + 0.5  # once the tail has passed
+    assert ride.v.min() < 0.5  # it slows right down for it ...
+    assert ride.x[-1] > 10.0  # ... and then goes
+
+
+def test_never_plans_outside_the_bounds():
+    # a narrow street with a person standing in the middle: the way round is close to the kerb
+    bounds = np.array([[-2.0, -1.8], [30.0, -1.8], [30.0, 1.8], [-2.0, 1.8]])
+    cfg = KinodynamicConfig()
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(bounds))
+    for pred in (standing(7.0, 0.0), standing(7.0, 0.9), np.concatenate([standing(7.0, -1.0), standing(9.0, 1.0)])):
+        ride, _ = planner(cfg, bounds).plan(np.zeros(2), 0.0, 3.0, 0.0, pred, 3.0)
+        live = before_line(ride)
+        for f in cfg.wheel_points_m:
+            xy = np.column_stack([ride.x + f * np.cos(ride.yaw), ride.y + f * np.sin(ride.yaw)])[live]
+            assert geometry.edge_distances(xy, normals, offsets).min() >= cfg.edge_hard_m - 1e-9
+
+
+@pytest.mark.parametrize("case", ["clear", "standing", "crossing", "from-rest-turning"])
+def test_rides_only_what_the_scooter_can(case):
+    cfg = KinodynamicConfig()
+    pred = {"clear": NONE, "standing": standing(5.0, 0.3), "crossing": walking(7.0, -4.0, 0.0, 1.3),
+            "from-rest-turning": np.concatenate([standing(3.0, 0.0), standing(3.0, -1.0)])}[case]
+    v0 = 0.0 if case == "from-rest-turning" else 3.5
+    ride, _ = planner(cfg).plan(np.zeros(2), 0.2, v0, 0.1, pred, 4.0)
+    h = cfg.substep_s
+    v, k, a = ride.v, ride.kappa, ride.a
+    assert (v >= -1e-12).all() and v.max() <= 4.0 + 1e-9
+    assert np.abs(k).max() <= cfg.max_curvature + 1e-9
+    assert (v ** 2 * np.abs(k)).max() <= cfg.lateral_accel_mps2 + 1e-9
+    dk = np.abs(np.diff(k)) / h
+    q_max = np.minimum(cfg.curvature_rate_max, np.maximum(cfg.curvature_rate_per_m * v[:-1], cfg.curvature_rate_rest_mps))
+    assert (dk <= q_max + 1e-9).all()
+    leaning = v[:-1] ** 2 * np.abs(k[:-1]) > G * math.tan(cfg.lean_brake_rad)
+    assert (a[leaning] >= -cfg.lean_brake_mps2 - 1e-9).all()
+    assert (a[v[:-1] < cfg.pushoff_speed_mps] <= cfg.pushoff_accel_mps2 + 1e-9).all()
+    assert a.min() >= min(cfg.accelerations_mps2) - 1e-9 and a.max() <= max(cfg.accelerations_mps2) + 1e-9
+    # the positions are the integral of the speed along the heading
+    step = np.hypot(np.diff(ride.x), np.diff(ride.y))
+    np.testing.assert_allclose(step, 0.5 * (v[1:] + v[:-1]) * h, atol=1e-6)
+
+
+def test_deterministic():
+    pred = np.concatenate([walking(6.0, -3.0, 0.0, 1.0), standing(10.0, 1.0)])
+    a, _ = planner().plan(np.zeros(2), 0.0, 2.5, 0.0, pred, 3.0)
+    b, _ = planner().plan(np.zeros(2), 0.0, 2.5, 0.0, pred, 3.0)
+    np.testing.assert_array_equal(a.controls, b.controls)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_the_previous_plan_is_kept_as_a_warm_start():
+    pred = walking(8.0, -3.0, 0.0, 1.0)
+    p = planner(dataclasses.replace(KinodynamicConfig(), beam=1))  # a beam of one: the warm lineage is all it keeps
+    first, _ = p.plan(np.zeros(2), 0.0, 3.0, 0.0, pred, 3.0, t=0.0)
+    i = p.S  # one stage later, from where the plan put the scooter
+    moved = predicted_positions(pred, STEPS + DT, DT)  # the same pedestrian, predicted from 0.4 s later
+    second, _ = p.plan(np.array([first.x[i], first.y[i]]), first.yaw[i], first.v[i], first.kappa[i], moved, 3.0, t=0.4)
+    np.testing.assert_array_equal(second.controls[:-1], first.controls[1:])
+    np.testing.assert_allclose(second.x[:-p.S], first.x[i:], atol=1e-9)
+
+
+def test_the_ride_is_a_timed_reference_with_its_waits():
+    ride, _ = planner(bounds=NARROW).plan(np.zeros(2), 0.0, 1.0, 0.0, STREAM, 3.0)
+    ref = ride_reference(ride, 0.25, 3.0)
+    assert (np.diff(ref.t) > 0).all() and (np.diff(ref.s) >= 0).all()
+    assert ref.xy[0] == pytest.approx([0.0, 0.0]) and ref.t[0] == 0.0
+    # where the ride is at any time of the horizon, the reference is (within a spacing)
+    for k in range(ride.t.size):
+        x, y = (np.interp(ride.t[k], ref.t, ref.xy[:, c]) for c in (0, 1))
+        assert np.hypot(x - ride.x[k], y - ride.y[k]) < 0.05
+    if (ride.v[1:] < 1e-6).any():  # a wait: two points at one place, the time jumping between them
+        gap = np.argmax(np.diff(ref.t))
+        assert ref.s[gap + 1] - ref.s[gap] < 0.01 and ref.speed[gap] < 1e-6
+    assert ref.s[-1] == pytest.approx(np.hypot(np.diff(ride.x), np.diff(ride.y)).sum() + 3.0, abs=0.05)
+
+
+def test_the_planning_stage_rides_the_search():
+    from ecas_mj.planning.candidates import PlanningConfig, PlanningStage
+
+    stage = PlanningStage(PlanningConfig(planner="kinodynamic"), np.zeros(2), np.array([12.0, 0.0]), BOUNDS, 3.0)
+    ego = EgoState(t=1.0, x=0.0, y=0.0, yaw=0.0, speed=3.0)
+    plans = [stage.step(ego, standing(7.0, 0.0), 1.0, np.random.default_rng(seed)) for seed in (0, 1)]
+    assert plans[0].kind == "kinodynamic" and plans[0].speed_plan is None
+    assert plans[0].reference.start_time == 1.0  # followed by the clock
+    np.testing.assert_array_equal(plans[0].reference.xy, plans[1].reference.xy)  # no randomness
+    assert not plans[0].result.info["forbidden"] and plans[0].result.reached_goal
