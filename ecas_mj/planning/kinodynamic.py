@@ -21,9 +21,9 @@ search, over what the scooter can ride:
 The cost of a ride is, per substep at t s ahead (nothing once the rear axle has crossed the finish
 line: the ride is over there)::
 
-    h [ w_progress r                                      r: m still to the finish line
+    h [ w_time + w_progress r                             r: m still to the finish line
       + w_accel a^2 + w_curvature_rate q^2 + w_crawl [0 < v < crawl_speed]
-      + w_clear max(0, d_soft(t) - d)^2
+      + w_clear (max(0, d_soft(t) - d) / (d_soft(t) - d_hard(t)))^2
       + C exp(-t / forbidden_decay) (1 + w_depth (d_hard(t) - d) / d_hard(t))   if d < d_hard(t)
       + w_edge max(0, edge_soft - e)^2 + C [e < edge_hard] + C [e_foot < foot_edge_hard] ]
 
@@ -33,14 +33,17 @@ pedestrian's body (``PEDESTRIAN_RADIUS``) where the prediction puts them (linear
 constant velocity past them), d_hard(t) = hard_clearance_m + hard_growth_mps t and d_soft(t) =
 d_hard(t) + soft_clearance_m + error_growth_mps t (the prediction's measured p90 error grows about
 0.3 m per second ahead, BENCHMARKS "Error by time ahead"), e the wheels' distance to the drivable
-area's edges, e_foot the foot's. Beyond the horizon a cost to go::
+area's edges, e_foot the foot's (a point past the finish line is not checked: the run-out may leave
+the area). Beyond the horizon a cost to go::
 
-    w_progress (r^2 / (2 v_ref) + lag r / v_ref),   lag = min(r, max(0, v_ref - v cos(yaw - axis))^2 / (2 accel_ref))
+    (w_time + w_progress r / 2) T
 
-(riding on at v_ref after getting up to it, heading for the line).
+with T the time to the line speeding up at ``accel_ref_mps2`` from the speed towards it, v cos(yaw -
+axis), to v_ref (the integral of r over T, were the speed constant, is r T / 2).
 
 The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
-children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``),
+children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``; below
+0.05 m/s a cell of its own: a start from rest is not merged into the rest),
 the best ``beam`` of those go on. The previous plan's inputs, shifted by the time since, are
 replayed from the new state as one lineage that is always kept (the warm start). The best ride
 at the horizon is the plan; its first re-plan period is what gets ridden.
@@ -103,9 +106,12 @@ class KinodynamicConfig:
     soft_clearance_m: float = 0.5  # m, beyond the forbidden distance, closer than this costs ...
     error_growth_mps: float = 0.3  # m/s ... a band that widens with the prediction's p90 error per second ahead
     w_progress: float = 1.0  # per m still to the finish line per s
+    w_time: float = 5.0  # per s before the finish line (the distance term fades near it: this one does not,
+    # so that a wait close to the line is not cheaper than going)
     w_accel: float = 0.3  # per (m/s^2)^2 per s
     w_curvature_rate: float = 2.0  # per (1/(m s))^2 per s
-    w_clear: float = 20.0  # per m^2 per s of clearance short of the soft distance
+    w_clear: float = 20.0  # per s at the forbidden distance, falling quadratically to 0 at the soft one (a
+    # band that widens with time ahead costs less per metre there: the prediction is less sure)
     w_crawl: float = 1.0  # per s rolling (not at rest) slower than crawl_speed_mps
     crawl_speed_mps: float = 1.0  # m/s
     collision_cost: float = 4e4  # per s forbidden ...
@@ -202,13 +208,19 @@ def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
 
 
 @njit(cache=True)
-def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog):
+def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time):
+    """The cost to go past the horizon: (w_time + w_progress r / 2) T, T the time to the line speeding up
+    at acc_ref to v_ref from the speed towards it (module docstring)."""
     if done:
         return 0.0
     r = max((gx - x) * ax + (gy - y) * ay, 0.0)
-    v_eff = max(v * (math.cos(yaw) * ax + math.sin(yaw) * ay), 0.0)
-    lag = min(r, max(v_ref - v_eff, 0.0) ** 2 / (2.0 * acc_ref))
-    return w_prog * (r * r / (2.0 * v_ref) + lag * r / v_ref)
+    v_eff = min(max(v * (math.cos(yaw) * ax + math.sin(yaw) * ay), 0.0), v_ref)
+    run_up = (v_ref * v_ref - v_eff * v_eff) / (2.0 * acc_ref)
+    if r >= run_up:
+        T = (v_ref - v_eff) / acc_ref + (r - run_up) / v_ref
+    else:
+        T = (math.sqrt(v_eff * v_eff + 2.0 * acc_ref * r) - v_eff) / acc_ref
+    return (w_time + 0.5 * w_prog * r) * T
 
 
 @njit(cache=True)
@@ -223,7 +235,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     w_prog, w_acc, w_q, w_clear, w_crawl, crawl_v = weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]
     coll, decay, depth, acc_ref = weights[6], weights[7], weights[8], weights[9]
     w_edge, edge_soft, edge_hard, foot_hard = weights[10], weights[11], weights[12], weights[13]
-    wheel0, wheel1 = weights[14], weights[15]
+    wheel0, wheel1, w_time = weights[14], weights[15], weights[16]
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
@@ -268,7 +280,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         done = True
                         continue
                     q_rate = qf * min(lim[4], max(lim[2] * v, lim[3]))
-                    g += h * (w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate)
+                    g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate)
                     if 1e-6 < v < crawl_v:
                         g += h * w_crawl
                     cs, sn = math.cos(yaw), math.sin(yaw)
@@ -276,6 +288,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     e_w = np.inf
                     for wpt in (wheel0, wheel1):
                         px, py = x + wpt * cs, y + wpt * sn
+                        if (gx - px) * ax + (gy - py) * ay < 0.0:
+                            continue  # past the finish line (the run-out may leave the area)
                         for e in range(E):
                             e_w = min(e_w, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
                     if e_w < edge_soft:
@@ -288,6 +302,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         for side in (-1.0, 1.0):
                             px = x + foot_x * cs - side * foot_y * sn
                             py = y + foot_x * sn + side * foot_y * cs
+                            if (gx - px) * ax + (gy - py) * ay < 0.0:
+                                continue
                             for e in range(E):
                                 e_f = min(e_f, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
                         if e_f < foot_hard:
@@ -309,11 +325,11 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         d -= ped_r
                         clr_min = min(clr_min, d)
                         if d < soft:
-                            g += h * w_clear * (soft - d) ** 2
+                            g += h * w_clear * ((soft - d) / (soft - hard)) ** 2
                         if d < hard:
                             g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
-                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog)
+                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time)
         # the next beam: the warm lineage first, then the best child of each cell
         order = np.argsort(cf[:n_child])
         table[:] = -1
@@ -333,9 +349,9 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
             c = order[o]
             if c == first:
                 continue
+            iv = np.int64(math.floor(cv[c] / cells[2])) * 2 + np.int64(cv[c] < 0.05)  # at rest: a cell of its own
             key = (np.int64(math.floor(cx[c] / cells[0])) * 73856093) ^ (np.int64(math.floor(cy[c] / cells[0])) * 19349663) \
-                ^ (np.int64(math.floor(cyaw[c] / cells[1])) * 83492791) ^ (np.int64(math.floor(cv[c] / cells[2])) * 2654435761) \
-                ^ np.int64(cdone[c])
+                ^ (np.int64(math.floor(cyaw[c] / cells[1])) * 83492791) ^ (iv * 2654435761) ^ np.int64(cdone[c])
             slot = key & (table_size - 1)
             dup = False
             while table[slot] != -1:
@@ -356,7 +372,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
         bg[:n_beam], bclr[:n_beam], bdone[:n_beam] = ng[:n_beam], nclr[:n_beam], ndone[:n_beam]
     best, best_f = 0, np.inf
     for b in range(n_beam):
-        f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog)
+        f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time)
         if f < best_f:
             best, best_f = b, f
     controls = np.empty(K, dtype=np.int64)
@@ -428,7 +444,7 @@ class KinodynamicPlanner:
         margin = np.array([c.hard_clearance_m, c.hard_growth_mps, c.soft_clearance_m, c.error_growth_mps, PEDESTRIAN_RADIUS])
         weights = np.array([c.w_progress, c.w_accel, c.w_curvature_rate, c.w_clear, c.w_crawl, c.crawl_speed_mps,
                             c.collision_cost, c.forbidden_decay_s, c.forbidden_depth_weight, c.accel_ref_mps2, c.w_edge,
-                            c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1]])
+                            c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1], c.w_time])
         foot = np.array([c.foot_speed_mps, c.foot_x_m, c.foot_y_m, c.foot_radius_m, c.disc_radius_m])
         controls, cost, clearance = _search(
             float(position[0]), float(position[1]), float(yaw), v0, k0, P, self.normals, self.offsets, self.A, self.Q,
