@@ -22,7 +22,7 @@ The cost of a ride is, per substep at t s ahead (nothing once the rear axle has 
 line: the ride is over there)::
 
     h [ w_time + w_progress r                             r: m still to the finish line
-      + w_accel a^2 + w_curvature_rate q^2 + w_crawl [0 < v < crawl_speed]
+      + w_accel a^2 + w_curvature_rate q^2 + w_lateral (v^2 kappa)^2 + w_crawl [0 < v < crawl_speed]
       + w_clear (max(0, d_soft(t) - d) / (d_soft(t) - d_hard(t)))^2
       + C exp(-t / forbidden_decay) (1 + w_depth (d_hard(t) - d) / d_hard(t))   if d < d_hard(t)
       + w_edge max(0, edge_soft - e)^2 + C [e < edge_hard] + C [e_foot < foot_edge_hard] ]
@@ -33,8 +33,8 @@ pedestrian's body (``PEDESTRIAN_RADIUS``) where the prediction puts them (linear
 constant velocity past them), d_hard(t) = hard_clearance_m + hard_growth_mps t and d_soft(t) =
 d_hard(t) + soft_clearance_m + error_growth_mps t (the prediction's measured p90 error grows about
 0.3 m per second ahead, BENCHMARKS "Error by time ahead"), e the wheels' distance to the drivable
-area's edges, e_foot the foot's (a point past the finish line is not checked: the run-out may leave
-the area). Beyond the horizon a cost to go::
+area's edges (``edge_line_hard_m`` instead of edge_hard for a wheel past the finish line), e_foot the
+foot's. Beyond the horizon a cost to go::
 
     (w_time + w_progress r / 2) T
 
@@ -109,7 +109,8 @@ class KinodynamicConfig:
     w_time: float = 5.0  # per s before the finish line (the distance term fades near it: this one does not,
     # so that a wait close to the line is not cheaper than going)
     w_accel: float = 0.3  # per (m/s^2)^2 per s
-    w_curvature_rate: float = 2.0  # per (1/(m s))^2 per s
+    w_curvature_rate: float = 6.0  # per (1/(m s))^2 per s
+    w_lateral: float = 0.5  # per (m/s^2)^2 per s of lateral acceleration v^2 kappa (weaving at speed)
     w_clear: float = 20.0  # per s at the forbidden distance, falling quadratically to 0 at the soft one (a
     # band that widens with time ahead costs less per metre there: the prediction is less sure)
     w_crawl: float = 1.0  # per s rolling (not at rest) slower than crawl_speed_mps
@@ -121,6 +122,8 @@ class KinodynamicConfig:
     # --- the drivable area's edges
     wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
     edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
+    edge_line_hard_m: float = 0.2  # m, the same for a wheel already past the finish line (the front one as the rear
+    # axle crosses: the line may meet the area's edge at a slant)
     edge_soft_m: float = 1.0  # m, closer than this costs w_edge per m^2 per s
     w_edge: float = 20.0  # per m^2 per s a wheel comes closer than edge_soft_m to an edge
     foot_edge_hard_m: float = 0.1  # m, the foot (below foot_speed_mps) closer than this to an edge is forbidden
@@ -235,7 +238,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     w_prog, w_acc, w_q, w_clear, w_crawl, crawl_v = weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]
     coll, decay, depth, acc_ref = weights[6], weights[7], weights[8], weights[9]
     w_edge, edge_soft, edge_hard, foot_hard = weights[10], weights[11], weights[12], weights[13]
-    wheel0, wheel1, w_time = weights[14], weights[15], weights[16]
+    wheel0, wheel1, w_time, edge_line, w_lat = weights[14], weights[15], weights[16], weights[17], weights[18]
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
@@ -280,21 +283,26 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         done = True
                         continue
                     q_rate = qf * min(lim[4], max(lim[2] * v, lim[3]))
-                    g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate)
+                    lat_acc = v * v * k
+                    g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate + w_lat * lat_acc * lat_acc)
                     if 1e-6 < v < crawl_v:
                         g += h * w_crawl
                     cs, sn = math.cos(yaw), math.sin(yaw)
                     # the edges: the wheels, and the foot when it is down
                     e_w = np.inf
+                    short = False  # a wheel short of its margin
                     for wpt in (wheel0, wheel1):
                         px, py = x + wpt * cs, y + wpt * sn
-                        if (gx - px) * ax + (gy - py) * ay < 0.0:
-                            continue  # past the finish line (the run-out may leave the area)
+                        e_p = np.inf
                         for e in range(E):
-                            e_w = min(e_w, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                            e_p = min(e_p, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                        e_w = min(e_w, e_p)
+                        # past the finish line (the front wheel as the rear crosses) a smaller margin: the line
+                        # may meet the area's edge at a slant
+                        short = short or e_p < (edge_line if (gx - px) * ax + (gy - py) * ay < 0.0 else edge_hard)
                     if e_w < edge_soft:
                         g += h * w_edge * (edge_soft - e_w) ** 2
-                    if e_w < edge_hard:
+                    if short:
                         g += h * coll
                     footing = v < foot_v
                     if footing:
@@ -302,8 +310,6 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         for side in (-1.0, 1.0):
                             px = x + foot_x * cs - side * foot_y * sn
                             py = y + foot_x * sn + side * foot_y * cs
-                            if (gx - px) * ax + (gy - py) * ay < 0.0:
-                                continue
                             for e in range(E):
                                 e_f = min(e_f, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
                         if e_f < foot_hard:
@@ -444,7 +450,8 @@ class KinodynamicPlanner:
         margin = np.array([c.hard_clearance_m, c.hard_growth_mps, c.soft_clearance_m, c.error_growth_mps, PEDESTRIAN_RADIUS])
         weights = np.array([c.w_progress, c.w_accel, c.w_curvature_rate, c.w_clear, c.w_crawl, c.crawl_speed_mps,
                             c.collision_cost, c.forbidden_decay_s, c.forbidden_depth_weight, c.accel_ref_mps2, c.w_edge,
-                            c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1], c.w_time])
+                            c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1], c.w_time,
+                            c.edge_line_hard_m, c.w_lateral])
         foot = np.array([c.foot_speed_mps, c.foot_x_m, c.foot_y_m, c.foot_radius_m, c.disc_radius_m])
         controls, cost, clearance = _search(
             float(position[0]), float(position[1]), float(yaw), v0, k0, P, self.normals, self.offsets, self.A, self.Q,
