@@ -156,6 +156,17 @@ def test_the_ride_is_a_timed_reference_with_its_waits():
     assert ref.s[-1] == pytest.approx(np.hypot(np.diff(ride.x), np.diff(ride.y)).sum() + 3.0, abs=0.05)
 
 
+def test_a_ride_that_ends_at_rest_waits_to_the_end_of_its_horizon():
+    # a wall of people standing across a narrow street: the ride stops short and stays there
+    wall = np.concatenate([standing(6.0, y) for y in np.arange(-2.4, 2.5, 0.6)])
+    ride, _ = planner(bounds=NARROW).plan(np.zeros(2), 0.0, 2.0, 0.0, wall, 3.0)
+    assert ride.v[-1] == 0.0 and ride.x.max() < 6.0 - 0.9
+    ref = ride_reference(ride, 0.25, 3.0)
+    rest = ref.s <= np.hypot(np.diff(ride.x), np.diff(ride.y)).sum() + 0.01
+    assert ref.t[rest][-1] == pytest.approx(ride.t[-1], abs=1e-3)  # not pulled on before the horizon ends
+    assert (ref.xy[:, 0] < 6.0 - 0.9 + 3.1).all()
+
+
 def test_the_planning_stage_rides_the_search():
     from ecas_mj.planning.candidates import PlanningConfig, PlanningStage
 

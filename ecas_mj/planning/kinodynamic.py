@@ -497,6 +497,11 @@ def ride_reference(ride: Ride, spacing: float, extend_m: float) -> Reference:
         x = ride.x[0] + s * math.cos(ride.yaw[0])
         y = ride.y[0] + s * math.sin(ride.yaw[0])
         yaw, v, kappa = np.full(2, ride.yaw[0]), np.zeros(2), np.zeros(2)
+    if ride.v[-1] < 1e-6 and t[-1] < ride.t[-1]:  # it ends at rest: the wait lasts to the horizon's end
+        s = np.append(s, s[-1] + 0.002)
+        t = np.append(t, ride.t[-1])
+        x, y = np.append(x, x[-1] + 0.002 * math.cos(yaw[-1])), np.append(y, y[-1] + 0.002 * math.sin(yaw[-1]))
+        yaw, v, kappa = np.append(yaw, yaw[-1]), np.append(v, 0.0), np.append(kappa, kappa[-1])
     if extend_m > 0:
         n = max(1, int(math.ceil(extend_m / spacing)))
         d = np.arange(1, n + 1) * (extend_m / n)
