@@ -39,7 +39,9 @@ foot's. Beyond the horizon a cost to go::
     (w_time + w_progress r / 2) T
 
 with T the time to the line speeding up at ``accel_ref_mps2`` from the speed towards it, v cos(yaw -
-axis), to v_ref (the integral of r over T, were the speed constant, is r T / 2).
+axis), to v_ref (the integral of r over T, were the speed constant, is r T / 2), plus ``corner_cost``
+where riding straight on would meet the line with the front wheel at the area's edge (a scooter that
+cannot turn on the spot, stopped facing a kerb short of the line, is stuck there).
 
 The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
 children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``; below
@@ -119,6 +121,8 @@ class KinodynamicConfig:
     forbidden_decay_s: float = 2.0  # ... times exp(-t / this) for a pedestrian at t s ahead (the edges: no decay)
     forbidden_depth_weight: float = 3.0  # ... times 1 + this x how deep inside (the deeper, the worse)
     accel_ref_mps2: float = 1.0  # m/s^2, the speed-up the cost to go assumes
+    corner_cost: float = 200.0  # added to the cost to go of a node that, riding straight on to the finish line,
+    # would meet it with the front wheel at an edge (a wait there only puts off the kerb past the horizon)
     # --- the drivable area's edges
     wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
     edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
@@ -211,19 +215,31 @@ def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
 
 
 @njit(cache=True)
-def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time):
+def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets, front, margin,
+                corner):
     """The cost to go past the horizon: (w_time + w_progress r / 2) T, T the time to the line speeding up
-    at acc_ref to v_ref from the speed towards it (module docstring)."""
+    at acc_ref to v_ref from the speed towards it, plus ``corner`` where riding on along the heading to the
+    line would put the front wheel within ``margin`` of an edge there (module docstring)."""
     if done:
         return 0.0
     r = max((gx - x) * ax + (gy - y) * ay, 0.0)
-    v_eff = min(max(v * (math.cos(yaw) * ax + math.sin(yaw) * ay), 0.0), v_ref)
+    cs, sn = math.cos(yaw), math.sin(yaw)
+    toward = cs * ax + sn * ay
+    v_eff = min(max(v * toward, 0.0), v_ref)
     run_up = (v_ref * v_ref - v_eff * v_eff) / (2.0 * acc_ref)
     if r >= run_up:
         T = (v_ref - v_eff) / acc_ref + (r - run_up) / v_ref
     else:
         T = (math.sqrt(v_eff * v_eff + 2.0 * acc_ref * r) - v_eff) / acc_ref
-    return (w_time + 0.5 * w_prog * r) * T
+    out = (w_time + 0.5 * w_prog * r) * T
+    if toward > 0.2:  # riding straight on to the line: where is the front wheel as the rear axle crosses it?
+        ahead = r / toward + front
+        px, py = x + ahead * cs, y + ahead * sn
+        for e in range(offsets.size):
+            if offsets[e] - normals[e, 0] * px - normals[e, 1] * py < margin:
+                out += corner  # cornered: it would have to turn off first, or stop against the kerb
+                break
+    return out
 
 
 @njit(cache=True)
@@ -239,6 +255,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     coll, decay, depth, acc_ref = weights[6], weights[7], weights[8], weights[9]
     w_edge, edge_soft, edge_hard, foot_hard = weights[10], weights[11], weights[12], weights[13]
     wheel0, wheel1, w_time, edge_line, w_lat = weights[14], weights[15], weights[16], weights[17], weights[18]
+    corner = weights[19]
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
@@ -335,7 +352,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         if d < hard:
                             g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
-                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time)
+                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets,
+                                        wheel1, edge_line, corner)
         # the next beam: the warm lineage first, then the best child of each cell
         order = np.argsort(cf[:n_child])
         table[:] = -1
@@ -378,7 +396,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
         bg[:n_beam], bclr[:n_beam], bdone[:n_beam] = ng[:n_beam], nclr[:n_beam], ndone[:n_beam]
     best, best_f = 0, np.inf
     for b in range(n_beam):
-        f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time)
+        f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time,
+                                normals, offsets, wheel1, edge_line, corner)
         if f < best_f:
             best, best_f = b, f
     controls = np.empty(K, dtype=np.int64)
@@ -451,7 +470,7 @@ class KinodynamicPlanner:
         weights = np.array([c.w_progress, c.w_accel, c.w_curvature_rate, c.w_clear, c.w_crawl, c.crawl_speed_mps,
                             c.collision_cost, c.forbidden_decay_s, c.forbidden_depth_weight, c.accel_ref_mps2, c.w_edge,
                             c.edge_soft_m, c.edge_hard_m, c.foot_edge_hard_m, c.wheel_points_m[0], c.wheel_points_m[-1], c.w_time,
-                            c.edge_line_hard_m, c.w_lateral])
+                            c.edge_line_hard_m, c.w_lateral, c.corner_cost])
         foot = np.array([c.foot_speed_mps, c.foot_x_m, c.foot_y_m, c.foot_radius_m, c.disc_radius_m])
         controls, cost, clearance = _search(
             float(position[0]), float(position[1]), float(yaw), v0, k0, P, self.normals, self.offsets, self.A, self.Q,
