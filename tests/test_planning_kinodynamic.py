@@ -12,7 +12,7 @@ import pytest
 
 from ecas_mj import geometry
 from ecas_mj.planning.base import predicted_positions
-from ecas_mj.planning.kinodynamic import G, KinodynamicConfig, KinodynamicPlanner, ride_reference
+from ecas_mj.planning.kinodynamic import G, KinodynamicConfig, KinodynamicPlanner, Ride, ride_reference
 from ecas_mj.types import PEDESTRIAN_RADIUS, EgoState
 
 DT = 0.4
@@ -157,14 +157,17 @@ def test_the_ride_is_a_timed_reference_with_its_waits():
 
 
 def test_a_ride_that_ends_at_rest_waits_to_the_end_of_its_horizon():
-    # a wall of people standing across a narrow street: the ride stops short and stays there
-    wall = np.concatenate([standing(6.0, y) for y in np.arange(-2.4, 2.5, 0.6)])
-    ride, _ = planner(bounds=NARROW).plan(np.zeros(2), 0.0, 2.0, 0.0, wall, 3.0)
-    assert ride.v[-1] == 0.0 and ride.x.max() < 6.0 - 0.9
+    # braking from 2 m/s at 1 m/s^2 to rest at 2 s, then at rest to the horizon's end at 6 s
+    t = np.arange(61) * 0.1
+    v = np.maximum(2.0 - t, 0.0)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.1)])
+    zero = np.zeros(61)
+    ride = Ride(t=t, x=x, y=zero, yaw=zero, v=v, kappa=zero, a=-1.0 * (v[:-1] > 0), controls=np.zeros(15, dtype=np.int64))
     ref = ride_reference(ride, 0.25, 3.0)
-    rest = ref.s <= np.hypot(np.diff(ride.x), np.diff(ride.y)).sum() + 0.01
-    assert ref.t[rest][-1] == pytest.approx(ride.t[-1], abs=1e-3)  # not pulled on before the horizon ends
-    assert (ref.xy[:, 0] < 6.0 - 0.9 + 3.1).all()
+    rest = ref.s <= x[-1] + 0.01
+    assert ref.t[rest][-1] == pytest.approx(6.0, abs=1e-3)  # not pulled on before the horizon ends
+    assert ref.speed[rest][-2:].max() == 0.0 and (np.diff(ref.t) > 0).all()
+    assert ref.s[-1] == pytest.approx(x[-1] + 0.002 + 3.0)
 
 
 def test_the_planning_stage_rides_the_search():
