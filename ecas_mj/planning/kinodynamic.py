@@ -40,8 +40,8 @@ foot's. Beyond the horizon a cost to go::
 
 with T the time to the line speeding up at ``accel_ref_mps2`` from the speed towards it, v cos(yaw -
 axis), to v_ref (the integral of r over T, were the speed constant, is r T / 2), plus ``corner_cost``
-where riding straight on would meet the line with the front wheel at the area's edge (a scooter that
-cannot turn on the spot, stopped facing a kerb short of the line, is stuck there).
+where, slow and near the line, riding straight on would meet it with the front wheel at the area's edge
+(a scooter that cannot turn on the spot, stopped facing a kerb short of the line, is stuck there).
 
 The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
 children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``; below
@@ -121,8 +121,9 @@ class KinodynamicConfig:
     forbidden_decay_s: float = 2.0  # ... times exp(-t / this) for a pedestrian at t s ahead (the edges: no decay)
     forbidden_depth_weight: float = 3.0  # ... times 1 + this x how deep inside (the deeper, the worse)
     accel_ref_mps2: float = 1.0  # m/s^2, the speed-up the cost to go assumes
-    corner_cost: float = 200.0  # added to the cost to go of a node that, riding straight on to the finish line,
-    # would meet it with the front wheel at an edge (a wait there only puts off the kerb past the horizon)
+    corner_cost: float = 200.0  # added to the cost to go of a node that, slower than 1 m/s and within 3 m of the
+    # finish line, riding straight on would meet it with the front wheel at an edge (a wait there only puts off
+    # the kerb past the horizon)
     # --- the drivable area's edges
     wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
     edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
@@ -232,7 +233,8 @@ def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_ti
     else:
         T = (math.sqrt(v_eff * v_eff + 2.0 * acc_ref * r) - v_eff) / acc_ref
     out = (w_time + 0.5 * w_prog * r) * T
-    if toward > 0.2:  # riding straight on to the line: where is the front wheel as the rear axle crosses it?
+    if toward > 0.2 and v < 1.0 and r < 3.0 * toward:
+        # slow and near the line (no room to turn off): where is the front wheel as the rear axle crosses it?
         ahead = r / toward + front
         px, py = x + ahead * cs, y + ahead * sn
         for e in range(offsets.size):
