@@ -32,6 +32,8 @@ DEFAULT_CONFIGS = (
     "temporal+sr-lstm+mpc",  # the default of `ecas-mj run`
     "temporal+sr-lstm+pure-pursuit",  # the controller beside the MPC
     "temporal+oracle+mpc",  # the true future: the bound on what prediction can give
+    "kinodynamic+sr-lstm+mpc",  # the search over the scooter's own kinematics (issue 21)
+    "kinodynamic+oracle+mpc",
 )
 
 
