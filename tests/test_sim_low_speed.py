@@ -24,6 +24,17 @@ REPLAYS = Path(__file__).parent / "data" / "low_speed_steering_replays.npz"
 # [m, m, rad], speed [m/s]) and drivable area (xmin, ymin, xmax, ymax [m]; its kerbs are real)
 
 
+def _replay_start(path: Path, name: str):
+    """(world at the recorded start on the recorded area, the recorded commands) of replay ``name`` in ``path``."""
+    with np.load(path) as data:
+        commands = data[name + "_commands"]
+        x, y, yaw, v0 = data[name + "_start"]
+        area = data[name + "_area"]
+    world = build_world(tuple(float(a) for a in area))
+    world.reset_scooter(float(x), float(y), float(yaw), speed=float(v0))
+    return world, commands
+
+
 def _replay_names() -> list[str]:
     with np.load(REPLAYS) as data:
         return [str(n) for n in data["names"]]
@@ -34,12 +45,7 @@ def _replay_names() -> list[str]:
 def test_replayed_crawl_speed_turn_does_not_tip_over_the_foot(name, straight_below):
     # as recorded, and with the handlebar demand straight below straight_below [m/s] (a step to 0
     # there: the steering is not what holds the scooter up on the foot)
-    with np.load(REPLAYS) as data:
-        commands = data[name + "_commands"]
-        x, y, yaw, v0 = data[name + "_start"]
-        area = data[name + "_area"]
-    world = build_world(tuple(float(a) for a in area))
-    world.reset_scooter(float(x), float(y), float(yaw), speed=float(v0))
+    world, commands = _replay_start(REPLAYS, name)
     ctrl = LowLevelController()
     # the recorded commands, then a stop with the last steering held and 2 s standing
     tail = [(-1.0, float(commands[-1, 1]), 0.0)] * int(4.0 / (EVERY * DT))
@@ -98,3 +104,34 @@ def test_full_steering_both_ways_at_crawl_speed_on_the_foot(open_area, v, sign, 
                 break
     assert t_hold is not None and t > t_hold + 4.0
     assert max_roll < MAX_ROLL_ON_FOOT, f"{math.degrees(max_roll):.1f} deg"
+
+
+FOOT_CHANGE_REPLAYS = Path(__file__).parent / "data" / "foot_change_replays.npz"
+# 20 Hz (accel [m/s^2], steer [rad], speed [m/s], NaN: none) commands of four closed-loop rides of the default
+# (time-aware planner + SR-LSTM + MPC, issue #22) that fell with nobody and no kerb touched, pushing off a
+# foot at 1.2-1.5 m/s: the deck tipped away from it, the other foot (the rear one) went down at riding pace,
+# landed in a 0.1-0.15 rad lean, carried the rider off the rear tyre, and the scooter pivoted on the foot and
+# the front tyre and fell. Reacting crowds (ORCA), window seed 100: biwi_hotel@445.7s and students003@138.8s
+# (hard family), students003@140.8s and crowds_zara02@123.3s (wide family; an emergency stop at 1.7 m/s in
+# it); start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
+
+
+def _foot_change_names() -> list[str]:
+    with np.load(FOOT_CHANGE_REPLAYS) as data:
+        return [str(n) for n in data["names"]]
+
+
+@pytest.mark.parametrize("name", _foot_change_names())
+def test_replayed_push_off_tipping_away_does_not_fall(name):
+    # the recorded commands up to where the ride fell, then a stop with the last steering held and 3 s standing
+    world, commands = _replay_start(FOOT_CHANGE_REPLAYS, name)
+    ctrl = LowLevelController()
+    sequence = [Command(accel=float(a), steer=float(s), speed=None if math.isnan(sp) else float(sp))
+                for a, s, sp in commands]
+    sequence += [Command(accel=-1.0, steer=float(commands[-1, 1]), speed=0.0)] * int(3.0 / (EVERY * DT))
+    for k, cmd in enumerate(sequence):
+        for _ in range(EVERY):
+            ctrl.apply(world, cmd)
+            world.step()
+        assert not world.fallen(), f"{name}: fell at t={(k + 1) * EVERY * DT:.2f} s"
+    assert ctrl.foot_down and abs(world.ego_state().speed) < 0.05

@@ -59,7 +59,12 @@ measured yaw rate): that is the part a foot has to carry.
   loop takes over without a step: the hand-over offset ``e`` starts from the reference it had on
   the foot (or, if the foot never found the ground, from the roll and roll rate of that moment) and
   decays to zero (critically damped at ``handover_omega``); the feedback's share rises at
-  ``1 / handover_ramp`` per second.
+  ``1 / handover_ramp`` per second. Pushing off above ``v_foot_down``, a deck that tips away from
+  the foot (``switch_roll``, as above) is the steering's to catch: the foot lifts and the roll loop
+  takes over at once, rather than the other foot going down. Issue #22: that foot, the rear one
+  for a tip to the right, landed at 1.3-1.5 m/s with the deck already 0.1-0.15 rad over, carried
+  700-800 N (nearly the whole weight) and lifted the rear tyre; the scooter pivoted on the
+  frictionless foot and the front tyre (yaw rate 1.5 rad/s), lost its speed and fell onto the foot.
 The rider stands upright on the deck throughout (the ``rider_lean`` servo holds zero).
 """
 
@@ -347,6 +352,10 @@ class LowLevelController:
                     self.side = lean_side  # the lean went over: hold the other foot ready
             elif self.ready and (a_d >= 0.0 or v > cfg.v_foot_up):
                 self.ready = False  # not slowing down any more: the foot back on the deck
+        elif phase == LIFT and v > cfg.v_foot_down and self._tipping_away(roll, roll_e, roll_rate):
+            # pushing off at riding pace, the deck tipping away from the foot: the steering catches it (the
+            # roll loop takes over from the foot's reference), not the other foot (module docstring)
+            self._lift_off(phi_d)
         elif v < cfg.v_foot_up and self._tipping_away(roll, roll_e, roll_rate):
             # the deck tips away from the support foot (a foot only pushes): put the other one down
             self.phase, self.side, self.planted = DOWN, -self.side, False
@@ -364,10 +373,7 @@ class LowLevelController:
                 self.phase = DOWN
                 self._start_stand(self.stand_roll, self.side * cfg.stand_lean)
             elif v > cfg.v_foot_up and (abs(self.stand_roll - self.stand_to) < cfg.stand_tol or v > cfg.v_lift_latest):
-                # lift-off: the roll loop goes on from the reference it had on the foot
-                self.phase, self.ready = RIDE, False
-                self.handover = self.turn_lean + self.stand_roll - phi_d
-                self.handover_rate = self.stand_rate
+                self._lift_off(phi_d)
 
         # --- support leg: the lean it holds ----------------------------------------------------------
         foot_ext = 0.0
@@ -462,6 +468,12 @@ class LowLevelController:
         foot = self._feet[1] if s > 0 else self._feet[0]
         lean = roll_e if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + self.config.foot_touch else roll
         return s * roll < 0.0 and s * lean < -self.config.switch_roll and s * roll_rate < 0.0
+
+    def _lift_off(self, phi_d: float) -> None:
+        """The foot lifts: the roll loop goes on from the reference it had on the foot (``phi_d`` its own now)."""
+        self.phase, self.ready = RIDE, False
+        self.handover = self.turn_lean + self.stand_roll - phi_d
+        self.handover_rate = self.stand_rate
 
     def _start_stand(self, roll_from: float, roll_to: float) -> None:
         """Move the deck roll the support leg holds from ``roll_from`` toward ``roll_to`` [rad]."""
