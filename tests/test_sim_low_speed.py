@@ -107,13 +107,15 @@ def test_full_steering_both_ways_at_crawl_speed_on_the_foot(open_area, v, sign, 
 
 
 FOOT_CHANGE_REPLAYS = Path(__file__).parent / "data" / "foot_change_replays.npz"
-# 20 Hz (accel [m/s^2], steer [rad], speed [m/s], NaN: none) commands of four closed-loop rides of the default
-# (time-aware planner + SR-LSTM + MPC, issue #22) that fell with nobody and no kerb touched, pushing off a
-# foot at 1.2-1.5 m/s: the deck tipped away from it, the other foot (the rear one) went down at riding pace,
-# landed in a 0.1-0.15 rad lean, carried the rider off the rear tyre, and the scooter pivoted on the foot and
-# the front tyre and fell. Reacting crowds (ORCA), window seed 100: biwi_hotel@445.7s and students003@138.8s
-# (hard family), students003@140.8s and crowds_zara02@123.3s (wide family; an emergency stop at 1.7 m/s in
-# it); start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
+# 20 Hz (accel [m/s^2], steer [rad], speed [m/s], NaN: none) commands of six closed-loop rides of the default
+# (time-aware planner + SR-LSTM + MPC, issue #22) among pedestrians who react (ORCA), window seed 100, that
+# fell with nobody and no kerb touched. Four pushed off a foot at 1.2-1.5 m/s: the deck tipped away from it,
+# the other foot (the rear one) went down at riding pace, landed in a 0.1-0.15 rad lean, carried the rider
+# off the rear tyre, and the scooter pivoted on the foot and the front tyre and fell (biwi_hotel@445.7s, up
+# to 3 s, students003@138.8s, hard family; students003@140.8s, crowds_zara02@123.3s, wide family). Two stopped
+# hard at walking pace (an emergency brake at 1.2 m/s, crowds_zara02@298.8s; crowds_zara02@57.1s, hard
+# family): the deck tipped away from the one foot held ready and the other reached the ground too late.
+# Start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
 
 
 def _foot_change_names() -> list[str]:
@@ -122,7 +124,7 @@ def _foot_change_names() -> list[str]:
 
 
 @pytest.mark.parametrize("name", _foot_change_names())
-def test_replayed_push_off_tipping_away_does_not_fall(name):
+def test_replayed_foot_change_and_hard_stop_do_not_fall(name):
     # the recorded commands up to where the ride fell, then a stop with the last steering held and 3 s standing
     world, commands = _replay_start(FOOT_CHANGE_REPLAYS, name)
     ctrl = LowLevelController()

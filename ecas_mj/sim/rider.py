@@ -28,9 +28,12 @@ lower deceleration than it asked for until the scooter is nearly upright).
 Below walking pace the rider puts a foot down, on the side the scooter leans to (either foot).
 The legs work on ``roll_e = phi - atan(v r / g)``, the lean beyond the turn being ridden (``r`` the
 measured yaw rate): that is the part a foot has to carry.
-- slowing below ``v_foot_ready``, the rider takes the foot on the side of the lean off the deck and
-  holds it ``foot_clearance`` above the ground, and keeps the lean at least ``foot_side_lean``
-  toward it, more so nearer ``v_foot_down`` (so the lean cannot drift to the other side);
+- slowing below ``v_foot_ready``, the rider takes the feet off the deck and holds them
+  ``foot_clearance`` above the ground, and keeps the lean at least ``foot_side_lean`` toward the
+  one on the side of the lean, more so nearer ``v_foot_down`` (so the lean cannot drift to the other
+  side). Issue #22: with only that foot held ready, a hard stop at walking pace (an emergency brake
+  at 1.1-1.7 m/s) tipped the deck the other way; that foot's full travel (0.4 s) let the lean reach
+  0.13 rad before it touched, too much for the rear foot to right without lifting the rear tyre;
 - below ``v_foot_down`` (or at once, below ``v_foot_up``, when the roll runs away from its
   reference by ``rescue_roll``) the foot reaches for the ground: a real contact (normal force only:
   the rider steps along). On touching it the leg catches the deck at its lean and sets it on
@@ -403,6 +406,9 @@ class LowLevelController:
                 self.phase == DOWN or v < cfg.v_foot_down
                 or (self.side * roll < -cfg.stand_lean and not self._foot_loaded())):
             other_ext = world.foot_ground_extension(self.lean_cmd, roll, -self.side)
+            other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+        elif self.ready:  # slowing down: both feet held ready (the lean may go either way in a stop)
+            other_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, -self.side)
             other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
 
         # --- handlebar: kinematic demand + roll feedback ------------------------------------------
