@@ -126,7 +126,7 @@ class LowLevelConfig:
     # foot down (below walking pace)
     v_foot_down: float = 1.0  # m/s, put the foot down below this speed
     v_foot_up: float = 1.6  # m/s, lift it above this speed
-    v_foot_ready: float = 1.6  # m/s, slowing below this, hold the foot on the lean side just above the ground
+    v_foot_ready: float = 1.6  # m/s, slowing below this, hold both feet just above the ground
     v_lift: float = 0.3  # m/s, accelerating above this, the leg pushes the deck upright for the lift
     v_balance: float = 0.8  # m/s, on the foot, the roll feedback fades in from this speed to v_foot_up
     v_lift_latest: float = 2.0  # m/s, the foot lifts at this speed even if the deck is not yet upright
