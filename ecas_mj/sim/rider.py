@@ -28,9 +28,12 @@ lower deceleration than it asked for until the scooter is nearly upright).
 Below walking pace the rider puts a foot down, on the side the scooter leans to (either foot).
 The legs work on ``roll_e = phi - atan(v r / g)``, the lean beyond the turn being ridden (``r`` the
 measured yaw rate): that is the part a foot has to carry.
-- slowing below ``v_foot_ready``, the rider takes the foot on the side of the lean off the deck and
-  holds it ``foot_clearance`` above the ground, and keeps the lean at least ``foot_side_lean``
-  toward it, more so nearer ``v_foot_down`` (so the lean cannot drift to the other side);
+- slowing below ``v_foot_ready``, the rider takes the feet off the deck and holds them
+  ``foot_clearance`` above the ground, and keeps the lean at least ``foot_side_lean`` toward the
+  one on the side of the lean, more so nearer ``v_foot_down`` (so the lean cannot drift to the other
+  side). Issue #22: with only that foot held ready, a hard stop at walking pace (an emergency brake
+  at 1.1-1.7 m/s) tipped the deck the other way; that foot's full travel (0.4 s) let the lean reach
+  0.13 rad before it touched, too much for the rear foot to right without lifting the rear tyre;
 - below ``v_foot_down`` (or at once, below ``v_foot_up``, when the roll runs away from its
   reference by ``rescue_roll``) the foot reaches for the ground: a real contact (normal force only:
   the rider steps along). On touching it the leg catches the deck at its lean and sets it on
@@ -59,7 +62,12 @@ measured yaw rate): that is the part a foot has to carry.
   loop takes over without a step: the hand-over offset ``e`` starts from the reference it had on
   the foot (or, if the foot never found the ground, from the roll and roll rate of that moment) and
   decays to zero (critically damped at ``handover_omega``); the feedback's share rises at
-  ``1 / handover_ramp`` per second.
+  ``1 / handover_ramp`` per second. Pushing off above ``v_foot_down``, a deck that tips away from
+  the foot (``switch_roll``, as above) is the steering's to catch: the foot lifts and the roll loop
+  takes over at once, rather than the other foot going down. Issue #22: that foot, the rear one
+  for a tip to the right, landed at 1.3-1.5 m/s with the deck already 0.1-0.15 rad over, carried
+  700-800 N (nearly the whole weight) and lifted the rear tyre; the scooter pivoted on the
+  frictionless foot and the front tyre (yaw rate 1.5 rad/s), lost its speed and fell onto the foot.
 The rider stands upright on the deck throughout (the ``rider_lean`` servo holds zero).
 """
 
@@ -118,7 +126,7 @@ class LowLevelConfig:
     # foot down (below walking pace)
     v_foot_down: float = 1.0  # m/s, put the foot down below this speed
     v_foot_up: float = 1.6  # m/s, lift it above this speed
-    v_foot_ready: float = 1.6  # m/s, slowing below this, hold the foot on the lean side just above the ground
+    v_foot_ready: float = 1.6  # m/s, slowing below this, hold both feet just above the ground
     v_lift: float = 0.3  # m/s, accelerating above this, the leg pushes the deck upright for the lift
     v_balance: float = 0.8  # m/s, on the foot, the roll feedback fades in from this speed to v_foot_up
     v_lift_latest: float = 2.0  # m/s, the foot lifts at this speed even if the deck is not yet upright
@@ -347,6 +355,10 @@ class LowLevelController:
                     self.side = lean_side  # the lean went over: hold the other foot ready
             elif self.ready and (a_d >= 0.0 or v > cfg.v_foot_up):
                 self.ready = False  # not slowing down any more: the foot back on the deck
+        elif phase == LIFT and v > cfg.v_foot_down and self._tipping_away(roll, roll_e, roll_rate):
+            # pushing off at riding pace, the deck tipping away from the foot: the steering catches it (the
+            # roll loop takes over from the foot's reference), not the other foot (module docstring)
+            self._lift_off(phi_d)
         elif v < cfg.v_foot_up and self._tipping_away(roll, roll_e, roll_rate):
             # the deck tips away from the support foot (a foot only pushes): put the other one down
             self.phase, self.side, self.planted = DOWN, -self.side, False
@@ -364,10 +376,7 @@ class LowLevelController:
                 self.phase = DOWN
                 self._start_stand(self.stand_roll, self.side * cfg.stand_lean)
             elif v > cfg.v_foot_up and (abs(self.stand_roll - self.stand_to) < cfg.stand_tol or v > cfg.v_lift_latest):
-                # lift-off: the roll loop goes on from the reference it had on the foot
-                self.phase, self.ready = RIDE, False
-                self.handover = self.turn_lean + self.stand_roll - phi_d
-                self.handover_rate = self.stand_rate
+                self._lift_off(phi_d)
 
         # --- support leg: the lean it holds ----------------------------------------------------------
         foot_ext = 0.0
@@ -397,6 +406,9 @@ class LowLevelController:
                 self.phase == DOWN or v < cfg.v_foot_down
                 or (self.side * roll < -cfg.stand_lean and not self._foot_loaded())):
             other_ext = world.foot_ground_extension(self.lean_cmd, roll, -self.side)
+            other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+        elif self.ready:  # slowing down: both feet held ready (the lean may go either way in a stop)
+            other_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, -self.side)
             other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
 
         # --- handlebar: kinematic demand + roll feedback ------------------------------------------
@@ -462,6 +474,12 @@ class LowLevelController:
         foot = self._feet[1] if s > 0 else self._feet[0]
         lean = roll_e if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + self.config.foot_touch else roll
         return s * roll < 0.0 and s * lean < -self.config.switch_roll and s * roll_rate < 0.0
+
+    def _lift_off(self, phi_d: float) -> None:
+        """The foot lifts: the roll loop goes on from the reference it had on the foot (``phi_d`` its own now)."""
+        self.phase, self.ready = RIDE, False
+        self.handover = self.turn_lean + self.stand_roll - phi_d
+        self.handover_rate = self.stand_rate
 
     def _start_stand(self, roll_from: float, roll_to: float) -> None:
         """Move the deck roll the support leg holds from ``roll_from`` toward ``roll_to`` [rad]."""
