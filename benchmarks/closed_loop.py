@@ -37,6 +37,11 @@ DEFAULT_CONFIGS = (
 )
 
 
+def metres(value) -> str:
+    """A distance for a table: two decimals, "-" where there is none (a ride that met nobody)."""
+    return "-" if value is None else f"{value:.2f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-scene", type=int, default=10, help="replay windows per scene (5 scenes)")
@@ -134,7 +139,7 @@ def main() -> None:
         done[0] += 1
         if args.verbose and "error" not in m:
             print(f"  {keys[i]:28s} {m['scenario']:22s} {m['outcome']:10s} contacts {m['n_collisions']} "
-                  f"(moving {m['n_collisions_moving']})  min {m['min_distance_m']:.2f} m  "
+                  f"(moving {m['n_collisions_moving']})  min {metres(m['min_distance_m'])} m  "
                   f"t {m['sim_time_s']:.1f} s", flush=True)
         if done[0] % 20 == 0 or "error" in m:
             print(f"  {done[0]}/{len(configs)} runs, {time.perf_counter() - t0:.0f} s"
@@ -176,7 +181,7 @@ def failures_against_bound(metrics: list[dict], keys: list[str], scenarios: list
     print("| configuration | window | outcome | contacts (at fault) | closest [m] | bound |\n|---|---|---|---|---|---|")
     for k, m in failed:
         print(f"| {k} | {m['scenario']} | {m['outcome']} | {m['n_collisions']} ({m['n_at_fault']}) | "
-              f"{m['min_distance_m']:.2f} | {bounds[m['scenario']]['class']} |")
+              f"{metres(m['min_distance_m'])} | {bounds[m['scenario']]['class']} |")
     existed = sum(bounds[m["scenario"]]["found"] for _, m in failed)
     print(f"\n{existed} of {len(failed)} failed replay rides had a clean ride in their window.")
     return bounds
