@@ -134,17 +134,24 @@ class SceneRenderer:
         self._follow.distance = config.follow_distance
         self._follow.elevation = config.follow_elevation
         self._follow_yaw = None
+        self._fixed: dict[str, mujoco.MjvCamera] = {}  # named camera -> its MjvCamera
 
     @property
     def scene(self) -> mujoco.MjvScene:
         return self._renderer.scene
 
-    def _camera(self, data: mujoco.MjData, camera: str, ego=None):
+    def _camera(self, data: mujoco.MjData, camera: str, ego=None) -> mujoco.MjvCamera:
+        """The MjvCamera of a named camera (made once per name) or of the follow camera (moved to the ego)."""
         if camera != "follow":
-            if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-                names = [self.model.camera(i).name for i in range(self.model.ncam)]
-                raise ValueError(f"no camera {camera!r} in the model; cameras: {names} or 'follow'")
-            return camera
+            if camera not in self._fixed:
+                cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+                if cam_id < 0:
+                    names = [self.model.camera(i).name for i in range(self.model.ncam)]
+                    raise ValueError(f"no camera {camera!r} in the model; cameras: {names} or 'follow'")
+                view = mujoco.MjvCamera()
+                view.type, view.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cam_id
+                self._fixed[camera] = view
+            return self._fixed[camera]
         if ego is None:
             raise ValueError("the 'follow' camera needs the ego state (render(..., ego=world.ego_state()))")
         # low-pass the heading so the view does not swing with every steering correction
@@ -171,19 +178,10 @@ class SceneRenderer:
                 if overlay is not None:
                     draw_overlay(self._renderer.scene, overlay)
             else:
-                mujoco.mjv_updateCamera(self.model, data, self._view(cam), self._renderer.scene)
+                mujoco.mjv_updateCamera(self.model, data, cam, self._renderer.scene)
                 mujoco.mjv_makeLights(self.model, data, self._renderer.scene)  # the headlight follows the camera
             views.append(self._renderer.render())
         return views[0] if len(views) == 1 else np.concatenate(views, axis=1)
-
-    def _view(self, cam) -> mujoco.MjvCamera:
-        """An MjvCamera for ``cam`` (a named camera or the follow camera, as ``_camera`` returns it)."""
-        if isinstance(cam, mujoco.MjvCamera):
-            return cam
-        view = mujoco.MjvCamera()
-        view.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        view.fixedcamid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, cam)
-        return view
 
     def close(self) -> None:
         self._renderer.close()
@@ -244,10 +242,9 @@ def draw_hud(frame: np.ndarray, lines: list[str], alert: str | None = None, lege
     stamp = _legend_stamp(size, tuple(legend))  # the same every frame: drawn once, blended in
     y = frame.shape[0] - stamp.shape[0] - 4
     if 0 <= y and x + stamp.shape[1] <= frame.shape[1]:
-        under = np.asarray(image)[y:y + stamp.shape[0], x:x + stamp.shape[1]].astype(np.float32)
+        under = np.asarray(image.crop((x, y, x + stamp.shape[1], y + stamp.shape[0])), dtype=np.float32)
         alpha = stamp[..., 3:].astype(np.float32) / 255.0
         image.paste(Image.fromarray((under * (1.0 - alpha) + stamp[..., :3] * alpha + 0.5).astype(np.uint8)), (x, y))
-        draw = ImageDraw.Draw(image)
     if alert is not None:
         colour = (255, 0, 0) if alert == "contact" else (255, 170, 0)
         w, h = image.size
