@@ -215,6 +215,15 @@ def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
     return out, acc
 
 
+@njit(cache=True, inline="always")
+def _edge_distance(px, py, normals, offsets):
+    """m from (px, py) to the nearest edge of the drivable area (negative outside)."""
+    e_p = np.inf
+    for e in range(offsets.size):
+        e_p = min(e_p, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+    return e_p
+
+
 @njit(cache=True)
 def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets, front, margin,
                 corner):
@@ -236,11 +245,8 @@ def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_ti
     if toward > 0.2 and v < 1.0 and r < 3.0 * toward:
         # slow and near the line (no room to turn off): where is the front wheel as the rear axle crosses it?
         ahead = r / toward + front
-        px, py = x + ahead * cs, y + ahead * sn
-        for e in range(offsets.size):
-            if offsets[e] - normals[e, 0] * px - normals[e, 1] * py < margin:
-                out += corner  # cornered: it would have to turn off first, or stop against the kerb
-                break
+        if _edge_distance(x + ahead * cs, y + ahead * sn, normals, offsets) < margin:
+            out += corner  # cornered: it would have to turn off first, or stop against the kerb
     return out
 
 
@@ -261,7 +267,6 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
-    E = offsets.size
     reach = disc_x.max() + disc_r + ped_r + hard0 + soft0 + (hard_g + err_g) * K * S * h + 1.0
     # the beam: state and cost per node, and per stage each node's parent and input
     bx, by, byaw, bv, bk = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
@@ -312,9 +317,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     short = False  # a wheel short of its margin
                     for wpt in (wheel0, wheel1):
                         px, py = x + wpt * cs, y + wpt * sn
-                        e_p = np.inf
-                        for e in range(E):
-                            e_p = min(e_p, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                        e_p = _edge_distance(px, py, normals, offsets)
                         e_w = min(e_w, e_p)
                         # past the finish line (the front wheel as the rear crosses) a smaller margin: the line
                         # may meet the area's edge at a slant
@@ -327,10 +330,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     if footing:
                         e_f = np.inf
                         for side in (-1.0, 1.0):
-                            px = x + foot_x * cs - side * foot_y * sn
-                            py = y + foot_x * sn + side * foot_y * cs
-                            for e in range(E):
-                                e_f = min(e_f, offsets[e] - normals[e, 0] * px - normals[e, 1] * py)
+                            e_f = min(e_f, _edge_distance(x + foot_x * cs - side * foot_y * sn,
+                                                          y + foot_x * sn + side * foot_y * cs, normals, offsets))
                         if e_f < foot_hard:
                             g += h * coll
                     # the pedestrians
