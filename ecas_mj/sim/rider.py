@@ -396,8 +396,7 @@ class LowLevelController:
             foot_ext = world.foot_ground_extension(self.lean_cmd, self.stand_roll + self.turn_lean, self.side)
             foot_ext += cfg.foot_preload
         elif self.ready:
-            foot_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, self.side)
-            foot_ext = max(foot_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+            foot_ext = self._held_ready(world, qpos[self._q_lean].item(), roll, self.side)
         # while the deck leans toward the other side, the other foot is held ready just above the
         # ground (a change of feet is then a short step, not the leg's travel): going down or standing,
         # below v_foot_down, or pushing off with the support foot unloaded and the lean beyond stand_lean
@@ -405,11 +404,9 @@ class LowLevelController:
         if self.phase != RIDE and self.side * (roll + cfg.side_preview * roll_rate) < 0.0 and (
                 self.phase == DOWN or v < cfg.v_foot_down
                 or (self.side * roll < -cfg.stand_lean and not self._foot_loaded())):
-            other_ext = world.foot_ground_extension(self.lean_cmd, roll, -self.side)
-            other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+            other_ext = self._held_ready(world, self.lean_cmd, roll, -self.side)
         elif self.ready:  # slowing down: both feet held ready (the lean may go either way in a stop)
-            other_ext = world.foot_ground_extension(qpos[self._q_lean].item(), roll, -self.side)
-            other_ext = max(other_ext - cfg.foot_clearance / -C.FOOT_AXIS[2], 0.0)
+            other_ext = self._held_ready(world, qpos[self._q_lean].item(), roll, -self.side)
 
         # --- handlebar: kinematic demand + roll feedback ------------------------------------------
         if self.handover != 0.0 or self.handover_rate != 0.0:
@@ -474,6 +471,11 @@ class LowLevelController:
         foot = self._feet[1] if s > 0 else self._feet[0]
         lean = roll_e if self._geom_xpos[foot, 2] < C.FOOT_RADIUS + self.config.foot_touch else roll
         return s * roll < 0.0 and s * lean < -self.config.switch_roll and s * roll_rate < 0.0
+
+    def _held_ready(self, world, lean: float, roll: float, side: float) -> float:
+        """The leg extension that holds the foot on ``side`` ``foot_clearance`` above the ground (0: on the deck)."""
+        ext = world.foot_ground_extension(lean, roll, side)
+        return max(ext - self.config.foot_clearance / -C.FOOT_AXIS[2], 0.0)
 
     def _lift_off(self, phi_d: float) -> None:
         """The foot lifts: the roll loop goes on from the reference it had on the foot (``phi_d`` its own now)."""
