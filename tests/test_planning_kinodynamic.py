@@ -113,6 +113,7 @@ def test_rides_only_what_the_scooter_can(case):
     dk = np.abs(np.diff(k)) / h
     q_max = np.minimum(cfg.curvature_rate_max, np.maximum(cfg.curvature_rate_per_m * v[:-1], cfg.curvature_rate_rest_mps))
     assert (dk <= q_max + 1e-9).all()
+    assert (v[:-1] ** 2 * dk <= cfg.lateral_jerk_mps3 + 1e-9).all()  # the lean follows at a finite rate
     leaning = v[:-1] ** 2 * np.abs(k[:-1]) > G * math.tan(cfg.lean_brake_rad)
     assert (a[leaning] >= -cfg.lean_brake_mps2 - 1e-9).all()
     assert (a[v[:-1] < cfg.pushoff_speed_mps] <= cfg.pushoff_accel_mps2 + 1e-9).all()

@@ -14,7 +14,8 @@ search, over what the scooter can ride:
               (below ``pushoff_speed_mps`` at most ``pushoff_accel_mps2``);
               v' = clip(v + a h, 0, v_top)
               kappa' = clip(kappa + q q_max(v) h, +-min(max_curvature, lateral_accel / v'^2))
-                  q_max(v) = min(curvature_rate_max, max(curvature_rate_per_m v, curvature_rate_rest))
+                  q_max(v) = min(curvature_rate_max, max(curvature_rate_per_m v, curvature_rate_rest),
+                                 lateral_jerk / v^2)
               yaw' = yaw + mean(v) kappa' h, x, y move mean(v) h along the mean heading
             (``ecas_mj.planning.rideable``'s limits: curvature, curvature per metre, lateral acceleration)
 
@@ -89,6 +90,8 @@ class KinodynamicConfig:
     curvature_rate_rest_mps: float = 0.2  # 1/(m s), at walking pace and below (the handlebar turns anyway)
     curvature_rate_max: float = 0.9  # 1/(m s), the fastest the curvature changes at any speed
     lateral_accel_mps2: float = 1.5  # m/s^2, v^2 |kappa| at most this
+    lateral_jerk_mps3: float = 3.0  # m/s^3, v^2 |d kappa / dt| at most this: the lean follows the turn at a
+    # finite rate (the lean the turn needs, atan(v^2 kappa / g), changes by at most 0.3 rad/s)
     lean_brake_rad: float = 0.08  # rad, leaning more than this the rider brakes at most ...
     lean_brake_mps2: float = 1.5  # m/s^2 ... this hard
     pushoff_speed_mps: float = 0.75  # m/s, below this (pushing off with a foot) the scooter speeds up ...
@@ -176,17 +179,23 @@ class Ride:
 
 
 @njit(cache=True, inline="always")
-def _substep(x, y, yaw, v, k, a, qf, h, v_top, k_max, rate_per_m, rate_rest, rate_max, lat, lean_lat, lean_brake,
-             push_v, push_a):
-    """One substep of the model (module docstring): the new (x, y, yaw, v, kappa) and the applied acceleration."""
-    if v * v * abs(k) > lean_lat and a < -lean_brake:
-        a = -lean_brake
-    if v < push_v and a > push_a:
-        a = push_a
-    v1 = min(max(v + a * h, 0.0), v_top)
-    q_max = min(rate_max, max(rate_per_m * v, rate_rest))
-    k1 = k + qf * q_max * h
-    k_lim = min(k_max, lat / max(v1 * v1, 1e-9))
+def _q_max(v, lim):
+    """1/(m s), the fastest the curvature may change at speed v (module docstring)."""
+    return min(lim[4], max(lim[2] * v, lim[3]), lim[10] / max(v * v, 1e-9))
+
+
+@njit(cache=True, inline="always")
+def _substep(x, y, yaw, v, k, a, qf, h, lim):
+    """One substep of the model (module docstring): the new (x, y, yaw, v, kappa) and the applied acceleration.
+    lim: v_top, max curvature, curvature rate per m, at rest, at most, lateral acceleration, the lean braking's
+    lateral acceleration and braking, the push-off's speed and acceleration, the lateral jerk."""
+    if v * v * abs(k) > lim[6] and a < -lim[7]:
+        a = -lim[7]
+    if v < lim[8] and a > lim[9]:
+        a = lim[9]
+    v1 = min(max(v + a * h, 0.0), lim[0])
+    k1 = k + qf * _q_max(v, lim) * h
+    k_lim = min(lim[1], lim[5] / max(v1 * v1, 1e-9))
     k1 = min(max(k1, -k_lim), k_lim)
     vm = 0.5 * (v + v1)
     dyaw = vm * k1 * h
@@ -207,8 +216,7 @@ def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
     for st in range(K):
         a, qf = A[controls[st] // nq], Q[controls[st] % nq]
         for _ in range(S):
-            x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim[0], lim[1], lim[2], lim[3], lim[4], lim[5],
-                                              lim[6], lim[7], lim[8], lim[9])
+            x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim)
             acc[m] = a_eff
             m += 1
             out[m] = (m * h, x, y, yaw, v, k)
@@ -296,8 +304,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                 x, y, yaw, v, k = bx[b], by[b], byaw[b], bv[b], bk[b]
                 g, clr_min, done = bg[b], bclr[b], bdone[b]
                 for j in range(S):
-                    x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim[0], lim[1], lim[2], lim[3],
-                                                      lim[4], lim[5], lim[6], lim[7], lim[8], lim[9])
+                    x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim)
                     if done:
                         continue
                     m = st * S + j + 1
@@ -306,7 +313,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     if r <= 0.0:
                         done = True
                         continue
-                    q_rate = qf * min(lim[4], max(lim[2] * v, lim[3]))
+                    q_rate = qf * _q_max(v, lim)
                     lat_acc = v * v * k
                     g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate + w_lat * lat_acc * lat_acc)
                     if 1e-6 < v < crawl_v:
@@ -443,7 +450,7 @@ class KinodynamicPlanner:
         c = self.config
         return np.array([v_top, c.max_curvature, c.curvature_rate_per_m, c.curvature_rate_rest_mps, c.curvature_rate_max,
                          c.lateral_accel_mps2, G * math.tan(c.lean_brake_rad), c.lean_brake_mps2, c.pushoff_speed_mps,
-                         c.pushoff_accel_mps2])
+                         c.pushoff_accel_mps2, c.lateral_jerk_mps3])
 
     def plan(self, position: np.ndarray, yaw: float, speed: float, curvature: float, prediction: np.ndarray,
              v_ref: float, t: float = 0.0) -> tuple[Ride, dict]:
