@@ -2,8 +2,10 @@
 
 ``tests/data/temporal_cases.npz`` holds 19 re-plans recorded in closed-loop rides (students003, crowds_zara01/02,
 biwi_eth, biwi_hotel; SR-LSTM predictions, 0-80 pedestrians) and the path and candidates the numpy
-implementation (git ddf0e1b) planned for each with ``default_rng(i)``; the lookups are also compared, to the
-bit, with that implementation's array form (below) on random inputs.
+implementation (git ddf0e1b) planned for each with ``default_rng(i)``: to the bit on the CPU that recorded them,
+within 1e-9 m on another (numpy's BLAS kernels differ by CPU in the last bits of a sum: up to 2e-12 m seen on an
+AVX-512 machine). The lookups are also compared, to the bit, with that implementation's array form (below) on
+random inputs, in the same run.
 """
 
 from __future__ import annotations
@@ -75,6 +77,6 @@ def test_recorded_replans_plan_what_the_numpy_code_planned():
     for i in range(19):
         r = plan_temporal(cases[f"start{i}"], cases[f"goal{i}"], cases[f"pred{i}"], cases[f"bounds{i}"], None, cfg,
                           np.random.default_rng(i), speed=float(cases[f"speed{i}"]))
-        np.testing.assert_array_equal(r.path, cases[f"path{i}"])
+        np.testing.assert_allclose(r.path, cases[f"path{i}"], rtol=0, atol=1e-9)
         np.testing.assert_array_equal(np.array([len(c) for c in r.info["candidates"]]), cases[f"ncands{i}"])
-        np.testing.assert_array_equal(np.concatenate(r.info["candidates"]), cases[f"cands{i}"])
+        np.testing.assert_allclose(np.concatenate(r.info["candidates"]), cases[f"cands{i}"], rtol=0, atol=1e-9)

@@ -51,10 +51,11 @@ def _run_temporal() -> TemporalConfig:
 class PlanningConfig:
     """The planner, its candidates, and how a path becomes the tracker's reference."""
 
-    planner: str = "temporal"  # "temporal" (time-aware APF), "paper" (the paper's APF), "straight", "social-force"
-    # (the scooter as an agent of pysocialforce's social force model: a baseline), "kinodynamic" (a beam search
-    # over the scooter's own accelerations and curvature rates in space-time, ``planning.kinodynamic``: its ride
-    # is the reference, none of the fields below but follow_clock and kinodynamic apply to it)
+    planner: str = "kinodynamic"  # "kinodynamic" (a beam search over the scooter's own accelerations and
+    # curvature rates in space-time, ``planning.kinodynamic``: its ride is the reference, none of the fields below
+    # but follow_clock and kinodynamic apply to it), "temporal" (time-aware APF with lane-shift candidates and a
+    # speed plan), "paper" (the paper's APF), "straight", "social-force" (the scooter as an agent of
+    # pysocialforce's social force model: a baseline)
     candidates: int = 4  # the planner's lowest-energy paths the speed plan chooses among (beside its own plan)
     lane_offsets_m: tuple[float, ...] = (-2.0, -1.0, 0.0, 1.0, 2.0)  # m, the time-aware planner's lane-shift
     # candidates (left positive)

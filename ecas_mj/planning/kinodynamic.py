@@ -90,8 +90,8 @@ class KinodynamicConfig:
     curvature_rate_rest_mps: float = 0.2  # 1/(m s), at walking pace and below (the handlebar turns anyway)
     curvature_rate_max: float = 0.9  # 1/(m s), the fastest the curvature changes at any speed
     lateral_accel_mps2: float = 1.5  # m/s^2, v^2 |kappa| at most this
-    lateral_jerk_mps3: float = 3.0  # m/s^3, v^2 |d kappa / dt| at most this: the lean follows the turn at a
-    # finite rate (the lean the turn needs, atan(v^2 kappa / g), changes by at most 0.3 rad/s)
+    lateral_jerk_mps3: float = 8.0  # m/s^3, v^2 |d kappa / dt| at most this: the lean follows the turn at a
+    # finite rate (binding above 3.2 m/s; tuned in the closed loop, BENCHMARKS "The kinodynamic planner")
     lean_brake_rad: float = 0.08  # rad, leaning more than this the rider brakes at most ...
     lean_brake_mps2: float = 1.5  # m/s^2 ... this hard
     pushoff_speed_mps: float = 0.75  # m/s, below this (pushing off with a foot) the scooter speeds up ...
