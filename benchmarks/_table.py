@@ -1,4 +1,4 @@
-"""Shared by the benchmark scripts: how a table cell prints a value."""
+"""Shared by the benchmark scripts: how a table cell prints a value, progress bars, old code loaded from git."""
 
 from __future__ import annotations
 
@@ -24,3 +24,24 @@ def progress(items, description: str, total: int | None = None):
     console = Console(stderr=True)
     return track(items, description=description, total=total, console=console, disable=not sys.stderr.isatty(),
                  transient=True)
+
+
+def module_at(rev: str, source: str, folder, name: str):
+    """The module ``source`` (a path in the repository, e.g. ``ecas_mj/planning/temporal.py``) as it was at git
+    revision ``rev``, loaded from ``git show`` into ``folder`` as a module of its own called ``name`` (the rest
+    of the package it imports is today's): the "old" side of a benchmark that times old code against new."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    src = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{source}"], check=True, capture_output=True,
+                         text=True).stdout
+    path = Path(folder) / f"{name}.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module

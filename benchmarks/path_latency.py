@@ -15,12 +15,8 @@ median and p95 per call, and the largest difference between the two versions' pa
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import subprocess
-import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -29,24 +25,10 @@ from ecas_mj.config import RunConfig, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.planning import temporal
 from ecas_mj.scenarios import benchmark_windows
-from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import module_at, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
-ROOT = Path(__file__).resolve().parents[1]
 WINDOWS = ("students003@70.4s", "students003@24.7s", "crowds_zara02@8.3s", "biwi_eth@93.6s", "crowds_zara01@201.3s",
            "biwi_hotel@138.2s", "students003@162.7s", "crowds_zara02@276.7s")
-
-
-def old_temporal(rev: str, folder: Path):
-    """``ecas_mj.planning.temporal`` as at git revision ``rev``, as a module of its own."""
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:ecas_mj/planning/temporal.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = folder / "temporal_old.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("temporal_old", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["temporal_old"] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def record(windows: list[str]) -> list[tuple]:
@@ -85,7 +67,7 @@ def main() -> None:
     args = parser.parse_args()
     calls = record(args.windows)
     with tempfile.TemporaryDirectory() as tmp:
-        versions = {"old": old_temporal(args.old, Path(tmp)).plan_temporal, "new": temporal.plan_temporal}
+        versions = {"old": module_at(args.old, "ecas_mj/planning/temporal.py", tmp, "temporal_old").plan_temporal, "new": temporal.plan_temporal}
 
         def plan(fn, call, i):
             start, goal, prediction, bounds, cfg, speed = call

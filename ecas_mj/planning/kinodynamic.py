@@ -262,7 +262,8 @@ def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_ti
 def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, lim, disc_x, disc_h, foot, margin,
             weights, goal, cells):
     """The beam search (module docstring). P (N, K S + 1, 2): the pedestrians at every substep.
-    Returns the best ride's input indices (K,), its cost and its smallest clearance to a pedestrian (m)."""
+    Returns the best ride's input indices (K,), its cost and its smallest clearance to a pedestrian within the
+    soft band (m; inf: nobody came that close)."""
     U = A.size * Q.size
     nq = Q.size
     gx, gy, ax, ay, v_ref = goal[0], goal[1], goal[2], goal[3], goal[4]
@@ -275,7 +276,6 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
-    reach = disc_x.max() + disc_r + ped_r + hard0 + soft0 + (hard_g + err_g) * K * S * h + 1.0
     # the beam: state and cost per node, and per stage each node's parent and input
     bx, by, byaw, bv, bk = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
     bg, bclr = np.empty(B), np.empty(B)
@@ -345,6 +345,13 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     shift = math.sin(math.atan(v * v * k / G))
                     hard = hard0 + hard_g * t
                     soft = hard + soft0 + err_g * t
+                    # farther from the rear axle than this, nobody is within the soft band (no cost)
+                    reach = 0.0
+                    for i in range(disc_x.size):
+                        reach = max(reach, math.hypot(disc_x[i], disc_h[i] * shift) + disc_r)
+                    if footing:
+                        reach = max(reach, math.hypot(foot_x, foot_y) + foot_r)
+                    reach += ped_r + soft + 1e-9
                     for n in range(N):
                         dx, dy = P[n, m, 0] - x, P[n, m, 1] - y
                         if dx * dx + dy * dy > reach * reach:

@@ -1,0 +1,116 @@
+"""Latency of the kinodynamic planner's search on the inputs of real re-plans, the code on the path against an
+older revision.
+
+    ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/kinodynamic_latency.py [--windows students003@70.4s ...]
+        [--old REV] [--repeats 3]
+
+Rides each window (``scene@t0`` of ``benchmark_windows(per_scene=10, seed=0)``) once with the default
+configuration (``planning.planner=kinodynamic``), recording the arguments of every ``KinodynamicPlanner.plan``
+call of the loop and the warm start it began from; then times ``plan`` on them, in this process and
+interleaved, as the code on the path has it ("new") and as ``ecas_mj/planning/kinodynamic.py`` was at git
+revision ``--old`` ("old", loaded from ``git show``; the rest of the package is today's), each call from
+the recorded warm start. CPU time (``time.process_time``); median and p95 per call, by how many pedestrians
+were perceived, and whether the two versions' rides are equal to the bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+
+from ecas_mj.config import RunConfig, with_overrides
+from ecas_mj.loop import run
+from ecas_mj.planning import kinodynamic
+from ecas_mj.scenarios import benchmark_windows
+from _table import module_at, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+
+WINDOWS = ("students003@70.4s", "students003@24.7s", "crowds_zara02@8.3s", "biwi_eth@93.6s", "crowds_zara01@201.3s",
+           "biwi_hotel@138.2s", "students003@162.7s", "crowds_zara02@276.7s")
+
+
+def record(windows: list[str]) -> list[dict]:
+    """Every plan call of the loop in each window: the planner's construction, its warm start and arguments."""
+    specs = {w.label(): w for w in benchmark_windows(per_scene=10, seed=0)}
+    missing = [w for w in windows if w not in specs]
+    if missing:
+        raise SystemExit(f"no window {missing} among the closed-loop benchmark's (seed 0, 10 a scene)")
+    calls = []
+    cls = kinodynamic.KinodynamicPlanner
+    init, plan = cls.__init__, cls.plan
+
+    def recording_init(self, config, goal, axis, bounds):
+        init(self, config, goal, axis, bounds)
+        self._built = (config, np.array(goal), np.array(axis), np.array(bounds))
+
+    def recording_plan(self, *args):
+        calls.append({"built": self._built, "warm": self._warm, "args": [np.array(a) if isinstance(a, np.ndarray) else a
+                                                                          for a in args]})
+        return plan(self, *args)
+
+    cls.__init__, cls.plan = recording_init, recording_plan
+    try:
+        for w in progress(windows, "recording rides"):
+            run(with_overrides(RunConfig(scenario=specs[w]), {"video.enabled": False, "planning.planner": "kinodynamic"}))
+    finally:
+        cls.__init__, cls.plan = init, plan
+    return calls
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--windows", nargs="+", default=list(WINDOWS))
+    parser.add_argument("--old", default="HEAD", help="git revision of the old kinodynamic.py")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    calls = record(args.windows)
+    with tempfile.TemporaryDirectory() as tmp:
+        old = module_at(args.old, "ecas_mj/planning/kinodynamic.py", tmp, "kinodynamic_old")
+        classes = {"old": old.KinodynamicPlanner, "new": kinodynamic.KinodynamicPlanner}
+
+        def planners(cls):
+            cache = {}
+            for call in calls:
+                key = id(call["built"])
+                if key not in cache:
+                    cache[key] = cls(*call["built"])
+            return cache
+
+        built = {name: planners(cls) for name, cls in classes.items()}
+
+        def plan(name, call):
+            planner = built[name][id(call["built"])]
+            planner._warm = call["warm"]
+            return planner.plan(*call["args"])
+
+        unequal = 0
+        for call in calls:  # compiled / warmed up, and the outputs compared
+            (a, _), (b, _) = plan("old", call), plan("new", call)
+            same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t", "x", "y", "yaw", "v", "kappa", "a",
+                                                                               "controls"))
+            unequal += not same
+        times = {name: [] for name in classes}
+        for _ in progress(range(args.repeats), "timing rounds"):
+            for call in calls:
+                for name in classes:
+                    t0 = time.process_time()
+                    plan(name, call)
+                    times[name].append((time.process_time() - t0) * 1e3)
+    peds = np.array([len(c["args"][4]) for c in calls] * args.repeats)
+    print(f"{len(args.windows)} windows, {len(calls)} re-plans, {peds.mean():.0f} pedestrians perceived on average "
+          f"(max {peds.max()}); old = {args.old}\n")
+    print("| re-plans | pedestrians perceived | old median / p95 [ms CPU] | new median / p95 [ms CPU] | median speed-up |")
+    print("| --- | --- | --- | --- | --- |")
+    o, n = np.array(times["old"]), np.array(times["new"])
+    for label, sel in (("all", peds >= 0), ("< 30", peds < 30), ("30-59", (peds >= 30) & (peds < 60)), (">= 60", peds >= 60)):
+        if sel.any():
+            print(f"| {label} ({sel.sum() // args.repeats}) | {peds[sel].mean():.0f} | {np.median(o[sel]):.2f} / "
+                  f"{np.percentile(o[sel], 95):.2f} | **{np.median(n[sel]):.2f}** / {np.percentile(n[sel], 95):.2f} | "
+                  f"{np.median(o[sel]) / np.median(n[sel]):.2f}x |")
+    print(f"\nrides different to the bit (old - new): {unequal} of {len(calls)}")
+
+
+if __name__ == "__main__":
+    main()
