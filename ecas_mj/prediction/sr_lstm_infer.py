@@ -53,21 +53,20 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32; the matrices of the per-pedestrian products in
-    torch's (out, in) layout, the others input-major), plus the pattern cache (filled as patterns are met)."""
+    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the pattern cache (filled as patterns are met)."""
 
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
     embed_b: np.ndarray  # (32,)
-    lstm_xh: np.ndarray  # (4H, 32 + H): the gates' matrix acting on [e; h] (gate order i, f, g, o)
+    lstm_xh: np.ndarray  # (32 + H, 4H): the gates' matrix acting on [e; h], transposed (gate order i, f, g, o)
     lstm_b: np.ndarray  # (4H,)
     out_w: np.ndarray  # (H, 2): W_o^T * offset_scale
     out_b: np.ndarray  # (2,)
     rel_w: np.ndarray  # (P, 2, 32): W_r^T / rel_scale of each pass (float32: the sign pattern of r_ij)
     rel_b: np.ndarray  # (P, 32)
-    pair_ij: np.ndarray  # (P, 2 (H + A), H): [[W_g; W_a]_i; [W_g; W_a]_j]
+    pair_ij: np.ndarray  # (P, H, 2 (H + A)): [[W_g; W_a]_i; [W_g; W_a]_j]^T
     att: np.ndarray  # (P, A): w_a
-    message: np.ndarray  # (P, H, H): W_n
+    message: np.ndarray  # (P, H, H): W_n^T
     rel_w64: np.ndarray  # (P, 2, 32) float64 copies for the affine pieces (built inside the kernel on first use)
     rel_b64: np.ndarray  # (P, 32)
     pair_r64: np.ndarray  # (P, 32, H + A): [W_g; W_a]_r^T
@@ -100,15 +99,15 @@ class SceneWeights:
             radius=float(cfg.radius),
             embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
             embed_b=s["embed.bias"].astype(F32),
-            lstm_xh=np.ascontiguousarray(lin, dtype=F32),
+            lstm_xh=np.ascontiguousarray(lin.T, dtype=F32),
             lstm_b=s["cell.linear.bias"].astype(F32),
             out_w=np.ascontiguousarray(s["out.weight"].T * cfg.offset_scale, dtype=F32),
             out_b=(s["out.bias"] * cfg.offset_scale).astype(F32),
             rel_w=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale),
             rel_b=per_pass((cfg.rel_embed,), lambda g: g("rel.bias")),
-            pair_ij=per_pass((2 * width, hid), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")])),
+            pair_ij=per_pass((hid, 2 * width), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")]).T),
             att=per_pass((cfg.attention_hidden,), lambda g: g("att_out.weight")[0]),
-            message=per_pass((hid, hid), lambda g: g("message.weight")),
+            message=per_pass((hid, hid), lambda g: g("message.weight").T),
             rel_w64=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale, np.float64),
             rel_b64=per_pass((cfg.rel_embed,), lambda g: g("rel.bias"), np.float64),
             pair_r64=per_pass((cfg.rel_embed, width), lambda g: g("pair_r.weight").T, np.float64),
@@ -179,39 +178,27 @@ def _exp_into(x, out, bits, ibuf, n):
 
 @njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _matmul_into(a, w, out, n):
-    """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
-    whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
-    q_dim, k_dim = w.shape
+    """out[:n] += a[:n] @ w, w (K, Q) input-major: blocks of 4 rows, the k loop outside and each row's
+    out[i, :] += a[i, k] w[k, :] the contiguous inner loop, which vectorises over q with a[i, k] broadcast
+    (3.5-4.5x the 4 x 2 register blocks of dot products over k with w in torch's (out, in) layout on the
+    2-core AVX-512 machine: those ended in a horizontal sum per output)."""
+    k_dim, q_dim = w.shape
     i = 0
     while i + 3 < n:
-        for q in range(0, q_dim, 2):
-            s00 = s01 = s10 = s11 = s20 = s21 = s30 = s31 = ZERO
-            for k in range(k_dim):
-                b0, b1 = w[q, k], w[q + 1, k]
-                a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
-                s00 += a0 * b0
-                s01 += a0 * b1
-                s10 += a1 * b0
-                s11 += a1 * b1
-                s20 += a2 * b0
-                s21 += a2 * b1
-                s30 += a3 * b0
-                s31 += a3 * b1
-            out[i, q] += s00
-            out[i, q + 1] += s01
-            out[i + 1, q] += s10
-            out[i + 1, q + 1] += s11
-            out[i + 2, q] += s20
-            out[i + 2, q + 1] += s21
-            out[i + 3, q] += s30
-            out[i + 3, q + 1] += s31
+        for k in range(k_dim):
+            a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
+            for q in range(q_dim):
+                b = w[k, q]
+                out[i, q] += a0 * b
+                out[i + 1, q] += a1 * b
+                out[i + 2, q] += a2 * b
+                out[i + 3, q] += a3 * b
         i += 4
     while i < n:
-        for q in range(q_dim):
-            s = ZERO
-            for k in range(k_dim):
-                s += a[i, k] * w[q, k]
-            out[i, q] += s
+        for k in range(k_dim):
+            a0 = a[i, k]
+            for q in range(q_dim):
+                out[i, q] += a0 * w[k, q]
         i += 1
 
 
