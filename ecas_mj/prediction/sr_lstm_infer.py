@@ -253,14 +253,14 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
         lo, d = ptr[i], ptr[i + 1] - ptr[i]
         if d == 0:
             continue
-        for e in range(d):  # relative position in i's frame and its sign pattern's cache slot
+        for e in range(d):  # one sweep over i's neighbours: the pre-activations of pair (j -> i)
             j = idx[lo + e]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
-            rx = dx * ux[i, 0] + dy * ux[i, 1]
+            rx = dx * ux[i, 0] + dy * ux[i, 1]  # relative position in i's frame
             ry = dx * uy[i, 0] + dy * uy[i, 1]
             code = 0
-            for k in range(N_REL):  # branch-free (the signs are unpredictable)
+            for k in range(N_REL):  # its sign pattern (branch-free: the signs are unpredictable)
                 code |= np.int64(rel_w[p, 0, k] * rx + rel_w[p, 1, k] * ry + rel_b[p, k] > ZERO) << k
             s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
             while keys[p, s] != code + 1:
@@ -268,15 +268,13 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
                     _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
                     break
                 s = (s + 1) & mask
-            slot[e] = index[p, s]
-            rel[e, 0] = rx
-            rel[e, 1] = ry
-        for e in range(d):  # attention scores e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
-            j = idx[lo + e]
-            s = slot[e]
-            rx, ry = rel[e, 0], rel[e, 1]
+            s = index[p, s]
+            g0 = e * HID
+            for q in range(HID):  # -(motion-gate pre-activations): A_s rel + a_s + W_g,i h_i + W_g,j h_j
+                gbuf[g0 + q] = -(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
+                                 + hij[i, q] + hij[j, WIDTH + q])
             sc = ZERO
-            for q in range(HID, WIDTH):
+            for q in range(HID, WIDTH):  # attention score e_ij = w_a . ReLU(the same with rows HID:)
                 sc += max(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
                           + hij[i, q] + hij[j, WIDTH + q], ZERO) * att[p, q - HID]
             score[e] = sc
@@ -286,21 +284,17 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
         for e in range(d):
             score[e] -= top
         _exp_into(score, num, num_bits, ibuf, d)  # softmax numerators
+        _exp_into(gbuf, ebuf, ebits, ibuf, d * HID)  # exp(-pre) of all of i's pairs in one vectorised loop
         total = ZERO
         for e in range(d):
             total += num[e]
         inv = ONE / total
-        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows
+        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre))
             j = idx[lo + e]
-            s = slot[e]
-            rx, ry = rel[e, 0], rel[e, 1]
-            for q in range(HID):
-                gbuf[q] = -(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
-                            + hij[i, q] + hij[j, WIDTH + q])
-            _exp_into(gbuf, ebuf, ebits, ibuf, HID)  # on HID values: the buffers stay in L1
             a = num[e] * inv
+            g0 = e * HID
             for q in range(HID):
-                acc[q] += a * h[j, q] / (ONE + ebuf[q])
+                acc[q] += a * h[j, q] / (ONE + ebuf[g0 + q])
         for q in range(HID):
             pooled[i, q] = acc[q]
             acc[q] = ZERO
