@@ -239,7 +239,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
     keys[p, s] = code + 1
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn", "reassoc"}, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
             pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
