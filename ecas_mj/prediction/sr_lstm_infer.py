@@ -27,7 +27,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from ecas_mj.data import OBS_LEN, PRED_LEN
 
@@ -160,6 +162,26 @@ T2, T3, T4, T5, T6, T7 = (F32(1.0 / 2.0), F32(1.0 / 6.0), F32(1.0 / 24.0), F32(1
                           F32(1.0 / 5040.0))
 
 
+@intrinsic
+def _float_bits(typingctx, bits):
+    """The float32 whose bit pattern is the int32 ``bits`` (an LLVM bitcast, no instruction: it vectorises)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.FloatType())
+    return types.float32(types.int32), codegen
+
+
+@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy", inline="always")
+def _exp(x):
+    """exp(x), x clamped to [-80, 80], as ``_exp_into``: 2^f by the same polynomial, times 2^m built from its
+    exponent bits (m + 127 in [11, 243]: a normal float, so the product is the same float as adding m to the
+    exponent of 2^f). Inlined into the loops that call it, which then vectorise."""
+    y = min(max(x, EXP_LO), EXP_HI) * LOG2E
+    m = np.floor(y + F32(0.5))
+    f = (y - m) * LN2
+    p = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
+    return p * _float_bits(np.int32((np.int32(m) + np.int32(127)) << np.int32(23)))
+
+
 @njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
 def _exp_into(x, out, bits, ibuf, n):
     """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
@@ -253,14 +275,14 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
         lo, d = ptr[i], ptr[i + 1] - ptr[i]
         if d == 0:
             continue
-        for e in range(d):  # one sweep over i's neighbours: the pre-activations of pair (j -> i)
+        for e in range(d):  # relative position in i's frame, its sign pattern's row and the attention score
             j = idx[lo + e]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
-            rx = dx * ux[i, 0] + dy * ux[i, 1]  # relative position in i's frame
+            rx = dx * ux[i, 0] + dy * ux[i, 1]
             ry = dx * uy[i, 0] + dy * uy[i, 1]
             code = 0
-            for k in range(N_REL):  # its sign pattern (branch-free: the signs are unpredictable)
+            for k in range(N_REL):  # the sign pattern (branch-free: the signs are unpredictable)
                 code |= np.int64(rel_w[p, 0, k] * rx + rel_w[p, 1, k] * ry + rel_b[p, k] > ZERO) << k
             s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
             while keys[p, s] != code + 1:
@@ -269,32 +291,31 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
                     break
                 s = (s + 1) & mask
             s = index[p, s]
-            g0 = e * HID
-            for q in range(HID):  # -(motion-gate pre-activations): A_s rel + a_s + W_g,i h_i + W_g,j h_j
-                gbuf[g0 + q] = -(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
-                                 + hij[i, q] + hij[j, WIDTH + q])
+            slot[e] = s
+            rel[e, 0] = rx
+            rel[e, 1] = ry
             sc = ZERO
-            for q in range(HID, WIDTH):  # attention score e_ij = w_a . ReLU(the same with rows HID:)
+            for q in range(HID, WIDTH):  # e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
                 sc += max(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
                           + hij[i, q] + hij[j, WIDTH + q], ZERO) * att[p, q - HID]
             score[e] = sc
         top = score[0]
         for e in range(1, d):
             top = max(top, score[e])
-        for e in range(d):
-            score[e] -= top
-        _exp_into(score, num, num_bits, ibuf, d)  # softmax numerators
-        _exp_into(gbuf, ebuf, ebits, ibuf, d * HID)  # exp(-pre) of all of i's pairs in one vectorised loop
         total = ZERO
-        for e in range(d):
+        for e in range(d):  # softmax numerators
+            num[e] = _exp(score[e] - top)
             total += num[e]
         inv = ONE / total
-        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre))
+        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows
             j = idx[lo + e]
+            s = slot[e]
+            rx, ry = rel[e, 0], rel[e, 1]
             a = num[e] * inv
-            g0 = e * HID
             for q in range(HID):
-                acc[q] += a * h[j, q] / (ONE + ebuf[g0 + q])
+                pre = (affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
+                       + hij[i, q] + hij[j, WIDTH + q])
+                acc[q] += a * h[j, q] / (ONE + _exp(-pre))
         for q in range(HID):
             pooled[i, q] = acc[q]
             acc[q] = ZERO
