@@ -55,20 +55,21 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the pattern cache (filled as patterns are met)."""
+    """The model's weights laid out for the kernel (float32; the matrices of the per-pedestrian products in
+    torch's (out, in) layout, the others input-major), plus the pattern cache (filled as patterns are met)."""
 
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
     embed_b: np.ndarray  # (32,)
-    lstm_xh: np.ndarray  # (32 + H, 4H): the gates' matrix acting on [e; h], transposed (gate order i, f, g, o)
+    lstm_xh: np.ndarray  # (4H, 32 + H): the gates' matrix acting on [e; h] (gate order i, f, g, o)
     lstm_b: np.ndarray  # (4H,)
     out_w: np.ndarray  # (H, 2): W_o^T * offset_scale
     out_b: np.ndarray  # (2,)
     rel_w: np.ndarray  # (P, 2, 32): W_r^T / rel_scale of each pass (float32: the sign pattern of r_ij)
     rel_b: np.ndarray  # (P, 32)
-    pair_ij: np.ndarray  # (P, H, 2 (H + A)): [[W_g; W_a]_i; [W_g; W_a]_j]^T
+    pair_ij: np.ndarray  # (P, 2 (H + A), H): [[W_g; W_a]_i; [W_g; W_a]_j]
     att: np.ndarray  # (P, A): w_a
-    message: np.ndarray  # (P, H, H): W_n^T
+    message: np.ndarray  # (P, H, H): W_n
     rel_w64: np.ndarray  # (P, 2, 32) float64 copies for the affine pieces (built inside the kernel on first use)
     rel_b64: np.ndarray  # (P, 32)
     pair_r64: np.ndarray  # (P, 32, H + A): [W_g; W_a]_r^T
@@ -101,15 +102,15 @@ class SceneWeights:
             radius=float(cfg.radius),
             embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
             embed_b=s["embed.bias"].astype(F32),
-            lstm_xh=np.ascontiguousarray(lin.T, dtype=F32),
+            lstm_xh=np.ascontiguousarray(lin, dtype=F32),
             lstm_b=s["cell.linear.bias"].astype(F32),
             out_w=np.ascontiguousarray(s["out.weight"].T * cfg.offset_scale, dtype=F32),
             out_b=(s["out.bias"] * cfg.offset_scale).astype(F32),
             rel_w=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale),
             rel_b=per_pass((cfg.rel_embed,), lambda g: g("rel.bias")),
-            pair_ij=per_pass((hid, 2 * width), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")]).T),
+            pair_ij=per_pass((2 * width, hid), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")])),
             att=per_pass((cfg.attention_hidden,), lambda g: g("att_out.weight")[0]),
-            message=per_pass((hid, hid), lambda g: g("message.weight").T),
+            message=per_pass((hid, hid), lambda g: g("message.weight")),
             rel_w64=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale, np.float64),
             rel_b64=per_pass((cfg.rel_embed,), lambda g: g("rel.bias"), np.float64),
             pair_r64=per_pass((cfg.rel_embed, width), lambda g: g("pair_r.weight").T, np.float64),
@@ -153,6 +154,10 @@ def predict_scene(w: SceneWeights, history: np.ndarray) -> np.ndarray:
 
 
 # --- the compiled kernel ------------------------------------------------------------------------
+# LLVM's fast-math flags of every kernel function; "reassoc" lets the loop vectoriser split a sum over a
+# contiguous loop (a dot product, the attention score) into vector lanes: without it those sums ran one
+# element at a time and the (out, in) products below took 2-4x longer
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn", "reassoc"}
 # float32 constants: a Python float in a numba expression would promote the arithmetic to float64
 ZERO, ONE, TWO = F32(0.0), F32(1.0), F32(2.0)
 EXP_LO, EXP_HI = F32(-80.0), F32(80.0)
@@ -170,7 +175,7 @@ def _float_bits(typingctx, bits):
     return types.float32(types.int32), codegen
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _exp(x):
     """exp(x), x clamped to [-80, 80], as ``_exp_into``: 2^f by the same polynomial, times 2^m built from its
     exponent bits (m + 127 in [11, 243]: a normal float, so the product is the same float as adding m to the
@@ -182,7 +187,7 @@ def _exp(x):
     return p * _float_bits(np.int32((np.int32(m) + np.int32(127)) << np.int32(23)))
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _exp_into(x, out, bits, ibuf, n):
     """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
     2^f = exp(f ln 2) by its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before
@@ -198,33 +203,45 @@ def _exp_into(x, out, bits, ibuf, n):
         bits[k] += ibuf[k] << 23
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _matmul_into(a, w, out, n):
-    """out[:n] += a[:n] @ w, w (K, Q) input-major: blocks of 4 rows, the k loop outside and each row's
-    out[i, :] += a[i, k] w[k, :] the contiguous inner loop, which vectorises over q with a[i, k] broadcast
-    (3.5-4.5x the 4 x 2 register blocks of dot products over k with w in torch's (out, in) layout on the
-    2-core AVX-512 machine: those ended in a horizontal sum per output)."""
-    k_dim, q_dim = w.shape
+    """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
+    whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
+    q_dim, k_dim = w.shape
     i = 0
     while i + 3 < n:
-        for k in range(k_dim):
-            a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
-            for q in range(q_dim):
-                b = w[k, q]
-                out[i, q] += a0 * b
-                out[i + 1, q] += a1 * b
-                out[i + 2, q] += a2 * b
-                out[i + 3, q] += a3 * b
+        for q in range(0, q_dim, 2):
+            s00 = s01 = s10 = s11 = s20 = s21 = s30 = s31 = ZERO
+            for k in range(k_dim):
+                b0, b1 = w[q, k], w[q + 1, k]
+                a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
+                s00 += a0 * b0
+                s01 += a0 * b1
+                s10 += a1 * b0
+                s11 += a1 * b1
+                s20 += a2 * b0
+                s21 += a2 * b1
+                s30 += a3 * b0
+                s31 += a3 * b1
+            out[i, q] += s00
+            out[i, q + 1] += s01
+            out[i + 1, q] += s10
+            out[i + 1, q + 1] += s11
+            out[i + 2, q] += s20
+            out[i + 2, q + 1] += s21
+            out[i + 3, q] += s30
+            out[i + 3, q + 1] += s31
         i += 4
     while i < n:
-        for k in range(k_dim):
-            a0 = a[i, k]
-            for q in range(q_dim):
-                out[i, q] += a0 * w[k, q]
+        for q in range(q_dim):
+            s = ZERO
+            for k in range(k_dim):
+                s += a[i, k] * w[q, k]
+            out[i, q] += s
         i += 1
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _neighbours(pos, present, radius, ptr, idx):
     """CSR neighbour lists (ptr (N + 1,), idx) of one step: j != i, both present, |dx|, |dy| <= radius."""
     n = pos.shape[0]
@@ -239,7 +256,7 @@ def _neighbours(pos, present, radius, ptr, idx):
     ptr[n] = e
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64):
     """Hash slot s of pass p for sign pattern ``code`` (bit k set: unit k of r_ij active), with a new row of
     ``affine``: A_s = sum over the active k of pair_r[k] (x) rel_w[:, k], a_s = sum of pair_r[k] rel_b[k] + pair_b."""
@@ -261,7 +278,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
     keys[p, s] = code + 1
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn", "reassoc"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
             pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
@@ -323,7 +340,7 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
     _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)  # h_i' = o_i tanh(c_i')
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
     """h = o * tanh(c) elementwise, tanh(x) = 2 / (1 + exp(-2x)) - 1."""
     n = c.shape[0]
@@ -336,7 +353,7 @@ def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
             h[i, q] = o[i, q] * (TWO / (ONE + ebuf[i * HID + q]) - ONE)
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
     """gates = W [e; h] + b (torch's order i, f, g, o) -> c = f c + i g, o, h = o tanh(c) (in place)."""
     n = c.shape[0]
@@ -359,7 +376,7 @@ def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
     _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, lstm_b, out_w, out_b, rel_w, rel_b,
              pair_ij, att, message, rel64, relb64, pr64, prb64, keys, index, affine, count, out):
     """The 8 observed steps (h, c kept where a pedestrian is absent), then 11 steps on the model's own
