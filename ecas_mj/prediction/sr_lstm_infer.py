@@ -177,30 +177,16 @@ def _float_bits(typingctx, bits):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _exp(x):
-    """exp(x), x clamped to [-80, 80], as ``_exp_into``: 2^f by the same polynomial, times 2^m built from its
-    exponent bits (m + 127 in [11, 243]: a normal float, so the product is the same float as adding m to the
-    exponent of 2^f). Inlined into the loops that call it, which then vectorise."""
+    """exp(x), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e); 2^f = exp(f ln 2) by
+    its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before float32 rounding), times
+    2^m made from its exponent bits (m + 127 in [11, 243]: a normal float, so the product is 2^f with m added
+    to its exponent). Inlined (numba's inline="always") into the loops that call it, which then vectorise:
+    one loop computes a gate's pre-activation, its sigmoid and what it is summed into, with no buffer."""
     y = min(max(x, EXP_LO), EXP_HI) * LOG2E
     m = np.floor(y + F32(0.5))
     f = (y - m) * LN2
     p = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
     return p * _float_bits(np.int32((np.int32(m) + np.int32(127)) << np.int32(23)))
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _exp_into(x, out, bits, ibuf, n):
-    """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
-    2^f = exp(f ln 2) by its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before
-    float32 rounding), then m added to the exponent bits (``bits``: ``out.view(np.int32)``, made once by the
-    caller: a view per call costs as much as the exp of 64 values). Written out so that the loops vectorise."""
-    for k in range(n):
-        y = min(max(x[k], EXP_LO), EXP_HI) * LOG2E
-        m = np.floor(y + F32(0.5))
-        f = (y - m) * LN2
-        out[k] = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
-        ibuf[k] = np.int32(m)
-    for k in range(n):
-        bits[k] += ibuf[k] << 23
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -280,7 +266,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
-            pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
+            pr64, prb64, hij, pooled, acc, slot, rel, score, num):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
     h = o tanh(c), in place."""
     n = h.shape[0]
@@ -337,24 +323,19 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
             pooled[i, q] = acc[q]
             acc[q] = ZERO
     _matmul_into(pooled, message[p], c, n)  # c_i' = c_i + W_n sum_j a_ij g_ij h_j
-    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)  # h_i' = o_i tanh(c_i')
+    _tanh_times(c, o, h)  # h_i' = o_i tanh(c_i')
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
+def _tanh_times(c, o, h):
     """h = o * tanh(c) elementwise, tanh(x) = 2 / (1 + exp(-2x)) - 1."""
-    n = c.shape[0]
-    for i in range(n):
+    for i in range(c.shape[0]):
         for q in range(HID):
-            gbuf[i * HID + q] = -TWO * c[i, q]
-    _exp_into(gbuf, ebuf, ebits, ibuf, n * HID)
-    for i in range(n):
-        for q in range(HID):
-            h[i, q] = o[i, q] * (TWO / (ONE + ebuf[i * HID + q]) - ONE)
+            h[i, q] = o[i, q] * (TWO / (ONE + _exp(-TWO * c[i, q])) - ONE)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
+def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o):
     """gates = W [e; h] + b (torch's order i, f, g, o) -> c = f c + i g, o, h = o tanh(c) (in place)."""
     n = c.shape[0]
     for i in range(n):
@@ -362,18 +343,13 @@ def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
             gates[i, q] = lstm_b[q]
     _matmul_into(xh, lstm_xh, gates, n)
     for i in range(n):  # sigmoid(x) = 1 / (1 + exp(-x)), tanh(x) = 2 sigmoid(2x) - 1
-        for q in range(4 * HID):
-            gbuf[i * 4 * HID + q] = -TWO * gates[i, q] if 2 * HID <= q < 3 * HID else -gates[i, q]
-    _exp_into(gbuf, ebuf, ebits, ibuf, n * 4 * HID)
-    for i in range(n):
-        b = i * 4 * HID
         for q in range(HID):
-            ig = ONE / (ONE + ebuf[b + q])
-            fg = ONE / (ONE + ebuf[b + HID + q])
-            gg = TWO / (ONE + ebuf[b + 2 * HID + q]) - ONE
+            ig = ONE / (ONE + _exp(-gates[i, q]))
+            fg = ONE / (ONE + _exp(-gates[i, HID + q]))
+            gg = TWO / (ONE + _exp(-TWO * gates[i, 2 * HID + q])) - ONE
             c[i, q] = fg * c[i, q] + ig * gg
-            o[i, q] = ONE / (ONE + ebuf[b + 3 * HID + q])
-    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)
+            o[i, q] = ONE / (ONE + _exp(-gates[i, 3 * HID + q]))
+    _tanh_times(c, o, h)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -396,13 +372,7 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
     slot = np.zeros(max(n, 1), np.int64)
     rel = np.zeros((max(n, 1), 2), np.float32)
     score = np.zeros(max(n, 1), np.float32)
-    size = max(n, 1) * 4 * HID
-    gbuf = np.zeros(size, np.float32)
-    ebuf = np.zeros(size, np.float32)
-    ibuf = np.zeros(size, np.int32)
-    ebits = ebuf.view(np.int32)
     num = np.zeros(max(n, 1), np.float32)
-    num_bits = num.view(np.int32)
     ptr = np.zeros(n + 1, np.int64)
     idx = np.zeros(max(n * (n - 1), 1), np.int64)
     vel = offsets[:, OBS_LEN - 1].copy()  # the offset of the step about to be taken
@@ -429,10 +399,10 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
             for k in range(HID):
                 xh[i, N_EMB + k] = h[i, k]
         cs[:] = c
-        _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o, gbuf, ebuf, ebits, ibuf)
+        _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o)
         for p in range(n_pass):
             _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
-                    relb64, pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf)
+                    relb64, pr64, prb64, hij, pooled, acc, slot, rel, score, num)
         for i in range(n):  # absent during an observed step: the state stays
             if not observed or present[t, i]:
                 for q in range(HID):
