@@ -40,7 +40,7 @@ F32 = np.float32
 HID = 64  # LSTM hidden and cell size
 N_EMB = 32  # input embedding
 N_REL = 32  # relative-position embedding (32 lines: the sign patterns)
-N_ATT = 32  # attention hidden units
+N_ATT = 32  # attention hidden units (the score's sum is written for 32)
 WIDTH = HID + N_ATT  # motion-gate and attention pre-activations per pair
 CACHE_SLOTS = 2048  # open-addressing slots of the pattern cache (a power of two, > 2 x 529 patterns)
 MAX_PATTERNS = 529  # sign patterns of 32 lines in the plane: at most 1 + 32 + 32 * 31 / 2 regions
@@ -55,21 +55,20 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32; the matrices of the per-pedestrian products in
-    torch's (out, in) layout, the others input-major), plus the pattern cache (filled as patterns are met)."""
+    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the pattern cache (filled as patterns are met)."""
 
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
     embed_b: np.ndarray  # (32,)
-    lstm_xh: np.ndarray  # (4H, 32 + H): the gates' matrix acting on [e; h] (gate order i, f, g, o)
+    lstm_xh: np.ndarray  # (32 + H, 4H): the gates' matrix acting on [e; h], transposed (gate order i, f, g, o)
     lstm_b: np.ndarray  # (4H,)
     out_w: np.ndarray  # (H, 2): W_o^T * offset_scale
     out_b: np.ndarray  # (2,)
     rel_w: np.ndarray  # (P, 2, 32): W_r^T / rel_scale of each pass (float32: the sign pattern of r_ij)
     rel_b: np.ndarray  # (P, 32)
-    pair_ij: np.ndarray  # (P, 2 (H + A), H): [[W_g; W_a]_i; [W_g; W_a]_j]
+    pair_ij: np.ndarray  # (P, H, 2 (H + A)): [[W_g; W_a]_i; [W_g; W_a]_j]^T
     att: np.ndarray  # (P, A): w_a
-    message: np.ndarray  # (P, H, H): W_n
+    message: np.ndarray  # (P, H, H): W_n^T
     rel_w64: np.ndarray  # (P, 2, 32) float64 copies for the affine pieces (built inside the kernel on first use)
     rel_b64: np.ndarray  # (P, 32)
     pair_r64: np.ndarray  # (P, 32, H + A): [W_g; W_a]_r^T
@@ -102,15 +101,15 @@ class SceneWeights:
             radius=float(cfg.radius),
             embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
             embed_b=s["embed.bias"].astype(F32),
-            lstm_xh=np.ascontiguousarray(lin, dtype=F32),
+            lstm_xh=np.ascontiguousarray(lin.T, dtype=F32),
             lstm_b=s["cell.linear.bias"].astype(F32),
             out_w=np.ascontiguousarray(s["out.weight"].T * cfg.offset_scale, dtype=F32),
             out_b=(s["out.bias"] * cfg.offset_scale).astype(F32),
             rel_w=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale),
             rel_b=per_pass((cfg.rel_embed,), lambda g: g("rel.bias")),
-            pair_ij=per_pass((2 * width, hid), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")])),
+            pair_ij=per_pass((hid, 2 * width), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")]).T),
             att=per_pass((cfg.attention_hidden,), lambda g: g("att_out.weight")[0]),
-            message=per_pass((hid, hid), lambda g: g("message.weight")),
+            message=per_pass((hid, hid), lambda g: g("message.weight").T),
             rel_w64=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale, np.float64),
             rel_b64=per_pass((cfg.rel_embed,), lambda g: g("rel.bias"), np.float64),
             pair_r64=per_pass((cfg.rel_embed, width), lambda g: g("pair_r.weight").T, np.float64),
@@ -154,10 +153,10 @@ def predict_scene(w: SceneWeights, history: np.ndarray) -> np.ndarray:
 
 
 # --- the compiled kernel ------------------------------------------------------------------------
-# LLVM's fast-math flags of every kernel function; "reassoc" lets the loop vectoriser split a sum over a
-# contiguous loop (a dot product, the attention score) into vector lanes: without it those sums ran one
-# element at a time and the (out, in) products below took 2-4x longer
-FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn", "reassoc"}
+# LLVM's fast-math flags of every kernel function: all but reassociation, with which a kernel compiled in
+# the process and one loaded from numba's cache summed in different orders (BENCHMARKS.md, "Tried and not
+# kept"); so no loop below sums into one variable over a vectorised index (no reduction across lanes)
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
 # float32 constants: a Python float in a numba expression would promote the arithmetic to float64
 ZERO, ONE, TWO = F32(0.0), F32(1.0), F32(2.0)
 EXP_LO, EXP_HI = F32(-80.0), F32(80.0)
@@ -191,39 +190,29 @@ def _exp(x):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _matmul_into(a, w, out, n):
-    """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
-    whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
-    q_dim, k_dim = w.shape
+    """out[:n] += a[:n] @ w, w (K, Q) input-major, K even: blocks of 4 rows and 2 k, each row's
+    out[i, :] += a[i, k] w[k, :] + a[i, k + 1] w[k + 1, :] the contiguous inner loop, which vectorises over q
+    with the a's broadcast and no sum across vector lanes (so no reassociation, which the kernel may not use:
+    the 4 x 2 register blocks of dot products over k this replaces then ran one k at a time, 3.5-4.5x
+    slower); two k a pass halve the stores of out, which bound the one-k form (1.5-2x)."""
+    k_dim, q_dim = w.shape
     i = 0
     while i + 3 < n:
-        for q in range(0, q_dim, 2):
-            s00 = s01 = s10 = s11 = s20 = s21 = s30 = s31 = ZERO
-            for k in range(k_dim):
-                b0, b1 = w[q, k], w[q + 1, k]
-                a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
-                s00 += a0 * b0
-                s01 += a0 * b1
-                s10 += a1 * b0
-                s11 += a1 * b1
-                s20 += a2 * b0
-                s21 += a2 * b1
-                s30 += a3 * b0
-                s31 += a3 * b1
-            out[i, q] += s00
-            out[i, q + 1] += s01
-            out[i + 1, q] += s10
-            out[i + 1, q + 1] += s11
-            out[i + 2, q] += s20
-            out[i + 2, q + 1] += s21
-            out[i + 3, q] += s30
-            out[i + 3, q + 1] += s31
+        for k in range(0, k_dim, 2):
+            a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
+            b0, b1, b2, b3 = a[i, k + 1], a[i + 1, k + 1], a[i + 2, k + 1], a[i + 3, k + 1]
+            for q in range(q_dim):
+                u, v = w[k, q], w[k + 1, q]
+                out[i, q] += a0 * u + b0 * v
+                out[i + 1, q] += a1 * u + b1 * v
+                out[i + 2, q] += a2 * u + b2 * v
+                out[i + 3, q] += a3 * u + b3 * v
         i += 4
     while i < n:
-        for q in range(q_dim):
-            s = ZERO
-            for k in range(k_dim):
-                s += a[i, k] * w[q, k]
-            out[i, q] += s
+        for k in range(0, k_dim, 2):
+            a0, b0 = a[i, k], a[i, k + 1]
+            for q in range(q_dim):
+                out[i, q] += a0 * w[k, q] + b0 * w[k + 1, q]
         i += 1
 
 
@@ -266,7 +255,7 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
-            pr64, prb64, hij, pooled, acc, slot, rel, score, num):
+            pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
     h = o tanh(c), in place."""
     n = h.shape[0]
@@ -297,11 +286,12 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
             slot[e] = s
             rel[e, 0] = rx
             rel[e, 1] = ry
-            sc = ZERO
-            for q in range(HID, WIDTH):  # e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
-                sc += max(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
-                          + hij[i, q] + hij[j, WIDTH + q], ZERO) * att[p, q - HID]
-            score[e] = sc
+            for q in range(N_ATT):  # the terms of e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
+                terms[q] = max(affine[p, s, 0, HID + q] * rx + affine[p, s, 1, HID + q] * ry + affine[p, s, 2, HID + q]
+                               + hij[i, HID + q] + hij[j, WIDTH + HID + q], ZERO) * att[p, q]
+            for q in range(8):  # their sum: 8 lanes of every 8th term (elementwise: it vectorises without
+                terms[q] = (terms[q] + terms[q + 8]) + (terms[q + 16] + terms[q + 24])  # reassociation), then the lanes
+            score[e] = ((terms[0] + terms[4]) + (terms[2] + terms[6])) + ((terms[1] + terms[5]) + (terms[3] + terms[7]))
         top = score[0]
         for e in range(1, d):
             top = max(top, score[e])
@@ -369,6 +359,7 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
     hij = np.zeros((n, 2 * WIDTH), np.float32)
     pooled = np.zeros((n, HID), np.float32)
     acc = np.zeros(HID, np.float32)
+    terms = np.zeros(N_ATT, np.float32)
     slot = np.zeros(max(n, 1), np.int64)
     rel = np.zeros((max(n, 1), 2), np.float32)
     score = np.zeros(max(n, 1), np.float32)
@@ -402,7 +393,7 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
         _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o)
         for p in range(n_pass):
             _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
-                    relb64, pr64, prb64, hij, pooled, acc, slot, rel, score, num)
+                    relb64, pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num)
         for i in range(n):  # absent during an observed step: the state stays
             if not observed or present[t, i]:
                 for q in range(HID):
