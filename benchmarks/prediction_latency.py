@@ -8,9 +8,10 @@ Scenes of 10, 20, 50 and 70 pedestrians (students003 has 50-70 at once), one tor
 is read with ``git show REV:ecas_mj/prediction/sr_lstm.py`` (default: the torch version before the numba
 kernel) and given the same weights; with ``--old-kernel REV`` the old one is instead
 ``sr_lstm_infer.py`` at REV on the same weights, wrapped as the current ``SRLSTMPredictor.predict`` wraps
-its kernel (compiled once into numba's cache beside a copy of the file); old and new calls alternate, so that both see the same load. Median
-and p95 of the wall time and the median CPU time (thread_time) per call; "max diff" is the largest
-|new - old| over every predicted coordinate of the scene [m]. Constant velocity in the same run for scale.
+its kernel (compiled once into numba's cache beside a copy of the file); old and new calls alternate, so
+that both see the same load. Median and p95 of the wall time and the median CPU time (thread_time) per
+call; "max diff" is the largest |new - old| over every predicted coordinate of the scene [m]. Constant
+velocity in the same run for scale.
 """
 
 from __future__ import annotations

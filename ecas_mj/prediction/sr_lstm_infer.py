@@ -17,9 +17,13 @@ pair (j -> i) one pass computes, without any (N, N, 96) intermediate:
 pattern s of the 32 pre-activations of r_ij is the same, it is A_s rel_ij + a_s (rel_ij = R_i^T (p_i -
 p_j) / rel_scale folded in) with A_s, a_s sums over the active units. The pattern's (A_s, a_s) is computed once, in float64, and cached for
 the life of the predictor (32 lines cut the plane into at most 529 patterns), which replaces 3072
-multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (a degree-7 Taylor
-polynomial of exp(f ln 2) for f in [-1/2, 1/2] and the exponent bits; relative error about 1e-7) so
-that the loops vectorise. The pattern cache is the predictor's state (one predictor per thread).
+multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (``_exp``: a degree-7
+Taylor polynomial of exp(f ln 2) for f in [-1/2, 1/2] and the exponent bits; relative error about 1e-7),
+inlined so that the loops calling it vectorise. The fast-math flags exclude reassociation (a kernel
+compiled in the process would round differently from one loaded from numba's cache): the sums over a
+vectorised index are written as explicit lanes, and the per-pedestrian products as rows (out[i, :] +=
+a[i, k] w[k, :], the weights input-major). The pattern cache is the predictor's state (one predictor
+per thread).
 """
 
 from __future__ import annotations
@@ -55,7 +59,8 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the pattern cache (filled as patterns are met)."""
+    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the
+    pattern cache (filled as patterns are met)."""
 
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
@@ -267,7 +272,7 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
         lo, d = ptr[i], ptr[i + 1] - ptr[i]
         if d == 0:
             continue
-        for e in range(d):  # relative position in i's frame, its sign pattern's row and the attention score
+        for e in range(d):  # sweep 1: relative position in i's frame, its sign pattern's row, the attention score
             j = idx[lo + e]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
@@ -289,8 +294,8 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
             for q in range(N_ATT):  # the terms of e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
                 terms[q] = max(affine[p, s, 0, HID + q] * rx + affine[p, s, 1, HID + q] * ry + affine[p, s, 2, HID + q]
                                + hij[i, HID + q] + hij[j, WIDTH + HID + q], ZERO) * att[p, q]
-            for q in range(8):  # their sum: 8 lanes of every 8th term (elementwise: it vectorises without
-                terms[q] = (terms[q] + terms[q + 8]) + (terms[q + 16] + terms[q + 24])  # reassociation), then the lanes
+            for q in range(8):  # their sum in a fixed order: 8 lanes of every 8th term (elementwise, so it
+                terms[q] = (terms[q] + terms[q + 8]) + (terms[q + 16] + terms[q + 24])  # vectorises), then the 8
             score[e] = ((terms[0] + terms[4]) + (terms[2] + terms[6])) + ((terms[1] + terms[5]) + (terms[3] + terms[7]))
         top = score[0]
         for e in range(1, d):
@@ -300,7 +305,8 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
             num[e] = _exp(score[e] - top)
             total += num[e]
         inv = ONE / total
-        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows
+        for e in range(d):  # sweep 2: sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows,
+            # the pre-activation, its sigmoid and the sum in one loop over the HID units (the exp inlined)
             j = idx[lo + e]
             s = slot[e]
             rx, ry = rel[e, 0], rel[e, 1]
