@@ -260,9 +260,11 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
-            pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num):
+            pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num, last_code, last_row):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
-    h = o tanh(c), in place."""
+    h = o tanh(c), in place. last_code / last_row (P, entries of idx) remember the pattern and row each
+    neighbour entry had the step before: a pattern's row never changes, and a pair moving 0.4 m mostly keeps
+    its pattern, so the hash probe (a chain of dependent loads) is skipped then (7% of a call at 70)."""
     n = h.shape[0]
     mask = keys.shape[1] - 1
     hij[:n] = ZERO
@@ -281,13 +283,18 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
             code = 0
             for k in range(N_REL):  # the sign pattern (branch-free: the signs are unpredictable)
                 code |= np.int64(rel_w[p, 0, k] * rx + rel_w[p, 1, k] * ry + rel_b[p, k] > ZERO) << k
-            s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
-            while keys[p, s] != code + 1:
-                if keys[p, s] == 0:
-                    _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
-                    break
-                s = (s + 1) & mask
-            s = index[p, s]
+            if code == last_code[p, lo + e]:  # the pattern this pair had the step before: its row known
+                s = last_row[p, lo + e]
+            else:
+                s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
+                while keys[p, s] != code + 1:
+                    if keys[p, s] == 0:
+                        _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
+                        break
+                    s = (s + 1) & mask
+                s = index[p, s]
+                last_code[p, lo + e] = code
+                last_row[p, lo + e] = s
             slot[e] = s
             rel[e, 0] = rx
             rel[e, 1] = ry
@@ -372,6 +379,8 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
     num = np.zeros(max(n, 1), np.float32)
     ptr = np.zeros(n + 1, np.int64)
     idx = np.zeros(max(n * (n - 1), 1), np.int64)
+    last_code = np.full((n_pass, max(n * (n - 1), 1)), -1, np.int64)  # per pass and neighbour entry
+    last_row = np.zeros((n_pass, max(n * (n - 1), 1)), np.int64)
     vel = offsets[:, OBS_LEN - 1].copy()  # the offset of the step about to be taken
     cur = pos[OBS_LEN - 1].copy()  # positions now
     for t in range(OBS_LEN + PRED_LEN - 1):
@@ -399,7 +408,7 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
         _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o)
         for p in range(n_pass):
             _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
-                    relb64, pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num)
+                    relb64, pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num, last_code, last_row)
         for i in range(n):  # absent during an observed step: the state stays
             if not observed or present[t, i]:
                 for q in range(HID):
