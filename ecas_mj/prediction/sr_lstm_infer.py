@@ -17,9 +17,13 @@ pair (j -> i) one pass computes, without any (N, N, 96) intermediate:
 pattern s of the 32 pre-activations of r_ij is the same, it is A_s rel_ij + a_s (rel_ij = R_i^T (p_i -
 p_j) / rel_scale folded in) with A_s, a_s sums over the active units. The pattern's (A_s, a_s) is computed once, in float64, and cached for
 the life of the predictor (32 lines cut the plane into at most 529 patterns), which replaces 3072
-multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (a degree-7 Taylor
-polynomial of exp(f ln 2) for f in [-1/2, 1/2] and the exponent bits; relative error about 1e-7) so
-that the loops vectorise. The pattern cache is the predictor's state (one predictor per thread).
+multiply-adds per pair and pass by 288. Sigmoid and tanh use an exp of our own (``_exp``: a degree-7
+Taylor polynomial of exp(f ln 2) for f in [-1/2, 1/2] and the exponent bits; relative error about 1e-7),
+inlined so that the loops calling it vectorise. The fast-math flags exclude reassociation (a kernel
+compiled in the process would round differently from one loaded from numba's cache): the sums over a
+vectorised index are written as explicit lanes, and the per-pedestrian products as rows (out[i, :] +=
+a[i, k] w[k, :], the weights input-major). The pattern cache is the predictor's state (one predictor
+per thread).
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from ecas_mj.data import OBS_LEN, PRED_LEN
 
@@ -38,7 +44,7 @@ F32 = np.float32
 HID = 64  # LSTM hidden and cell size
 N_EMB = 32  # input embedding
 N_REL = 32  # relative-position embedding (32 lines: the sign patterns)
-N_ATT = 32  # attention hidden units
+N_ATT = 32  # attention hidden units (the score's sum is written for 32)
 WIDTH = HID + N_ATT  # motion-gate and attention pre-activations per pair
 CACHE_SLOTS = 2048  # open-addressing slots of the pattern cache (a power of two, > 2 x 529 patterns)
 MAX_PATTERNS = 529  # sign patterns of 32 lines in the plane: at most 1 + 32 + 32 * 31 / 2 regions
@@ -53,21 +59,21 @@ def supports(cfg) -> bool:
 
 @dataclass
 class SceneWeights:
-    """The model's weights laid out for the kernel (float32; the matrices of the per-pedestrian products in
-    torch's (out, in) layout, the others input-major), plus the pattern cache (filled as patterns are met)."""
+    """The model's weights laid out for the kernel (float32, every matrix input-major: (in, out)), plus the
+    pattern cache (filled as patterns are met)."""
 
     radius: float  # m, the neighbourhood half-width
     embed_w: np.ndarray  # (2, 32): W_e^T / offset_scale
     embed_b: np.ndarray  # (32,)
-    lstm_xh: np.ndarray  # (4H, 32 + H): the gates' matrix acting on [e; h] (gate order i, f, g, o)
+    lstm_xh: np.ndarray  # (32 + H, 4H): the gates' matrix acting on [e; h], transposed (gate order i, f, g, o)
     lstm_b: np.ndarray  # (4H,)
     out_w: np.ndarray  # (H, 2): W_o^T * offset_scale
     out_b: np.ndarray  # (2,)
     rel_w: np.ndarray  # (P, 2, 32): W_r^T / rel_scale of each pass (float32: the sign pattern of r_ij)
     rel_b: np.ndarray  # (P, 32)
-    pair_ij: np.ndarray  # (P, 2 (H + A), H): [[W_g; W_a]_i; [W_g; W_a]_j]
+    pair_ij: np.ndarray  # (P, H, 2 (H + A)): [[W_g; W_a]_i; [W_g; W_a]_j]^T
     att: np.ndarray  # (P, A): w_a
-    message: np.ndarray  # (P, H, H): W_n
+    message: np.ndarray  # (P, H, H): W_n^T
     rel_w64: np.ndarray  # (P, 2, 32) float64 copies for the affine pieces (built inside the kernel on first use)
     rel_b64: np.ndarray  # (P, 32)
     pair_r64: np.ndarray  # (P, 32, H + A): [W_g; W_a]_r^T
@@ -100,15 +106,15 @@ class SceneWeights:
             radius=float(cfg.radius),
             embed_w=np.ascontiguousarray((s["embed.weight"] / cfg.offset_scale).T, dtype=F32),
             embed_b=s["embed.bias"].astype(F32),
-            lstm_xh=np.ascontiguousarray(lin, dtype=F32),
+            lstm_xh=np.ascontiguousarray(lin.T, dtype=F32),
             lstm_b=s["cell.linear.bias"].astype(F32),
             out_w=np.ascontiguousarray(s["out.weight"].T * cfg.offset_scale, dtype=F32),
             out_b=(s["out.bias"] * cfg.offset_scale).astype(F32),
             rel_w=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale),
             rel_b=per_pass((cfg.rel_embed,), lambda g: g("rel.bias")),
-            pair_ij=per_pass((2 * width, hid), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")])),
+            pair_ij=per_pass((hid, 2 * width), lambda g: np.concatenate([g("pair_i.weight"), g("pair_j.weight")]).T),
             att=per_pass((cfg.attention_hidden,), lambda g: g("att_out.weight")[0]),
-            message=per_pass((hid, hid), lambda g: g("message.weight")),
+            message=per_pass((hid, hid), lambda g: g("message.weight").T),
             rel_w64=per_pass((2, cfg.rel_embed), lambda g: g("rel.weight").T / cfg.rel_scale, np.float64),
             rel_b64=per_pass((cfg.rel_embed,), lambda g: g("rel.bias"), np.float64),
             pair_r64=per_pass((cfg.rel_embed, width), lambda g: g("pair_r.weight").T, np.float64),
@@ -152,6 +158,10 @@ def predict_scene(w: SceneWeights, history: np.ndarray) -> np.ndarray:
 
 
 # --- the compiled kernel ------------------------------------------------------------------------
+# LLVM's fast-math flags of every kernel function: all but reassociation, with which a kernel compiled in
+# the process and one loaded from numba's cache summed in different orders (BENCHMARKS.md, "Tried and not
+# kept"); so no loop below sums into one variable over a vectorised index (no reduction across lanes)
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
 # float32 constants: a Python float in a numba expression would promote the arithmetic to float64
 ZERO, ONE, TWO = F32(0.0), F32(1.0), F32(2.0)
 EXP_LO, EXP_HI = F32(-80.0), F32(80.0)
@@ -161,61 +171,57 @@ T2, T3, T4, T5, T6, T7 = (F32(1.0 / 2.0), F32(1.0 / 6.0), F32(1.0 / 24.0), F32(1
                           F32(1.0 / 5040.0))
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
-def _exp_into(x, out, bits, ibuf, n):
-    """out[:n] = exp(x[:n]), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e);
-    2^f = exp(f ln 2) by its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before
-    float32 rounding), then m added to the exponent bits (``bits``: ``out.view(np.int32)``, made once by the
-    caller: a view per call costs as much as the exp of 64 values). Written out so that the loops vectorise."""
-    for k in range(n):
-        y = min(max(x[k], EXP_LO), EXP_HI) * LOG2E
-        m = np.floor(y + F32(0.5))
-        f = (y - m) * LN2
-        out[k] = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
-        ibuf[k] = np.int32(m)
-    for k in range(n):
-        bits[k] += ibuf[k] << 23
+@intrinsic
+def _float_bits(typingctx, bits):
+    """The float32 whose bit pattern is the int32 ``bits`` (an LLVM bitcast, no instruction: it vectorises)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.FloatType())
+    return types.float32(types.int32), codegen
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _exp(x):
+    """exp(x), x clamped to [-80, 80]: 2^m 2^f with m the nearest integer to x log2(e); 2^f = exp(f ln 2) by
+    its Taylor series to degree 7 (|f ln 2| <= 0.347: relative error < 1e-8 before float32 rounding), times
+    2^m made from its exponent bits (m + 127 in [11, 243]: a normal float, so the product is 2^f with m added
+    to its exponent). Inlined (numba's inline="always") into the loops that call it, which then vectorise:
+    one loop computes a gate's pre-activation, its sigmoid and what it is summed into, with no buffer."""
+    y = min(max(x, EXP_LO), EXP_HI) * LOG2E
+    m = np.floor(y + F32(0.5))
+    f = (y - m) * LN2
+    p = ONE + f * (ONE + f * (T2 + f * (T3 + f * (T4 + f * (T5 + f * (T6 + f * T7))))))
+    return p * _float_bits(np.int32((np.int32(m) + np.int32(127)) << np.int32(23)))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _matmul_into(a, w, out, n):
-    """out[:n] += a[:n] @ w.T, w (Q, K) in torch's (out, in) layout, Q even: blocks of 4 rows x 2 columns
-    whose 8 sums stay in registers while the K loop vectorises (2-2.5x the plain row loop)."""
-    q_dim, k_dim = w.shape
+    """out[:n] += a[:n] @ w, w (K, Q) input-major, K even: blocks of 4 rows and 2 k, each row's
+    out[i, :] += a[i, k] w[k, :] + a[i, k + 1] w[k + 1, :] the contiguous inner loop, which vectorises over q
+    with the a's broadcast and no sum across vector lanes (so no reassociation, which the kernel may not use:
+    the 4 x 2 register blocks of dot products over k this replaces then ran one k at a time, 3.5-4.5x
+    slower); two k a pass halve the stores of out, which bound the one-k form (1.5-2x)."""
+    k_dim, q_dim = w.shape
     i = 0
     while i + 3 < n:
-        for q in range(0, q_dim, 2):
-            s00 = s01 = s10 = s11 = s20 = s21 = s30 = s31 = ZERO
-            for k in range(k_dim):
-                b0, b1 = w[q, k], w[q + 1, k]
-                a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
-                s00 += a0 * b0
-                s01 += a0 * b1
-                s10 += a1 * b0
-                s11 += a1 * b1
-                s20 += a2 * b0
-                s21 += a2 * b1
-                s30 += a3 * b0
-                s31 += a3 * b1
-            out[i, q] += s00
-            out[i, q + 1] += s01
-            out[i + 1, q] += s10
-            out[i + 1, q + 1] += s11
-            out[i + 2, q] += s20
-            out[i + 2, q + 1] += s21
-            out[i + 3, q] += s30
-            out[i + 3, q + 1] += s31
+        for k in range(0, k_dim, 2):
+            a0, a1, a2, a3 = a[i, k], a[i + 1, k], a[i + 2, k], a[i + 3, k]
+            b0, b1, b2, b3 = a[i, k + 1], a[i + 1, k + 1], a[i + 2, k + 1], a[i + 3, k + 1]
+            for q in range(q_dim):
+                u, v = w[k, q], w[k + 1, q]
+                out[i, q] += a0 * u + b0 * v
+                out[i + 1, q] += a1 * u + b1 * v
+                out[i + 2, q] += a2 * u + b2 * v
+                out[i + 3, q] += a3 * u + b3 * v
         i += 4
     while i < n:
-        for q in range(q_dim):
-            s = ZERO
-            for k in range(k_dim):
-                s += a[i, k] * w[q, k]
-            out[i, q] += s
+        for k in range(0, k_dim, 2):
+            a0, b0 = a[i, k], a[i, k + 1]
+            for q in range(q_dim):
+                out[i, q] += a0 * w[k, q] + b0 * w[k + 1, q]
         i += 1
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _neighbours(pos, present, radius, ptr, idx):
     """CSR neighbour lists (ptr (N + 1,), idx) of one step: j != i, both present, |dx|, |dy| <= radius."""
     n = pos.shape[0]
@@ -230,7 +236,7 @@ def _neighbours(pos, present, radius, ptr, idx):
     ptr[n] = e
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64):
     """Hash slot s of pass p for sign pattern ``code`` (bit k set: unit k of r_ij active), with a new row of
     ``affine``: A_s = sum over the active k of pair_r[k] (x) rel_w[:, k], a_s = sum of pair_r[k] rel_b[k] + pair_b."""
@@ -252,11 +258,13 @@ def _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb6
     keys[p, s] = code + 1
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64, relb64,
-            pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf):
+            pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num, last_code, last_row):
     """One states-refinement pass of every pedestrian over its neighbour list (ptr, idx): c += W_n pooled,
-    h = o tanh(c), in place."""
+    h = o tanh(c), in place. last_code / last_row (P, entries of idx) remember the pattern and row each
+    neighbour entry had the step before: a pattern's row never changes, and a pair moving 0.4 m mostly keeps
+    its pattern, so the hash probe (a chain of dependent loads) is skipped then (7% of a call at 70)."""
     n = h.shape[0]
     mask = keys.shape[1] - 1
     hij[:n] = ZERO
@@ -266,76 +274,71 @@ def _refine(p, h, c, o, pos, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, messa
         lo, d = ptr[i], ptr[i + 1] - ptr[i]
         if d == 0:
             continue
-        for e in range(d):  # relative position in i's frame and its sign pattern's cache slot
+        for e in range(d):  # sweep 1: relative position in i's frame, its sign pattern's row, the attention score
             j = idx[lo + e]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
             rx = dx * ux[i, 0] + dy * ux[i, 1]
             ry = dx * uy[i, 0] + dy * uy[i, 1]
             code = 0
-            for k in range(N_REL):  # branch-free (the signs are unpredictable)
+            for k in range(N_REL):  # the sign pattern (branch-free: the signs are unpredictable)
                 code |= np.int64(rel_w[p, 0, k] * rx + rel_w[p, 1, k] * ry + rel_b[p, k] > ZERO) << k
-            s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
-            while keys[p, s] != code + 1:
-                if keys[p, s] == 0:
-                    _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
-                    break
-                s = (s + 1) & mask
-            slot[e] = index[p, s]
+            if code == last_code[p, lo + e]:  # the pattern this pair had the step before: its row known
+                s = last_row[p, lo + e]
+            else:
+                s = (code * 2654435761) & mask  # open addressing; at most 529 patterns (32 lines in the plane)
+                while keys[p, s] != code + 1:
+                    if keys[p, s] == 0:
+                        _fill_slot(p, code, s, keys, index, affine, count, rel64, relb64, pr64, prb64)
+                        break
+                    s = (s + 1) & mask
+                s = index[p, s]
+                last_code[p, lo + e] = code
+                last_row[p, lo + e] = s
+            slot[e] = s
             rel[e, 0] = rx
             rel[e, 1] = ry
-        for e in range(d):  # attention scores e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
-            j = idx[lo + e]
-            s = slot[e]
-            rx, ry = rel[e, 0], rel[e, 1]
-            sc = ZERO
-            for q in range(HID, WIDTH):
-                sc += max(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
-                          + hij[i, q] + hij[j, WIDTH + q], ZERO) * att[p, q - HID]
-            score[e] = sc
+            for q in range(N_ATT):  # the terms of e_ij = w_a . ReLU(A_s rel + a_s + W_a,i h_i + W_a,j h_j) (rows HID:)
+                terms[q] = max(affine[p, s, 0, HID + q] * rx + affine[p, s, 1, HID + q] * ry + affine[p, s, 2, HID + q]
+                               + hij[i, HID + q] + hij[j, WIDTH + HID + q], ZERO) * att[p, q]
+            for q in range(8):  # their sum in a fixed order: 8 lanes of every 8th term (elementwise, so it
+                terms[q] = (terms[q] + terms[q + 8]) + (terms[q + 16] + terms[q + 24])  # vectorises), then the 8
+            score[e] = ((terms[0] + terms[4]) + (terms[2] + terms[6])) + ((terms[1] + terms[5]) + (terms[3] + terms[7]))
         top = score[0]
         for e in range(1, d):
             top = max(top, score[e])
-        for e in range(d):
-            score[e] -= top
-        _exp_into(score, num, num_bits, ibuf, d)  # softmax numerators
         total = ZERO
-        for e in range(d):
+        for e in range(d):  # softmax numerators
+            num[e] = _exp(score[e] - top)
             total += num[e]
         inv = ONE / total
-        for e in range(d):  # sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows
+        for e in range(d):  # sweep 2: sum_j a_ij g_ij h_j, g_ij = 1 / (1 + exp(-pre)) with pre's first HID rows,
+            # the pre-activation, its sigmoid and the sum in one loop over the HID units (the exp inlined)
             j = idx[lo + e]
             s = slot[e]
             rx, ry = rel[e, 0], rel[e, 1]
-            for q in range(HID):
-                gbuf[q] = -(affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
-                            + hij[i, q] + hij[j, WIDTH + q])
-            _exp_into(gbuf, ebuf, ebits, ibuf, HID)  # on HID values: the buffers stay in L1
             a = num[e] * inv
             for q in range(HID):
-                acc[q] += a * h[j, q] / (ONE + ebuf[q])
+                pre = (affine[p, s, 0, q] * rx + affine[p, s, 1, q] * ry + affine[p, s, 2, q]
+                       + hij[i, q] + hij[j, WIDTH + q])
+                acc[q] += a * h[j, q] / (ONE + _exp(-pre))
         for q in range(HID):
             pooled[i, q] = acc[q]
             acc[q] = ZERO
     _matmul_into(pooled, message[p], c, n)  # c_i' = c_i + W_n sum_j a_ij g_ij h_j
-    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)  # h_i' = o_i tanh(c_i')
+    _tanh_times(c, o, h)  # h_i' = o_i tanh(c_i')
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
-def _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf):
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _tanh_times(c, o, h):
     """h = o * tanh(c) elementwise, tanh(x) = 2 / (1 + exp(-2x)) - 1."""
-    n = c.shape[0]
-    for i in range(n):
+    for i in range(c.shape[0]):
         for q in range(HID):
-            gbuf[i * HID + q] = -TWO * c[i, q]
-    _exp_into(gbuf, ebuf, ebits, ibuf, n * HID)
-    for i in range(n):
-        for q in range(HID):
-            h[i, q] = o[i, q] * (TWO / (ONE + ebuf[i * HID + q]) - ONE)
+            h[i, q] = o[i, q] * (TWO / (ONE + _exp(-TWO * c[i, q])) - ONE)
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
-def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o):
     """gates = W [e; h] + b (torch's order i, f, g, o) -> c = f c + i g, o, h = o tanh(c) (in place)."""
     n = c.shape[0]
     for i in range(n):
@@ -343,21 +346,16 @@ def _lstm(xh, lstm_xh, lstm_b, gates, c, h, o, gbuf, ebuf, ebits, ibuf):
             gates[i, q] = lstm_b[q]
     _matmul_into(xh, lstm_xh, gates, n)
     for i in range(n):  # sigmoid(x) = 1 / (1 + exp(-x)), tanh(x) = 2 sigmoid(2x) - 1
-        for q in range(4 * HID):
-            gbuf[i * 4 * HID + q] = -TWO * gates[i, q] if 2 * HID <= q < 3 * HID else -gates[i, q]
-    _exp_into(gbuf, ebuf, ebits, ibuf, n * 4 * HID)
-    for i in range(n):
-        b = i * 4 * HID
         for q in range(HID):
-            ig = ONE / (ONE + ebuf[b + q])
-            fg = ONE / (ONE + ebuf[b + HID + q])
-            gg = TWO / (ONE + ebuf[b + 2 * HID + q]) - ONE
+            ig = ONE / (ONE + _exp(-gates[i, q]))
+            fg = ONE / (ONE + _exp(-gates[i, HID + q]))
+            gg = TWO / (ONE + _exp(-TWO * gates[i, 2 * HID + q])) - ONE
             c[i, q] = fg * c[i, q] + ig * gg
-            o[i, q] = ONE / (ONE + ebuf[b + 3 * HID + q])
-    _tanh_times(c, o, h, gbuf, ebuf, ebits, ibuf)
+            o[i, q] = ONE / (ONE + _exp(-gates[i, 3 * HID + q]))
+    _tanh_times(c, o, h)
 
 
-@njit(cache=True, fastmath={"nnan", "ninf", "nsz", "arcp", "contract", "afn"}, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, lstm_b, out_w, out_b, rel_w, rel_b,
              pair_ij, att, message, rel64, relb64, pr64, prb64, keys, index, affine, count, out):
     """The 8 observed steps (h, c kept where a pedestrian is absent), then 11 steps on the model's own
@@ -374,18 +372,15 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
     hij = np.zeros((n, 2 * WIDTH), np.float32)
     pooled = np.zeros((n, HID), np.float32)
     acc = np.zeros(HID, np.float32)
+    terms = np.zeros(N_ATT, np.float32)
     slot = np.zeros(max(n, 1), np.int64)
     rel = np.zeros((max(n, 1), 2), np.float32)
     score = np.zeros(max(n, 1), np.float32)
-    size = max(n, 1) * 4 * HID
-    gbuf = np.zeros(size, np.float32)
-    ebuf = np.zeros(size, np.float32)
-    ibuf = np.zeros(size, np.int32)
-    ebits = ebuf.view(np.int32)
     num = np.zeros(max(n, 1), np.float32)
-    num_bits = num.view(np.int32)
     ptr = np.zeros(n + 1, np.int64)
     idx = np.zeros(max(n * (n - 1), 1), np.int64)
+    last_code = np.full((n_pass, max(n * (n - 1), 1)), -1, np.int64)  # per pass and neighbour entry
+    last_row = np.zeros((n_pass, max(n * (n - 1), 1)), np.int64)
     vel = offsets[:, OBS_LEN - 1].copy()  # the offset of the step about to be taken
     cur = pos[OBS_LEN - 1].copy()  # positions now
     for t in range(OBS_LEN + PRED_LEN - 1):
@@ -410,10 +405,10 @@ def _rollout(present, pos, offsets, ux, uy, radius, embed_w, embed_b, lstm_xh, l
             for k in range(HID):
                 xh[i, N_EMB + k] = h[i, k]
         cs[:] = c
-        _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o, gbuf, ebuf, ebits, ibuf)
+        _lstm(xh, lstm_xh, lstm_b, gates, cs, hs, o)
         for p in range(n_pass):
             _refine(p, hs, cs, o, here, ux, uy, ptr, idx, pair_ij, rel_w, rel_b, att, message, keys, index, affine, count, rel64,
-                    relb64, pr64, prb64, hij, pooled, acc, slot, rel, score, num, num_bits, gbuf, ebuf, ebits, ibuf)
+                    relb64, pr64, prb64, hij, pooled, acc, terms, slot, rel, score, num, last_code, last_row)
         for i in range(n):  # absent during an observed step: the state stays
             if not observed or present[t, i]:
                 for q in range(HID):
