@@ -26,21 +26,25 @@ def progress(items, description: str, total: int | None = None):
                  transient=True)
 
 
-def module_at(rev: str, source: str, folder, name: str):
+def module_at(rev: str, source: str, name: str):
     """The module ``source`` (a path in the repository, e.g. ``ecas_mj/planning/temporal.py``) as it was at git
-    revision ``rev``, loaded from ``git show`` into ``folder`` as a module of its own called ``name`` (the rest
-    of the package it imports is today's): the "old" side of a benchmark that times old code against new."""
+    revision ``rev``, imported as a module of its own called ``name`` (the rest of the package it imports is
+    today's): the "old" side of a benchmark that times old code against new. Its copy lives in the temporary
+    directory and is rewritten only when it changes, so that numba's on-disk cache of its kernels survives."""
     import importlib.util
     import subprocess
     import sys
+    import tempfile
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    src = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{source}"], check=True, capture_output=True,
-                         text=True).stdout
-    path = Path(folder) / f"{name}.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location(name, path)
+    text = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{source}"], check=True, capture_output=True,
+                          text=True).stdout
+    copy = Path(tempfile.gettempdir()) / "ecas_mj_old_revisions" / f"{name}.py"
+    copy.parent.mkdir(exist_ok=True)
+    if not copy.exists() or copy.read_text() != text:
+        copy.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, copy)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)

@@ -16,7 +16,6 @@ were perceived, and whether the two versions' rides are equal to the bit.
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
 
 import numpy as np
@@ -66,38 +65,37 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     calls = record(args.windows)
-    with tempfile.TemporaryDirectory() as tmp:
-        old = module_at(args.old, "ecas_mj/planning/kinodynamic.py", tmp, "kinodynamic_old")
-        classes = {"old": old.KinodynamicPlanner, "new": kinodynamic.KinodynamicPlanner}
+    old = module_at(args.old, "ecas_mj/planning/kinodynamic.py", "kinodynamic_old")
+    classes = {"old": old.KinodynamicPlanner, "new": kinodynamic.KinodynamicPlanner}
 
-        def planners(cls):
-            cache = {}
-            for call in calls:
-                key = id(call["built"])
-                if key not in cache:
-                    cache[key] = cls(*call["built"])
-            return cache
+    def planners(cls):
+        cache = {}
+        for call in calls:
+            key = id(call["built"])
+            if key not in cache:
+                cache[key] = cls(*call["built"])
+        return cache
 
-        built = {name: planners(cls) for name, cls in classes.items()}
+    built = {name: planners(cls) for name, cls in classes.items()}
 
-        def plan(name, call):
-            planner = built[name][id(call["built"])]
-            planner._warm = call["warm"]
-            return planner.plan(*call["args"])
+    def plan(name, call):
+        planner = built[name][id(call["built"])]
+        planner._warm = call["warm"]
+        return planner.plan(*call["args"])
 
-        unequal = 0
-        for call in calls:  # compiled / warmed up, and the outputs compared
-            (a, _), (b, _) = plan("old", call), plan("new", call)
-            same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t", "x", "y", "yaw", "v", "kappa", "a",
-                                                                               "controls"))
-            unequal += not same
-        times = {name: [] for name in classes}
-        for _ in progress(range(args.repeats), "timing rounds"):
-            for call in calls:
-                for name in classes:
-                    t0 = time.process_time()
-                    plan(name, call)
-                    times[name].append((time.process_time() - t0) * 1e3)
+    unequal = 0
+    for call in calls:  # compiled / warmed up, and the outputs compared
+        (a, _), (b, _) = plan("old", call), plan("new", call)
+        same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t", "x", "y", "yaw", "v", "kappa", "a",
+                                                                           "controls"))
+        unequal += not same
+    times = {name: [] for name in classes}
+    for _ in progress(range(args.repeats), "timing rounds"):
+        for call in calls:
+            for name in classes:
+                t0 = time.process_time()
+                plan(name, call)
+                times[name].append((time.process_time() - t0) * 1e3)
     peds = np.array([len(c["args"][4]) for c in calls] * args.repeats)
     print(f"{len(args.windows)} windows, {len(calls)} re-plans, {peds.mean():.0f} pedestrians perceived on average "
           f"(max {peds.max()}); old = {args.old}\n")

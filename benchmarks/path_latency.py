@@ -15,7 +15,6 @@ median and p95 per call, and the largest difference between the two versions' pa
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
 
 import numpy as np
@@ -66,25 +65,25 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     calls = record(args.windows)
-    with tempfile.TemporaryDirectory() as tmp:
-        versions = {"old": module_at(args.old, "ecas_mj/planning/temporal.py", tmp, "temporal_old").plan_temporal, "new": temporal.plan_temporal}
+    old = module_at(args.old, "ecas_mj/planning/temporal.py", "temporal_old")
+    versions = {"old": old.plan_temporal, "new": temporal.plan_temporal}
 
-        def plan(fn, call, i):
-            start, goal, prediction, bounds, cfg, speed = call
-            return fn(start, goal, prediction, bounds, None, cfg, np.random.default_rng(i), speed=speed)
+    def plan(fn, call, i):
+        start, goal, prediction, bounds, cfg, speed = call
+        return fn(start, goal, prediction, bounds, None, cfg, np.random.default_rng(i), speed=speed)
 
-        worst = 0.0
-        for i, call in enumerate(calls):  # compiled / warmed up, and the outputs compared
-            a, b = (plan(fn, call, i) for fn in versions.values())
-            for x, y in zip([a.path] + a.info["candidates"], [b.path] + b.info["candidates"]):
-                worst = max(worst, np.inf if x.shape != y.shape else float(np.abs(x - y).max(initial=0.0)))
-        times = {name: [] for name in versions}
-        for _ in progress(range(args.repeats), "timing rounds"):
-            for i, call in enumerate(calls):
-                for name, fn in versions.items():
-                    t0 = time.process_time()
-                    plan(fn, call, i)
-                    times[name].append((time.process_time() - t0) * 1e3)
+    worst = 0.0
+    for i, call in enumerate(calls):  # compiled / warmed up, and the outputs compared
+        a, b = (plan(fn, call, i) for fn in versions.values())
+        for x, y in zip([a.path] + a.info["candidates"], [b.path] + b.info["candidates"]):
+            worst = max(worst, np.inf if x.shape != y.shape else float(np.abs(x - y).max(initial=0.0)))
+    times = {name: [] for name in versions}
+    for _ in progress(range(args.repeats), "timing rounds"):
+        for i, call in enumerate(calls):
+            for name, fn in versions.items():
+                t0 = time.process_time()
+                plan(fn, call, i)
+                times[name].append((time.process_time() - t0) * 1e3)
     peds = np.mean([c[2].shape[0] for c in calls])
     print(f"{len(args.windows)} windows, {len(calls)} re-plans, {peds:.0f} pedestrians perceived on average; "
           f"old = {args.old}\n")

@@ -17,12 +17,7 @@ velocity in the same run for scale.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import subprocess
-import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -31,9 +26,8 @@ from ecas_mj.prediction import load_predictor
 from ecas_mj.prediction.base import check_history
 from ecas_mj.prediction.sr_lstm import _extrapolate_gone
 from ecas_mj.prediction.train import weights_path
-from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import module_at, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
-ROOT = Path(__file__).resolve().parents[1]
 OLD_REV = "98f7508"  # the last revision whose predict() ran the torch module (dense (N, N) pair tensors)
 
 
@@ -46,25 +40,9 @@ def scene(n: int, rng: np.random.Generator) -> np.ndarray:
     return hist
 
 
-def git_module(rev: str, path: str, name: str):
-    """The module ``path`` at git revision ``rev``, imported from a copy in the temporary directory (the copy
-    rewritten only when it changes, so that numba's on-disk cache of its kernels survives between runs)."""
-    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True, capture_output=True,
-                            text=True).stdout
-    copy = Path(tempfile.gettempdir()) / "ecas_mj_old_revisions" / f"{name}.py"
-    copy.parent.mkdir(exist_ok=True)
-    if not copy.exists() or copy.read_text() != source:
-        copy.write_text(source)
-    spec = importlib.util.spec_from_file_location(name, copy)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 def old_predictor(rev: str, model_name: str, split: str):
     """The SRLSTMPredictor of ``sr_lstm.py`` at git revision ``rev``, on the shipped weights."""
-    module = git_module(rev, "ecas_mj/prediction/sr_lstm.py", f"sr_lstm_{rev}")
+    module = module_at(rev, "ecas_mj/prediction/sr_lstm.py", f"sr_lstm_{rev}")
     blob = torch.load(weights_path(model_name, split), map_location="cpu", weights_only=True)
     model = module.SRLSTM(module.SRLSTMConfig(**blob["config"]))
     model.load_state_dict(blob["state_dict"])
@@ -75,7 +53,7 @@ class OldKernel:
     """``predict`` of the current SRLSTMPredictor with the compiled kernel of ``sr_lstm_infer.py`` at ``rev``."""
 
     def __init__(self, rev: str, model_name: str, split: str):
-        self.kernel = git_module(rev, "ecas_mj/prediction/sr_lstm_infer.py", f"sr_lstm_infer_{rev}")
+        self.kernel = module_at(rev, "ecas_mj/prediction/sr_lstm_infer.py", f"sr_lstm_infer_{rev}")
         model = load_predictor(model_name, split=split).model
         state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
         self.weights = self.kernel.SceneWeights.from_state(state, model.cfg)
