@@ -30,32 +30,54 @@ TRACKING_AREA = (-30.0, -30.0, 90.0, 30.0)
 
 
 class BodyDistance:
-    """Closest distance between the scooter-plus-rider's geoms and each pedestrian's (mj_geomDistance)."""
+    """Closest distance between the scooter-plus-rider's geoms and each pedestrian's (mj_geomDistance).
+
+    The pairs are tried in a fixed order (each pedestrian within ``candidate_radius``, their geoms, the
+    scooter's), each with the best distance so far as ``distmax``; a pair whose bounding spheres
+    (``geom_rbound`` about ``geom_xpos``) are already farther apart than that best is skipped: it could
+    only have returned the best again, so the answer is the one of trying every pair."""
+
+    # m, slack on the bounding-sphere bound: a pair is skipped only when its spheres are this much farther
+    # apart than the best so far (far beyond mj_geomDistance's rounding), so no skipped pair could have won
+    SKIP_SLACK_M = 1e-6
 
     def __init__(self, world: World, candidate_radius: float = 3.0):
         m = world.model
         self.model, self.data = m, world.data
         self.scooter_geoms = world.scooter_collision_geom_ids
         self.ped_geoms = [world.pedestrian_geom_ids(i) for i in range(world.n_pedestrians)]
-        self.ped_body = [int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)]
+        self.ped_body = np.array([int(m.body(f"ped_{i}").id) for i in range(world.n_pedestrians)], dtype=int)
         self.candidate_radius = candidate_radius
         self._fromto = np.zeros(6)
+        self._scooter_list = [int(g) for g in self.scooter_geoms]
+        self._scooter_rbound = m.geom_rbound[self.scooter_geoms]  # (G,) m
+        self._ped_lists = [[int(g) for g in geoms] for geoms in self.ped_geoms]
 
     def nearest(self, centre: np.ndarray, visible: np.ndarray) -> tuple[float, float]:
         """(body-to-body distance, centre distance) [m] to the nearest visible pedestrian (inf if none)."""
         if not visible.any():
             return math.inf, math.inf
-        xpos = self.data.xpos
-        ped_xy = np.array([xpos[b, :2] for b in self.ped_body])
+        ped_xy = self.data.xpos[self.ped_body, :2]
         centre_d = np.where(visible, np.hypot(*(ped_xy - centre).T), np.inf)
         nearest_centre = float(centre_d.min())
         best = math.inf
-        for i in np.nonzero(centre_d < self.candidate_radius)[0]:
-            for g2 in self.ped_geoms[i]:
-                for g1 in self.scooter_geoms:
-                    d = mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), best if best < 10 else 10.0,
-                                               self._fromto)
-                    best = min(best, d)
+        candidates = np.nonzero(centre_d < self.candidate_radius)[0]
+        if len(candidates):
+            m, d, fromto, distance = self.model, self.data, self._fromto, mujoco.mj_geomDistance
+            xpos, scooter = d.geom_xpos, self._scooter_list
+            ours = xpos[self.scooter_geoms]  # (G, 3)
+            for i in candidates:
+                geoms = self._ped_lists[i]
+                # (P, G): the bounding spheres' gap of every pair of this pedestrian's and the scooter's geoms
+                gap = (np.linalg.norm(xpos[geoms][:, None, :] - ours[None], axis=2)
+                       - m.geom_rbound[geoms][:, None] - self._scooter_rbound[None]).tolist()
+                for g2, gaps in zip(geoms, gap):
+                    for g1, lower in zip(scooter, gaps):
+                        if lower - self.SKIP_SLACK_M >= best:
+                            continue
+                        dist = distance(m, d, g1, g2, best if best < 10 else 10.0, fromto)
+                        if dist < best:
+                            best = dist
         if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
             best = nearest_centre - 1.0
         return best, nearest_centre

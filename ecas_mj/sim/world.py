@@ -253,6 +253,9 @@ class World:
         self.geom_support_foot = int(m.geom(P + C.SUPPORT_FOOT_GEOM).id)  # right foot
         self.geom_support_foot_left = int(m.geom(P + C.SUPPORT_FOOT_LEFT_GEOM).id)
         self.geom_floor = int(m.geom("floor").id)
+        # geoms whose touching the floor means the rider fell: the rider's body, the support foot excepted
+        self._rider_fall_geom = (m.geom_bodyid == self.body_rider) & (np.arange(m.ngeom) != self.geom_support_foot)
+        self._rider_fall_geom.flags.writeable = False
         # geoms of the scooter and the rider (bodies in the scooter's subtree)
         scooter_bodies = {b for b in range(m.nbody) if self._in_subtree(b, self.body_frame)}
         self._scooter_geom = np.array([m.geom_bodyid[g] in scooter_bodies for g in range(m.ngeom)])  # (ngeom,) bool
@@ -443,12 +446,13 @@ class World:
         if abs(self.roll()) > max_roll:
             return True
         d = self.data
-        for c in d.contact[: d.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            other = g2 if g1 == self.geom_floor else g1 if g2 == self.geom_floor else -1
-            if other >= 0 and other != self.geom_support_foot and self.model.geom_bodyid[other] in (self.body_rider,):
-                return True
-        return False
+        if d.ncon == 0:
+            return False
+        # every active contact at once (a Python loop over d.contact costs a struct per contact): the floor on
+        # one side, a geom of the rider's body (not the support foot) on the other
+        geoms = d.contact.geom
+        g1, g2, floor, rider = geoms[:, 0], geoms[:, 1], self.geom_floor, self._rider_fall_geom
+        return bool(np.any(((g1 == floor) & rider[g2]) | ((g1 != floor) & (g2 == floor) & rider[g1])))
 
     # --- pedestrians -------------------------------------------------------------------------------
     def set_pedestrian_colours(self, colour: np.ndarray) -> None:
