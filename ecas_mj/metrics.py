@@ -111,11 +111,23 @@ def min_time_to_collision(records: dict, crowd, stopped_mps: float) -> float:
         if not len(ids):
             continue
         ids0, xy0 = crowd.observe(float(t) - TTC_STEP_S)
-        before = {int(i): p for i, p in zip(ids0, xy0)}
-        vel = np.array([(p - before[int(i)]) / TTC_STEP_S if int(i) in before else np.zeros(2) for i, p in zip(ids, xy)])
+        vel = _velocities(ids, xy, ids0, xy0)
         rear = np.array([records["x"][k], records["y"][k]])
         best = min(best, time_to_collision(rear, float(records["yaw"][k]), v, xy, vel, TTC_HORIZON_S, TTC_STEP_S))
     return best
+
+
+def _velocities(ids: np.ndarray, xy: np.ndarray, ids0: np.ndarray, xy0: np.ndarray) -> np.ndarray:
+    """(n, 2) m/s: each of ``ids`` from where the same id was ``TTC_STEP_S`` before (``ids0``, ``xy0``; the last
+    row of an id seen twice), at rest where it was not there."""
+    ids, ids0 = np.asarray(ids).astype(np.int64), np.asarray(ids0).astype(np.int64)
+    vel = np.zeros((len(ids), 2))
+    if len(ids0):
+        order = np.argsort(ids0, kind="stable")
+        j = np.searchsorted(ids0[order], ids, side="right") - 1  # the last of equal ids, in their order
+        found = (j >= 0) & (ids0[order][np.maximum(j, 0)] == ids)
+        vel[found] = (np.asarray(xy, float)[found] - np.asarray(xy0, float)[order[j[found]]]) / TTC_STEP_S
+    return vel
 
 
 def comfort(speed: np.ndarray, yaw: np.ndarray, dt: float) -> dict:

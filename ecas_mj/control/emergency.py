@@ -21,6 +21,12 @@ import numpy as np
 from ecas_mj.geometry import segment_distance
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS, Command, EgoState
 
+# m: the middle of the capsule's axis ahead of the rear axle, and the distance from it under which a pedestrian
+# may touch the capsule (half the axis and both radii, with 1e-6 m to spare against rounding: the culling in
+# time_to_collision never leaves out a touch)
+_AXIS_MIDDLE_M = 0.5 * (FOOTPRINT_EXTENT_M[0] + FOOTPRINT_EXTENT_M[1])
+_CULL_REACH_M = 0.5 * (FOOTPRINT_EXTENT_M[1] - FOOTPRINT_EXTENT_M[0]) + FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS + 1e-6
+
 
 def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray, velocity: np.ndarray,
                       horizon_s: float = 5.0, step_s: float = 0.1, touching_ahead: bool = False) -> float:
@@ -32,12 +38,23 @@ def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray
     if not len(xy):
         return math.inf
     taus = np.arange(0.0, horizon_s + 1e-9, step_s)
+    rear, velocity = np.asarray(rear, float), np.asarray(velocity, float).reshape(-1, 2)
     h = np.array([math.cos(yaw), math.sin(yaw)])
-    axle = np.asarray(rear, float) + speed * taus[:, None] * h  # (K, 2)
+    # only those who can reach the capsule within the horizon: the middle of its axis and a pedestrian close in
+    # on each other at most by (|v| + |speed|) tau; the others touch it at no step (their rows would be all
+    # False), so leaving them out changes nothing
+    mx, my = rear[0] + _AXIS_MIDDLE_M * h[0], rear[1] + _AXIS_MIDDLE_M * h[1]
+    closing = (np.hypot(velocity[:, 0], velocity[:, 1]) + abs(speed)) * taus[-1]
+    near = np.hypot(xy[:, 0] - mx, xy[:, 1] - my) - closing < _CULL_REACH_M
+    if not near.all():
+        if not near.any():
+            return math.inf
+        xy, velocity = xy[near], velocity[near]
+    axle = rear + speed * taus[:, None] * h  # (K, 2)
     a, b = axle + FOOTPRINT_EXTENT_M[0] * h, axle + FOOTPRINT_EXTENT_M[1] * h
-    peds = xy[:, None, :] + np.asarray(velocity, float).reshape(-1, 2)[:, None, :] * taus[None, :, None]
+    peds = xy[:, None, :] + velocity[:, None, :] * taus[None, :, None]
     overlap = segment_distance(peds, a[None], b[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # (N, K)
-    if touching_ahead and (overlap[:, 0] & ((xy - np.asarray(rear, float)) @ h > 0.0)).any():
+    if touching_ahead and (overlap[:, 0] & ((xy - rear) @ h > 0.0)).any():
         return 0.0
     overlap = overlap[~overlap[:, 0]]
     hits = overlap.any(axis=1)

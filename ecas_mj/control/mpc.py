@@ -157,6 +157,29 @@ class Plan:
         return np.array([np.interp(tau, self.times, self.z[:, i]) for i in range(NX)])
 
 
+class _Numeric:
+    """A CasADi Function of dense inputs evaluated on numbers through its FunctionBuffer: numpy arrays in, its
+    first output out as a new (n,) array. The same evaluation as ``np.asarray(f(*args)).ravel()`` (the same
+    numbers), without the conversion of every argument to a DM and back (about 40 us a call of the model)."""
+
+    def __init__(self, f: ca.Function):
+        if not (all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) and f.sparsity_out(0).is_dense()):
+            raise ValueError(f"_Numeric: {f.name()} has a sparse input or output")
+        self.function = f
+        self._args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self._out = np.zeros(f.nnz_out(0))
+        self._buffer, self._eval = f.buffer()
+        for i, arg in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(arg))
+        self._buffer.set_res(0, memoryview(self._out))
+
+    def __call__(self, *args) -> np.ndarray:
+        for buffer, value in zip(self._args, args):
+            buffer[:] = value
+        self._eval()
+        return self._out.copy()
+
+
 def _below(v, v_ref, eps: float = 0.05):
     """About max(0, v_ref - v) [m/s], smooth (the kink of max made the solves a third slower): zero
     with zero slope at v = v_ref, so its square adds no speed bias; -eps/2 at most above it."""
@@ -198,6 +221,11 @@ class MPCController:
         self._F_control = discrete_model(params, control_dt, self.substeps)  # the first stage; propagates the filters
         self._F_stage = discrete_model(params, config.dt, self.substeps)  # every later stage
         self._build()
+        # the model and the constraints evaluated on numbers (the filters, the guesses, the solution's check)
+        self._model_first, self._model_stage = _Numeric(self._F_control), _Numeric(self._F_stage)
+        self._constraints = _Numeric(self._residual)
+        self._weights = config.weights()  # (the config is frozen)
+        self._soon = self.stage_times <= 1.0  # the stages of the next second (the operating point's lateral acceleration)
         self.reset()
 
     # ------------------------------------------------------------------ build once
@@ -353,6 +381,7 @@ class MPCController:
         self._solve_cpu_ms = float("nan")
         self._cpu_ms = 0.0
         self._theta = steer_theta(self.params)
+        self._slope_of, self._slope = None, None  # the reference whose speed slope dv/ds (M,) [1/s] is _slope
 
     def _filter_state(self, ego: EgoState) -> np.ndarray:
         """The steering and acceleration filter states now, from the commands actually sent.
@@ -366,7 +395,7 @@ class MPCController:
             z = settled_filters(np.zeros(NX), self._last.steer, p, self._theta, self._last.accel)
         else:
             u = np.array([(self._last.steer - z[IDCMD]) / self.control_dt, (self._last.accel - z[IACMD]) / self.control_dt])
-            z = np.asarray(self._F_control(z, u, self._theta)).ravel()
+            z = self._model_first(z, u, self._theta)
         z[IDCMD], z[IACMD] = self._last.steer, self._last.accel
         cfg = self.config
         if ego.speed > 1.5 and cfg.bias_rate > 0:
@@ -385,7 +414,7 @@ class MPCController:
         z[IX], z[IY], z[IV] = ego.x, ego.y, max(ego.speed, 0.0)
         yaw = ego.yaw
         if self.plan is not None:  # keep yaw continuous with the plan (the measurement wraps at +-pi)
-            ref_yaw = self.plan.state_at(ego.t)[IYAW]
+            ref_yaw = np.interp(ego.t - self.plan.t0, self.plan.times, self.plan.z[:, IYAW])  # (state_at's yaw alone)
             yaw = ref_yaw + math.remainder(yaw - ref_yaw, 2 * math.pi)
         z[IYAW] = yaw
         return z
@@ -415,7 +444,9 @@ class MPCController:
             bend = slope = np.zeros_like(s_k)
         else:
             bend = curvature
-            slope = np.interp(s_k, reference.s, np.gradient(reference.speed, reference.s))
+            if self._slope_of is not reference:  # dv/ds along the path, once per reference
+                self._slope_of, self._slope = reference, np.gradient(reference.speed, reference.s)
+            slope = np.interp(s_k, reference.s, self._slope)
             slope[(s_k < reference.s[0]) | (s_k > reference.s[-1])] = 0.0
         return np.vstack([x, y, th, v, bend, slope]), curvature
 
@@ -438,8 +469,8 @@ class MPCController:
             z = z0.copy()
             guess[self._xi[0]] = z
             for k in range(n):
-                F = self._F_control if k == 0 else self._F_stage
-                z = np.asarray(F(z, np.zeros(NU), self._theta)).ravel()
+                F = self._model_first if k == 0 else self._model_stage
+                z = F(z, np.zeros(NU), self._theta)
                 guess[self._xi[k + 1]] = z
         guess[self._xi[0]] = z0
         return np.clip(guess, self._lbw, self._ubw)
@@ -453,9 +484,8 @@ class MPCController:
         window, curvature = self._reference_window(ego, reference, ego.yaw)
         if self.schedule is not None:
             # the operating point: this speed, and the lateral acceleration the next second of the path asks
-            soon = self.stage_times <= 1.0
-            a_lat = ego.speed**2 * float(np.mean(np.abs(curvature[soon])))
-            self._theta = steer_theta(self.schedule.at(ego.speed, a_lat), self._bias)
+            a_lat = ego.speed**2 * float(np.mean(np.abs(curvature[self._soon])))
+            self._theta = self.schedule.steer_theta_at(ego.speed, a_lat, self._bias)
         else:
             self._theta = steer_theta(self.params, self._bias)
         z0 = self._measured_state(ego)
@@ -463,12 +493,13 @@ class MPCController:
             return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
         window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        p = np.concatenate([z0, window.T.ravel(), cfg.weights(), self._theta])
+        p = np.concatenate([z0, window.T.ravel(), self._weights, self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
         sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
         solver_status = str(stats.get("return_status", ""))
         iters = int(stats.get("iter_count", 0) or 0)
-        if sol is not None and self._stalls(sol, window):
+        w = np.asarray(sol["x"]).ravel() if sol is not None else None  # (the solution as numbers, converted once)
+        if sol is not None and self._stalls(w, window):
             # the plan brakes to a standstill the reference does not ask for: a local minimum the
             # warm start (or the straight-ahead cold start) led into; try from a pursuit of the path
             sol2, error2, stats2, ms2 = self._solve(self._pursuit_guess(z0, window), p, warm=False)
@@ -476,10 +507,10 @@ class MPCController:
             if sol2 is not None and stats2.get("success", False) and float(sol2["f"]) < float(sol["f"]):
                 sol, error, stats = sol2, error2, stats2
                 solver_status, iters = str(stats.get("return_status", "")), iters + int(stats.get("iter_count", 0) or 0)
+                w = np.asarray(sol["x"]).ravel()
         self._solve_cpu_ms = self._cpu_ms
         if sol is None:
             return self._fallback(ego, error, solver_status, iters, solve_ms)
-        w = np.asarray(sol["x"]).ravel()
         self._guess, self._guess_t0 = w, ego.t
         timed = {"cpu": self._solve_cpu_ms, "wall": solve_ms, "none": 0.0}[cfg.timeout_clock]
         reason = self._check_solution(w, p, bool(stats.get("success", False)), solver_status, timed)
@@ -515,9 +546,9 @@ class MPCController:
             stats = {}
         return sol, error, stats, ms
 
-    def _stalls(self, sol, window: np.ndarray) -> bool:
-        """Does the solution stop (v < 0.2 m/s) where the reference keeps moving (> 1 m/s)?"""
-        v = np.asarray(sol["x"]).ravel()[self._xi[:, IV]]
+    def _stalls(self, w: np.ndarray, window: np.ndarray) -> bool:
+        """Does the solution ``w`` stop (v < 0.2 m/s) where the reference keeps moving (> 1 m/s)?"""
+        v = w[self._xi[:, IV]]
         return bool(np.any((v < 0.2) & (window[3] > 1.0)))
 
     def _pursuit_guess(self, z0: np.ndarray, window: np.ndarray) -> np.ndarray:
@@ -538,8 +569,8 @@ class MPCController:
             u = np.array([np.clip((steer - z[IDCMD]) / dt, -lim.max_steer_rate, lim.max_steer_rate),
                           np.clip((accel - z[IACMD]) / dt, -cfg.max_jerk, cfg.max_jerk)])
             guess[self._ui[k]] = u
-            F = self._F_control if k == 0 else self._F_stage
-            z = np.asarray(F(z, u, self._theta)).ravel()
+            F = self._model_first if k == 0 else self._model_stage
+            z = F(z, u, self._theta)
             z[IV] = max(z[IV], 0.0)
             guess[self._xi[k + 1]] = z
         return np.clip(guess, self._lbw, self._ubw)
@@ -552,7 +583,7 @@ class MPCController:
             return f"solve took {solve_ms:.1f} ms > timeout {self.config.timeout * 1e3:.0f} ms"
         if not np.isfinite(w).all():
             return "solution holds a non-finite value"
-        gv = np.asarray(self._residual(w, p)).ravel()
+        gv = self._constraints(w, p)
         residual = float(np.max(np.abs(gv[self._equality])))
         if residual > 1e-4:
             return f"dynamics residual {residual:.2e} > 1e-4"

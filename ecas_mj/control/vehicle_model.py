@@ -119,6 +119,17 @@ class OperatingSchedule:
             raise ValueError("OperatingSchedule: every entry must have the same filter structure")
 
     def at(self, speed: float, lateral_accel: float = 0.0) -> VehicleParams:
+        cells = self._cells(speed, lateral_accel)
+        return VehicleParams(**{f.name: self._blend(cells, f.name) for f in fields(VehicleParams)})
+
+    def steer_theta_at(self, speed: float, lateral_accel: float = 0.0, bias: float = 0.0) -> np.ndarray:
+        """``steer_theta(self.at(speed, lateral_accel), bias)`` (the same numbers), blending only the steering
+        coefficients (the MPC asks for them every control step)."""
+        cells = self._cells(speed, lateral_accel)
+        return np.array([self._blend(cells, name) for name in _STEER_FIELDS] + [bias], dtype=float)
+
+    def _cells(self, speed: float, lateral_accel: float) -> list[tuple[int, int, float]]:
+        """The grid cells (speed index, lateral-acceleration index, weight) the bilinear interpolation blends."""
         def weights(axis, x):
             x = min(max(x, axis[0]), axis[-1])
             i = max(min(int(np.searchsorted(axis, x, side="right")) - 1, len(axis) - 2), 0) if len(axis) > 1 else 0
@@ -127,9 +138,10 @@ class OperatingSchedule:
             w = (x - axis[i]) / (axis[i + 1] - axis[i])
             return [(i, 1.0 - w), (i + 1, w)]
 
-        cells = [(i, j, wi * wj) for i, wi in weights(self.speeds, speed) for j, wj in weights(self.lateral_accels, abs(lateral_accel))]
-        values = {f.name: float(sum(w * getattr(self.params[i][j], f.name) for i, j, w in cells)) for f in fields(VehicleParams)}
-        return VehicleParams(**values)
+        return [(i, j, wi * wj) for i, wi in weights(self.speeds, speed) for j, wj in weights(self.lateral_accels, abs(lateral_accel))]
+
+    def _blend(self, cells: list[tuple[int, int, float]], name: str) -> float:
+        return float(sum(w * getattr(self.params[i][j], name) for i, j, w in cells))
 
 
 def _params_from(values: dict, where: str) -> VehicleParams:
@@ -184,6 +196,7 @@ def save_vehicle_params(params: VehicleParams, record: dict, path: str | Path | 
 
 
 NTHETA = 8  # steering coefficients passed to the model functions: gain, wn, zeta, b1, b2, T, c, bias
+_STEER_FIELDS = ("steer_gain", "steer_wn", "steer_zeta", "steer_b1", "steer_b2", "steer_T", "steer_c")  # steer_theta's, less the bias
 
 
 def steer_theta(p: VehicleParams, bias: float = 0.0) -> np.ndarray:
