@@ -70,6 +70,38 @@ def test_time_to_collision_is_the_first_overlap_of_the_projections():
     assert math.isinf(min_time_to_collision(standing, crowd, STOP))
 
 
+def _every_pedestrian_ttc(rear, yaw, speed, xy, velocity, horizon_s, touching_ahead):
+    """time_to_collision's projection with no one left out (the code before it culled the far ones)."""
+    from ecas_mj.geometry import segment_distance
+    from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS
+    taus = np.arange(0.0, horizon_s + 1e-9, 0.1)
+    h = np.array([math.cos(yaw), math.sin(yaw)])
+    axle = rear + speed * taus[:, None] * h
+    peds = xy[:, None, :] + velocity[:, None, :] * taus[None, :, None]
+    overlap = segment_distance(peds, (axle + FOOTPRINT_EXTENT_M[0] * h)[None],
+                               (axle + FOOTPRINT_EXTENT_M[1] * h)[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS
+    if touching_ahead and (overlap[:, 0] & ((xy - rear) @ h > 0.0)).any():
+        return 0.0
+    overlap = overlap[~overlap[:, 0]]
+    hits = overlap.any(axis=1)
+    return float(taus[np.argmax(overlap[hits], axis=1)].min()) if hits.any() else math.inf
+
+
+def test_time_to_collision_leaves_out_only_those_who_cannot_reach_the_capsule():
+    from ecas_mj.control.emergency import time_to_collision
+    rng = np.random.default_rng(0)
+    found = set()
+    for _ in range(3000):
+        n = int(rng.integers(1, 25))
+        xy, velocity = rng.uniform(-8, 8, (n, 2)), rng.normal(0, 1.5, (n, 2))
+        rear, yaw, speed = rng.uniform(-1, 1, 2), float(rng.uniform(-4, 4)), float(rng.uniform(-1, 6))
+        horizon_s, ahead = float(rng.choice([0.5, 5.0])), bool(rng.integers(2))
+        ttc = time_to_collision(rear, yaw, speed, xy, velocity, horizon_s, touching_ahead=ahead)
+        assert ttc == _every_pedestrian_ttc(rear, yaw, speed, xy, velocity, horizon_s, ahead)
+        found.add(math.isinf(ttc))
+    assert found == {True, False}
+
+
 def test_comfort_counts_the_time_over_the_standing_rider_limits():
     dt = 0.05
     gentle = comfort(np.linspace(3.0, 2.0, 60), np.zeros(60), dt)  # 1 m/s in 3 s

@@ -153,6 +153,8 @@ class ScooterPlant:
 
     def detect_contacts(self, t: float) -> None:
         """Record the contact events with pedestrians and kerbs that start now."""
+        if not self._touching and not self._on_kerb and not self.world.pedestrian_or_kerb_contact():
+            return  # nothing touched before, nothing touches now (most steps): no event starts or ends
         now = set(self.world.pedestrian_contacts().tolist())
         new = sorted(now - self._touching)
         if new:

@@ -276,6 +276,8 @@ class World:
             for g in np.nonzero(m.geom_bodyid == m.body(f"ped_{i}").id)[0]:
                 self._ped_of_geom[g] = i
         self._ped_of_geom.flags.writeable = False
+        self._ped_or_kerb_geom = (self._ped_of_geom >= 0) | self._kerb_geom  # (ngeom,) bool
+        self._ped_or_kerb_geom.flags.writeable = False
         self._ped_geom_ids = [np.nonzero(self._ped_of_geom == i)[0] for i in range(n_pedestrians)]
         self._ped_body_geoms = np.array([self.model.geom(f"ped_{i}_body").id for i in range(n_pedestrians)], dtype=int)
         for ids in self._ped_geom_ids:
@@ -507,6 +509,15 @@ class World:
         s1, s2 = self._scooter_geom[geoms[:, 0]], self._scooter_geom[geoms[:, 1]]
         hits = np.concatenate([p1[(p1 >= 0) & s2], p2[(p2 >= 0) & s1]])
         return np.unique(hits).astype(int)
+
+    def pedestrian_or_kerb_contact(self) -> bool:
+        """Does any active contact involve a pedestrian or a kerb (with whatever)? False: neither
+        ``pedestrian_contacts`` nor ``kerb_contact`` has anything to find (a cheap look first)."""
+        d = self.data
+        if d.ncon == 0:
+            return False
+        geoms = d.contact.geom
+        return bool(self._ped_or_kerb_geom[geoms].any())
 
     def kerb_contact(self) -> bool:
         """Is the scooter or the rider (a wheel, the deck, a foot) touching a kerb of the area now?"""
