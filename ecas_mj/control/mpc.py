@@ -158,26 +158,43 @@ class Plan:
 
 
 class _Numeric:
-    """A CasADi Function of dense inputs evaluated on numbers through its FunctionBuffer: numpy arrays in, its
-    first output out as a new (n,) array. The same evaluation as ``np.asarray(f(*args)).ravel()`` (the same
-    numbers), without the conversion of every argument to a DM and back (about 40 us a call of the model)."""
+    """A CasADi Function of dense inputs and outputs evaluated on numbers through its FunctionBuffer: it reads
+    its inputs from numpy arrays (``args``, by name) and writes its outputs into others (``outs``), without
+    the conversion of every argument to a DM and back of a plain call (about 40 us a call of the model, 0.2 ms
+    a solve); the same evaluation, the same numbers. ``f(*args)`` returns the first output as a new (n,) array,
+    as ``np.asarray(f(*args)).ravel()`` does."""
 
     def __init__(self, f: ca.Function):
-        if not (all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) and f.sparsity_out(0).is_dense()):
+        if not (all(f.sparsity_in(i).is_dense() for i in range(f.n_in()))
+                and all(f.sparsity_out(i).is_dense() for i in range(f.n_out()))):
             raise ValueError(f"_Numeric: {f.name()} has a sparse input or output")
         self.function = f
-        self._args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self._out = np.zeros(f.nnz_out(0))
+        self.args = {f.name_in(i): np.zeros(f.nnz_in(i)) for i in range(f.n_in())}
+        self.outs = {f.name_out(i): np.zeros(f.nnz_out(i)) for i in range(f.n_out())}
+        self._first = next(iter(self.outs.values()))
         self._buffer, self._eval = f.buffer()
-        for i, arg in enumerate(self._args):
+        for i, arg in enumerate(self.args.values()):
             self._buffer.set_arg(i, memoryview(arg))
-        self._buffer.set_res(0, memoryview(self._out))
+        for i, out in enumerate(self.outs.values()):
+            self._buffer.set_res(i, memoryview(out))
 
     def __call__(self, *args) -> np.ndarray:
-        for buffer, value in zip(self._args, args):
+        for buffer, value in zip(self.args.values(), args):
             buffer[:] = value
         self._eval()
-        return self._out.copy()
+        return self._first.copy()
+
+    def evaluate(self) -> bool:
+        """One evaluation on what ``args`` hold now; False where it failed (a plain call would have raised)."""
+        try:
+            self._eval()
+        except RuntimeError:
+            return False
+        return self._buffer.ret() == 0
+
+    def stats(self) -> dict:
+        """The statistics of the last evaluation (as ``Function.stats`` after a plain call)."""
+        return self._buffer.stats()
 
 
 def _below(v, v_ref, eps: float = 0.05):
@@ -224,6 +241,9 @@ class MPCController:
         # the model and the constraints evaluated on numbers (the filters, the guesses, the solution's check)
         self._model_first, self._model_stage = _Numeric(self._F_control), _Numeric(self._F_stage)
         self._constraints = _Numeric(self._residual)
+        self._solver_numeric = _Numeric(self._solver)
+        bounds = self._solver_numeric.args
+        bounds["lbx"][:], bounds["ubx"][:], bounds["lbg"][:], bounds["ubg"][:] = self._lbw, self._ubw, self._lbg, self._ubg
         self._weights = config.weights()  # (the config is frozen)
         self._soon = self.stage_times <= 1.0  # the stages of the next second (the operating point's lateral acceleration)
         self.reset()
@@ -527,21 +547,35 @@ class MPCController:
         return self._emit(cmd, ego.speed)
 
     def _solve(self, x0: np.ndarray, p: np.ndarray, warm: bool):
-        """One solver call: (solution or None, error text, stats, wall ms); CPU ms accumulate in _cpu_ms."""
-        args = {"x0": x0, "p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": self._lbg, "ubg": self._ubg}
+        """One solver call: (solution or None, error text, stats, wall ms); CPU ms accumulate in _cpu_ms.
+
+        Through the solver's FunctionBuffer (``_Numeric``; the bounds written into it once); a call that fails
+        there is made again the plain way, whose exception names what went wrong (the same evaluation). A
+        solver put in place of the built one (a test's, to fail on purpose) is called the plain way."""
+        buffered = self._solver_numeric
+        args = buffered.args
+        args["x0"][:], args["p"][:] = x0, p
         if warm and self.config.solver == "ipopt" and self._lam_g is not None:
-            args["lam_x0"], args["lam_g0"] = self._lam_x, self._lam_g
+            args["lam_x0"][:], args["lam_g0"][:] = self._lam_x, self._lam_g
+        else:  # (the solver's defaults)
+            args["lam_x0"][:], args["lam_g0"][:] = 0.0, 0.0
         if warm:
             self._cpu_ms = 0.0
         start, cpu_start = time.perf_counter(), time.thread_time()
-        try:
-            sol, error = self._solver(**args), ""
-        except RuntimeError as err:  # a solver that throws (evaluation error, bad QP) is a failed solve
-            sol, error = None, f"solver raised: {err}"
+        solver, sol, error = buffered, None, ""
+        if self._solver is buffered.function and buffered.evaluate():
+            out = buffered.outs
+            sol = {"x": out["x"].copy(), "f": float(out["f"][0]), "lam_x": out["lam_x"].copy(), "lam_g": out["lam_g"].copy()}
+        else:
+            solver = self._solver
+            try:
+                sol = self._solver(**{name: value.copy() for name, value in args.items()})
+            except RuntimeError as err:  # a solver that throws (evaluation error, bad QP) is a failed solve
+                sol, error = None, f"solver raised: {err}"
         ms = (time.perf_counter() - start) * 1e3
         self._cpu_ms += (time.thread_time() - cpu_start) * 1e3
         try:
-            stats = self._solver.stats()
+            stats = solver.stats()
         except RuntimeError:  # some plugins have no stats after a failed call
             stats = {}
         return sol, error, stats, ms

@@ -51,7 +51,6 @@ class BodyDistance:
         self._fromto = np.zeros(6)
         self._scooter_list = [int(g) for g in self.scooter_geoms]
         self._scooter_rbound = m.geom_rbound[self.scooter_geoms]  # (G,) m
-        self._ped_lists = [[int(g) for g in geoms] for geoms in self.ped_geoms]
 
     def nearest(self, centre: np.ndarray, visible: np.ndarray) -> tuple[float, float]:
         """(body-to-body distance, centre distance) [m] to the nearest visible pedestrian (inf if none)."""
@@ -64,20 +63,18 @@ class BodyDistance:
         candidates = np.nonzero(centre_d < self.candidate_radius)[0]
         if len(candidates):
             m, d, fromto, distance = self.model, self.data, self._fromto, mujoco.mj_geomDistance
-            xpos, scooter = d.geom_xpos, self._scooter_list
-            ours = xpos[self.scooter_geoms]  # (G, 3)
-            for i in candidates:
-                geoms = self._ped_lists[i]
-                # (P, G): the bounding spheres' gap of every pair of this pedestrian's and the scooter's geoms
-                gap = (np.linalg.norm(xpos[geoms][:, None, :] - ours[None], axis=2)
-                       - m.geom_rbound[geoms][:, None] - self._scooter_rbound[None]).tolist()
-                for g2, gaps in zip(geoms, gap):
-                    for g1, lower in zip(scooter, gaps):
-                        if lower - self.SKIP_SLACK_M >= best:
-                            continue
-                        dist = distance(m, d, g1, g2, best if best < 10 else 10.0, fromto)
-                        if dist < best:
-                            best = dist
+            xpos = d.geom_xpos
+            theirs = np.concatenate([self.ped_geoms[i] for i in candidates])  # (P,): pedestrian by pedestrian
+            # (P, G): the bounding spheres' gap of every pair of their geoms and the scooter's, at once
+            gap = (np.linalg.norm(xpos[theirs][:, None, :] - xpos[self.scooter_geoms][None], axis=2)
+                   - m.geom_rbound[theirs][:, None] - self._scooter_rbound[None]).tolist()
+            for g2, gaps in zip(theirs.tolist(), gap):
+                for g1, lower in zip(self._scooter_list, gaps):
+                    if lower - self.SKIP_SLACK_M >= best:
+                        continue
+                    dist = distance(m, d, g1, g2, best if best < 10 else 10.0, fromto)
+                    if dist < best:
+                        best = dist
         if best == math.inf:  # nobody within the candidate radius: a lower bound from the centres
             best = nearest_centre - 1.0
         return best, nearest_centre
