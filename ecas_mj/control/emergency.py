@@ -18,14 +18,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ecas_mj.geometry import segment_distance
+from numba import njit
+
 from ecas_mj.types import FOOTPRINT_EXTENT_M, FOOTPRINT_RADIUS_M, PEDESTRIAN_RADIUS, Command, EgoState
 
 # m: the middle of the capsule's axis ahead of the rear axle, and the distance from it under which a pedestrian
 # may touch the capsule (half the axis and both radii, with 1e-6 m to spare against rounding: the culling in
-# time_to_collision never leaves out a touch)
+# _projection never leaves out a touch)
 _AXIS_MIDDLE_M = 0.5 * (FOOTPRINT_EXTENT_M[0] + FOOTPRINT_EXTENT_M[1])
 _CULL_REACH_M = 0.5 * (FOOTPRINT_EXTENT_M[1] - FOOTPRINT_EXTENT_M[0]) + FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS + 1e-6
+_TOUCH_M = FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # centre to capsule axis: touching
 
 
 def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray, velocity: np.ndarray,
@@ -40,25 +42,51 @@ def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray
     taus = np.arange(0.0, horizon_s + 1e-9, step_s)
     rear, velocity = np.asarray(rear, float), np.asarray(velocity, float).reshape(-1, 2)
     h = np.array([math.cos(yaw), math.sin(yaw)])
-    # only those who can reach the capsule within the horizon: the middle of its axis and a pedestrian close in
-    # on each other at most by (|v| + |speed|) tau; the others touch it at no step (their rows would be all
-    # False), so leaving them out changes nothing
-    mx, my = rear[0] + _AXIS_MIDDLE_M * h[0], rear[1] + _AXIS_MIDDLE_M * h[1]
-    closing = (np.hypot(velocity[:, 0], velocity[:, 1]) + abs(speed)) * taus[-1]
-    near = np.hypot(xy[:, 0] - mx, xy[:, 1] - my) - closing < _CULL_REACH_M
-    if not near.all():
-        if not near.any():
-            return math.inf
-        xy, velocity = xy[near], velocity[near]
-    axle = rear + speed * taus[:, None] * h  # (K, 2)
-    a, b = axle + FOOTPRINT_EXTENT_M[0] * h, axle + FOOTPRINT_EXTENT_M[1] * h
-    peds = xy[:, None, :] + velocity[:, None, :] * taus[None, :, None]
-    overlap = segment_distance(peds, a[None], b[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS  # (N, K)
-    if touching_ahead and (overlap[:, 0] & ((xy - rear) @ h > 0.0)).any():
+    now, first = _projection(np.ascontiguousarray(xy), np.ascontiguousarray(velocity), float(rear[0]), float(rear[1]),
+                             float(h[0]), float(h[1]), float(speed), taus)
+    if touching_ahead and now.any() and ((xy[now] - rear) @ h > 0.0).any():
         return 0.0
-    overlap = overlap[~overlap[:, 0]]
-    hits = overlap.any(axis=1)
-    return float(taus[np.argmax(overlap[hits], axis=1)].min()) if hits.any() else math.inf
+    return float(taus[first]) if first >= 0 else math.inf
+
+
+@njit(cache=True)
+def _projection(xy, velocity, rear_x, rear_y, hx, hy, speed, taus):
+    """(touching (N,) bool: who overlaps the capsule at taus[0], the first step k at which one of the others
+    overlaps it, -1: none) of time_to_collision's projection.
+
+    The arithmetic of the array expressions it replaces, element by element (``segment_distance`` of each
+    pedestrian at each step to the capsule's axis then, against ``_TOUCH_M``), so the same overlaps; but one
+    pedestrian at a time, and only those who can reach the capsule within the horizon: the middle of its
+    axis and a pedestrian close in on each other at most by (|v| + |speed|) tau (the others overlap it at
+    no step, so leaving them out changes nothing)."""
+    n, steps = xy.shape[0], taus.shape[0]
+    touching = np.zeros(n, dtype=np.bool_)
+    first = -1
+    e0, e1 = FOOTPRINT_EXTENT_M[0], FOOTPRINT_EXTENT_M[1]
+    mx, my = rear_x + _AXIS_MIDDLE_M * hx, rear_y + _AXIS_MIDDLE_M * hy
+    e0x, e0y, e1x, e1y = e0 * hx, e0 * hy, e1 * hx, e1 * hy
+    for i in range(n):
+        px, py, vx, vy = xy[i, 0], xy[i, 1], velocity[i, 0], velocity[i, 1]
+        if not math.hypot(px - mx, py - my) - (math.hypot(vx, vy) + abs(speed)) * taus[steps - 1] < _CULL_REACH_M:
+            continue  # (NaN positions or velocities too: they overlap nothing)
+        for k in range(steps):
+            if k > 0 and 0 <= first <= k:
+                break  # no earlier touch to find from here on (step 0 is always looked at: who touches now)
+            tau = taus[k]
+            travel = speed * tau
+            ax, ay = rear_x + travel * hx, rear_y + travel * hy  # the rear axle then
+            a_x, a_y, b_x, b_y = ax + e0x, ay + e0y, ax + e1x, ay + e1y
+            qx, qy = px + vx * tau, py + vy * tau
+            abx, aby = b_x - a_x, b_y - a_y
+            u = ((qx - a_x) * abx + (qy - a_y) * aby) / max(abx * abx + aby * aby, 1e-12)
+            u = min(max(u, 0.0), 1.0)
+            if math.hypot(qx - (a_x + u * abx), qy - (a_y + u * aby)) < _TOUCH_M:
+                if k == 0:
+                    touching[i] = True
+                    break  # touching already: left out of the first touch
+                first = k
+                break
+    return touching, first
 
 
 @dataclass(frozen=True)
