@@ -8,6 +8,7 @@ Two sources: the timed tracks of a ``Scenario`` (the paper's scenarios, scenario
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Protocol
 
@@ -188,19 +189,39 @@ class ReplayCrowd:
         self._wi_id = np.array([e[4] for e in entries], dtype=int)
         self._wi_slot = np.array(slots, dtype=int)
         self._wi_yaw = np.array([e[5] for e in entries], dtype=float)
+        # who walks in is the same between two consecutive begin / end times: looked up once per such interval
+        # (keyed by how many of those times are <= tr; _walking_in)
+        self._wi_events = sorted(set(self._wi_begin.tolist()) | set(self._wi_end.tolist()))
+        self._wi_on: dict[int, tuple] = {}
         self.n_slots = replay.n_slots + self.n_walk_in_slots
 
     def _walk_in_poses(self, tr: float):
-        n = self.n_walk_in_slots
-        xy, yaw, visible, ids = np.zeros((n, 2)), np.zeros(n), np.zeros(n, bool), np.full(n, -1)
-        on = np.nonzero((self._wi_begin <= tr) & (tr < self._wi_end))[0]
-        if on.size:
-            j = self._wi_slot[on]
-            xy[j] = self._wi_p[on] - self._wi_v[on] * (self._wi_end[on] - tr)[:, None]
-            yaw[j] = self._wi_yaw[on]
-            visible[j] = True
-            ids[j] = self._wi_id[on]
+        """xy (W, 2), yaw (W,), visible (W,), ids (W,) of the walk-in slots at replay time ``tr`` [s]; all but xy
+        are read-only (the same between two begin / end times; the callers copy them into their own arrays)."""
+        k = bisect.bisect_right(self._wi_events, tr)
+        walk = self._wi_on.get(k)
+        if walk is None:
+            walk = self._wi_on[k] = self._walking_in(tr)
+        slots, p_end, v, t_end, yaw, visible, ids = walk
+        xy = np.zeros((self.n_walk_in_slots, 2))
+        if slots.size:
+            xy[slots] = p_end - v * (t_end - tr)[:, None]
         return xy, yaw, visible, ids
+
+    def _walking_in(self, tr: float) -> tuple:
+        """Who walks in at replay time ``tr`` [s] (and until the next begin or end time): their slots, end
+        positions, velocities and end times, and the slots' yaw, visible and ids (read-only)."""
+        on = np.nonzero((self._wi_begin <= tr) & (tr < self._wi_end))[0]
+        n = self.n_walk_in_slots
+        yaw, visible, ids = np.zeros(n), np.zeros(n, bool), np.full(n, -1)
+        j = self._wi_slot[on]
+        yaw[j] = self._wi_yaw[on]
+        visible[j] = True
+        ids[j] = self._wi_id[on]
+        walk = (j, self._wi_p[on], self._wi_v[on], self._wi_end[on], yaw, visible, ids)
+        for array in walk:
+            array.flags.writeable = False
+        return walk
 
     def poses(self, t: float):
         xy, yaw, visible = self.replay.poses(t + self.lead)
