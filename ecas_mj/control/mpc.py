@@ -246,6 +246,8 @@ class MPCController:
         bounds["lbx"][:], bounds["ubx"][:], bounds["lbg"][:], bounds["ubg"][:] = self._lbw, self._ubw, self._lbg, self._ubg
         self._weights = config.weights()  # (the config is frozen)
         self._soon = self.stage_times <= 1.0  # the stages of the next second (the operating point's lateral acceleration)
+        self._xi_speed = self._xi[:, IV]  # the speed of every stage in w
+        self._tolerated = (self._lbw - 1e-6, self._ubw + 1e-6, self._lbg - 1e-4, self._ubg + 1e-4)  # (_check_solution)
         self.reset()
 
     # ------------------------------------------------------------------ build once
@@ -582,8 +584,8 @@ class MPCController:
 
     def _stalls(self, w: np.ndarray, window: np.ndarray) -> bool:
         """Does the solution ``w`` stop (v < 0.2 m/s) where the reference keeps moving (> 1 m/s)?"""
-        v = w[self._xi[:, IV]]
-        return bool(np.any((v < 0.2) & (window[3] > 1.0)))
+        v = w[self._xi_speed]
+        return bool(((v < 0.2) & (window[3] > 1.0)).any())
 
     def _pursuit_guess(self, z0: np.ndarray, window: np.ndarray) -> np.ndarray:
         """A dynamically feasible guess: the model driven by pure pursuit of the window, within the rate limits."""
@@ -621,10 +623,10 @@ class MPCController:
         residual = float(np.max(np.abs(gv[self._equality])))
         if residual > 1e-4:
             return f"dynamics residual {residual:.2e} > 1e-4"
-        tol = 1e-6
-        if np.any(w < self._lbw - tol) or np.any(w > self._ubw + tol):
+        lbw, ubw, lbg, ubg = self._tolerated  # the bounds less / plus 1e-6 (variables) and 1e-4 (constraints)
+        if (w < lbw).any() or (w > ubw).any():
             return "solution violates a bound"
-        if np.any(gv < self._lbg - 1e-4) or np.any(gv > self._ubg + 1e-4):
+        if (gv < lbg).any() or (gv > ubg).any():
             return "solution violates the lateral-acceleration limit"
         return ""
 
