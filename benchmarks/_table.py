@@ -49,3 +49,12 @@ def module_at(rev: str, source: str, name: str):
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def percent(rate: float, interval) -> str:
+    """A rate with its 95% interval, in percent: whole percents, or one decimal where whole ones would read as
+    none or all (1 of 200 is 0.5%, not 0%)."""
+    def cell(x: float) -> str:
+        whole = f"{100 * x:.0f}"
+        return f"{100 * x:.1f}" if (whole in ("0", "100") and 0.0 < x < 1.0) else whole
+    return f"{cell(rate)}% [{cell(interval[0])}-{cell(interval[1])}]"

@@ -20,7 +20,7 @@ from pathlib import Path
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import config_key, format_pairing, pair_runs, plot_batch, run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
-from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import percent, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DEFAULT_CONFIGS = (
     "straight+cv+mpc+constant",  # no avoidance at all: what is avoided
@@ -230,7 +230,7 @@ def _plot(metrics: list[dict], keys: list[str], path: Path) -> None:
 
 def _rate(rate: float, interval) -> str:
     """A rate with its 95% Wilson interval, in percent."""
-    return f"{100 * rate:.0f}% [{100 * interval[0]:.0f}-{100 * interval[1]:.0f}]"
+    return percent(rate, interval)
 
 
 def per_scene_table(metrics: list[dict], keys: list[str], configs: list[str]) -> str:

@@ -27,6 +27,7 @@ from pathlib import Path
 from ecas_mj.config import RunConfig, with_overrides
 from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
+from _table import percent  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 ONE_CROSSER = {"name": "one crosser", "bounds": {"x": [0, 30], "y": [0, 6]}, "start": [1.5, 3], "goal": [28.5, 3],
                "speed": 4.0, "pedestrians": [[[0, 12, 0.5], [4.8, 12, 5.3]]]}  # README "Scenario files"
@@ -51,8 +52,7 @@ CONDITIONS = {  # name -> overrides of the default configuration
 
 
 def rate(s: dict, key: str, interval: str) -> str:
-    lo, hi = s[interval]
-    return f"{100 * s[key]:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
+    return percent(s[key], s[interval])
 
 
 def table(metrics: list[dict], keys: list[str], order: list[str]) -> str:

@@ -23,3 +23,14 @@ def test_every_benchmark_answers_help():
     broken = {name: out.stderr.strip().splitlines()[-1:] for name, out in answers
               if out.returncode != 0 or "usage:" not in out.stdout}
     assert not broken, broken
+
+
+def test_a_rare_event_does_not_read_as_none_in_a_table():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        from _table import percent
+    finally:
+        sys.path.pop(0)
+    assert percent(1 / 200, (0.001, 0.028)) == "0.5% [0.1-3]"  # one at-fault ride of 200 is not "0%"
+    assert percent(0.0, (0.0, 0.019)) == "0% [0-2]" and percent(1.0, (0.98, 1.0)) == "100% [98-100]"
+    assert percent(0.95, (0.912, 0.973)) == "95% [91-97]"
