@@ -29,11 +29,11 @@ DEFAULT_CONFIGS = (
     "paper+cv+mpc",  # the paper's method with the timed speed plan
     "paper+sr-lstm+mpc",
     "temporal+cv+mpc",
-    "temporal+sr-lstm+mpc",  # the default of `ecas-mj run`
-    "temporal+sr-lstm+pure-pursuit",  # the controller beside the MPC
-    "temporal+oracle+mpc",  # the true future: the bound on what prediction can give
-    "kinodynamic+sr-lstm+mpc",  # the search over the scooter's own kinematics (issue 21)
-    "kinodynamic+oracle+mpc",
+    "temporal+sr-lstm+mpc",  # the time-aware planner with its speed plan (the default until 2026-12-24)
+    "temporal+oracle+mpc",
+    "kinodynamic+sr-lstm+mpc",  # the default of `ecas-mj run`: the search over the scooter's own kinematics
+    "kinodynamic+sr-lstm+pure-pursuit",  # the controller beside the MPC
+    "kinodynamic+oracle+mpc",  # the true future: the bound on what prediction can give
 )
 
 

@@ -5,7 +5,7 @@
 
 Rides: the closed-loop benchmark's (``benchmark_windows(per_scene, seed)`` + the paper's two scenarios;
 ``--per-scene 10`` is the 52-ride set), one after another in this process (one worker, no video), with
-the default configuration (temporal + sr-lstm + mpc) unless ``--set``; and, as a second set, the
+the default configuration (kinodynamic + sr-lstm + mpc) unless ``--set``; and, as a second set, the
 ``--dense`` students003 windows (of the 10 the benchmark draws there) with the most pedestrians
 perceivable along the straight ride. A short warm-up ride first loads the compiled code (not counted).
 
