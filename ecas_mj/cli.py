@@ -80,8 +80,9 @@ def _register_run(sub) -> None:
                    help="how the speed reacts to predicted pedestrians: a timed speed plan (yield, wait, go first; "
                         "default), slowing where near, or not at all")
     p.add_argument("--predictor", default=None, choices=["sr-lstm", "lstm", "cv", "cv-avg2", "oracle"], help="default sr-lstm")
-    p.add_argument("--planner", default=None, choices=["temporal", "paper", "straight", "social-force", "kinodynamic"],
-                   help="default temporal; social-force: the scooter as an agent of pysocialforce's model (a baseline); kinodynamic: a search over the scooter's own kinematics")
+    p.add_argument("--planner", default=None, choices=["kinodynamic", "temporal", "paper", "straight", "social-force"],
+                   help="default kinodynamic (a search over the scooter's own kinematics); temporal: the time-aware APF "
+                        "planner with its speed plan; social-force: the scooter as an agent of pysocialforce's model (a baseline)")
     p.add_argument("--controller", default=None, choices=["mpc", "pure-pursuit", "stanley"], help="default mpc")
     p.add_argument("--pedestrians", default=None, choices=["replay", "orca", "social-force", "yielding"],
                    help="replay: they walk their recorded tracks as if the scooter were not there (default); "
