@@ -166,16 +166,15 @@ class PlanningStage:
                     (time.process_time() - cpu_ref) * 1e3)
 
     def ride(self, ego: EgoState, plan_start: np.ndarray, prediction: np.ndarray, t: float) -> Plan:
-        """The kinodynamic planner's plan: its ride is the reference (no candidates, no speed plan)."""
-        t_ref, cpu_ref = time.perf_counter(), time.process_time()
+        """The kinodynamic planner's plan: its ride is the reference (no candidates, no speed plan: its time is the
+        path's)."""
         kcfg = self.config.kinodynamic
         ride, info = self.search.plan(plan_start, ego.yaw, ego.speed, present_curvature(ego), prediction, self.speed, t)
         reference = ride_reference(ride, kcfg.spacing_m, kcfg.extend_m)
         if self.config.follow_clock:
             reference = dataclasses.replace(reference, start_time=t)
         crossed = bool(((np.column_stack([ride.x, ride.y]) - self.goal) @ self.axis >= 0).any())
-        return Plan(reference, reference.xy, plan_result(ride, info, crossed), None, "kinodynamic",
-                    (time.perf_counter() - t_ref) * 1e3, (time.process_time() - cpu_ref) * 1e3)
+        return Plan(reference, reference.xy, plan_result(ride, info, crossed), None, "kinodynamic")
 
     def candidates(self, plan_start: np.ndarray, path: np.ndarray, result: PlanResult,
                    ego: EgoState) -> tuple[list[np.ndarray], list[str]]:
