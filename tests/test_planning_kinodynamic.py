@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,27 @@ def test_the_planning_stage_rides_the_search():
     assert plans[0].reference.start_time == 1.0  # followed by the clock
     np.testing.assert_array_equal(plans[0].reference.xy, plans[1].reference.xy)  # no randomness
     assert not plans[0].result.info["forbidden"] and plans[0].result.reached_goal
+
+
+KERB_CORNER = Path(__file__).parent / "data" / "kerb_corner_plan.npz"
+# one re-plan of a closed-loop ride (students003 at 148.3 s, pedestrians reacting (ORCA), SR-LSTM, issue #22):
+# the scooter at 1.2 m/s heading for the area's far kerb 2.5 m ahead, the finish line off to the left, the
+# pedestrians (SR-LSTM's prediction, those within 6 m) predicted to walk into it wherever it stops. The
+# search chose the one ride clear of them: it turned through the kerb (a wheel 0.75 m past it), ridden
+# into the kerb at 1.6 m/s, and the scooter fell with nobody touched
+
+
+def test_a_ride_through_the_kerb_costs_more_than_a_conflict_at_rest():
+    with np.load(KERB_CORNER) as d:
+        case = {k: d[k] for k in d.files}
+    cfg = KinodynamicConfig()
+    ride, info = KinodynamicPlanner(cfg, case["goal"], case["axis"], case["area"]).plan(
+        case["position"], float(case["yaw"]), float(case["speed"]), float(case["curvature"]), case["prediction"],
+        float(case["v_ref"]))
+    normals, offsets = geometry.halfplanes(geometry.convex_polygon(case["area"]))
+    gx, gy = case["goal"]
+    live = (gx - ride.x) * case["axis"][0] + (gy - ride.y) * case["axis"][1] > 0.0  # before the finish line
+    for f in cfg.wheel_points_m:
+        xy = np.column_stack([ride.x + f * np.cos(ride.yaw), ride.y + f * np.sin(ride.yaw)])[live]
+        assert geometry.edge_distances(xy, normals, offsets).min() > 0.0  # every wheel short of the kerb
+    assert info["forbidden"]  # ... at the price of a predicted conflict (the pedestrians would walk into it)

@@ -114,7 +114,10 @@ FOOT_CHANGE_REPLAYS = Path(__file__).parent / "data" / "foot_change_replays.npz"
 # off the rear tyre, and the scooter pivoted on the foot and the front tyre and fell (biwi_hotel@445.7s, up
 # to 3 s, students003@138.8s, hard family; students003@140.8s, crowds_zara02@123.3s, wide family). Two stopped
 # hard at walking pace (an emergency brake at 1.2 m/s, crowds_zara02@298.8s; crowds_zara02@57.1s, hard
-# family): the deck tipped away from the one foot held ready and the other reached the ground too late.
+# family): the deck tipped away from the one foot held ready and the other reached the ground too late. A
+# seventh (ob_s03_24.7: students003 at 24.7 s, the oracle predictor, the kinodynamic planner, blind replay)
+# stopped from an emergency brake at 1.9 m/s in a right turn: the rear foot landed at 0.11 rad, the rear
+# tyre lifted and the scooter tipped over the foot and the front tyre at rest.
 # Start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
 
 

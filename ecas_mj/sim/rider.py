@@ -33,7 +33,11 @@ measured yaw rate): that is the part a foot has to carry.
   one on the side of the lean, more so nearer ``v_foot_down`` (so the lean cannot drift to the other
   side). Issue #22: with only that foot held ready, a hard stop at walking pace (an emergency brake
   at 1.1-1.7 m/s) tipped the deck the other way; that foot's full travel (0.4 s) let the lean reach
-  0.13 rad before it touched, too much for the rear foot to right without lifting the rear tyre;
+  0.13 rad before it touched, too much for the rear foot to right without lifting the rear tyre. Braking
+  so hard that the speed falls to ``v_foot_down`` within ``foot_ready_time``, the feet are held ready at
+  once, whatever the speed: the legs take 0.3 s to reach the ready height (their extension's rate and the
+  servo's lag), and an emergency brake (3.5 m/s^2) from 1.9 m/s reaches ``v_foot_down`` 0.25 s after
+  ``v_foot_ready``;
 - below ``v_foot_down`` (or at once, below ``v_foot_up``, when the roll runs away from its
   reference by ``rescue_roll``) the foot reaches for the ground: a real contact (normal force only:
   the rider steps along). On touching it the leg catches the deck at its lean and sets it on
@@ -68,7 +72,16 @@ measured yaw rate): that is the part a foot has to carry.
   for a tip to the right, landed at 1.3-1.5 m/s with the deck already 0.1-0.15 rad over, carried
   700-800 N (nearly the whole weight) and lifted the rear tyre; the scooter pivoted on the
   frictionless foot and the front tyre (yaw rate 1.5 rad/s), lost its speed and fell onto the foot.
-The rider stands upright on the deck throughout (the ``rider_lean`` servo holds zero).
+The rider stands upright on the deck (the ``rider_lean`` servo holds zero), except on a planted foot with
+the deck leaning onto it beyond ``upright_roll`` (and the turn's lean): the body then leans back the other
+way by the excess, up to ``upright_lean_max``, as a rider standing on one foot keeps the body over it.
+Issue #22: the right foot is the rear one, 0.17 m behind the centre of mass, so that the line from it to
+the front tyre passes 0.2 m beside the wheels' line where the centre of mass is; in a hard stop in a
+right turn (students003 at 24.7 s, the oracle: an emergency brake at 1.9 m/s, the handlebar at -0.4 rad)
+the foot landed at 0.11 rad and 0.33 rad/s, righting the deck took it 600-800 N, the rear tyre lifted
+(0 N), and the scooter, on the foot and the front tyre alone, tipped over the line between them at rest
+(0.17 rad nearly static, then fallen in 1 s). Leaning the body back (0.04 rad) moves the centre of mass
+back inside that line; the rear tyre comes down again and the deck is set on ``stand_lean``.
 """
 
 from __future__ import annotations
@@ -127,6 +140,7 @@ class LowLevelConfig:
     v_foot_down: float = 1.0  # m/s, put the foot down below this speed
     v_foot_up: float = 1.6  # m/s, lift it above this speed
     v_foot_ready: float = 1.6  # m/s, slowing below this, hold both feet just above the ground
+    foot_ready_time: float = 0.3  # s, or sooner, braking so hard that the speed falls to v_foot_down within this
     v_lift: float = 0.3  # m/s, accelerating above this, the leg pushes the deck upright for the lift
     v_balance: float = 0.8  # m/s, on the foot, the roll feedback fades in from this speed to v_foot_up
     v_lift_latest: float = 2.0  # m/s, the foot lifts at this speed even if the deck is not yet upright
@@ -144,6 +158,8 @@ class LowLevelConfig:
     turn_lean_tau: float = 0.1  # s, filter of the turn's lean atan(v r / g) the legs add to theirs
     switch_roll: float = 0.015  # rad, on a foot, a lean this far to the other side and growing puts the other foot down
     #   (beyond the turn's lean while the support foot is on the ground, the whole lean once it is off it)
+    upright_roll: float = 0.06  # rad, on a planted foot, the deck leaning onto it beyond this (and the turn's lean) ...
+    upright_lean_max: float = 0.04  # rad ... the rider leans the body back by the excess on the deck, up to this
     foot_load_felt: float = 20.0  # N, a support leg pushing less than this feels its foot unloaded (standing: ~90 N)
     stand_tau: float = 0.35  # s, time constant of the leg's moves of the deck's lean; a foot only pushes, so
     #   this is no faster than the inverted pendulum's own sqrt(h / g) = 0.32 s (the deck never runs ahead)
@@ -347,7 +363,7 @@ class LowLevelController:
                     side = self._lean_side(roll, roll_rate, kappa)
                 # the foot reaches for the ground; the leg catches the deck at its lean on touching it
                 self.phase, self.side, self.ready, self.planted = DOWN, side, False, False
-            elif v < cfg.v_foot_ready and slowing:
+            elif slowing and (v < cfg.v_foot_ready or v - cfg.v_foot_down < -a_d * cfg.foot_ready_time):
                 lean_side = self._lean_side(roll, roll_rate, kappa)
                 if not self.ready:
                     self.ready, self.side = True, lean_side
@@ -444,10 +460,15 @@ class LowLevelController:
         self.steer_cmd += min(max(delta - self.steer_cmd, -dmax), dmax)
         ctrl[act_steer] = self.steer_cmd
 
-        # --- rider (upright on the deck) and support legs ----------------------------------------
+        # --- rider (upright on the deck, or leaning off a deck tipped onto the foot) and support legs --
         lmax = cfg.lean_rate_max * dt
-        if self.lean_cmd != 0.0:
-            self.lean_cmd += min(max(-self.lean_cmd, -lmax), lmax)
+        lean_to = 0.0
+        if self.phase != RIDE and self.planted:
+            excess = self.side * roll_e - cfg.upright_roll
+            if excess > 0.0:  # the deck tips onto the foot beyond upright_roll: the body leans the other way
+                lean_to = -self.side * min(excess, cfg.upright_lean_max)
+        if self.lean_cmd != lean_to:
+            self.lean_cmd += min(max(lean_to - self.lean_cmd, -lmax), lmax)
         ctrl[act_lean] = self.lean_cmd
         right, left = (other_ext, foot_ext) if self.side > 0 else (foot_ext, other_ext)
         fmax = cfg.foot_rate_max * dt
