@@ -26,7 +26,7 @@ line: the ride is over there)::
       + w_accel a^2 + w_curvature_rate q^2 + w_lateral (v^2 kappa)^2 + w_crawl [0 < v < crawl_speed]
       + w_clear (max(0, d_soft(t) - d) / (d_soft(t) - d_hard(t)))^2
       + C exp(-t / forbidden_decay) (1 + w_depth (d_hard(t) - d) / d_hard(t))   if d < d_hard(t)
-      + w_edge max(0, edge_soft - e)^2 + C (1 + w_depth max(0, -e) / edge_hard) [e < edge_hard]
+      + w_edge max(0, edge_soft - e)^2 + C (1 + w_depth (edge_hard - e) / edge_hard) [e < edge_hard]
       + C [e_foot < foot_edge_hard] ]
 
 with d the body-to-body clearance of the footprint (discs along the deck and rider, the rider's
@@ -36,11 +36,12 @@ constant velocity past them), d_hard(t) = hard_clearance_m + hard_growth_mps t a
 d_hard(t) + soft_clearance_m + error_growth_mps t (the prediction's measured p90 error grows about
 0.3 m per second ahead, BENCHMARKS "Error by time ahead"), e the wheels' distance to the drivable
 area's edges (``edge_line_hard_m`` instead of edge_hard for a wheel past the finish line), e_foot the
-foot's. A wheel past the edge costs the more the deeper it is, as a pedestrian does: issue #22, with the
-pedestrians predicted to walk into the scooter wherever it stopped (every ride forbidden), the search
-chose a turn through the kerb (0.75 m past it, as forbidden per second as grazing the margin) over a
-stop short of it, and the scooter rode into the kerb at 1.6 m/s and fell (students003 at 148.3 s,
-pedestrians reacting). Beyond the horizon a cost to go::
+foot's. A wheel inside the edge's margin costs the more the deeper it is, as a pedestrian does: issue
+#22, with the pedestrians predicted to walk into the scooter wherever it stopped (every ride forbidden),
+the search chose a turn through the kerb (a wheel 0.75 m past it, as forbidden per second as one grazing
+the margin) over a stop short of it, and the scooter rode into the kerb at 1.6 m/s and fell
+(students003 at 148.3 s, pedestrians reacting); cornered at walking pace, it crept on into the kerb.
+Beyond the horizon a cost to go::
 
     (w_time + w_progress r / 2) T
 
@@ -128,7 +129,7 @@ class KinodynamicConfig:
     collision_cost: float = 4e4  # per s forbidden ...
     forbidden_decay_s: float = 2.0  # ... times exp(-t / this) for a pedestrian at t s ahead (the edges: no decay)
     forbidden_depth_weight: float = 3.0  # ... times 1 + this x how deep inside (the deeper, the worse; a wheel
-    # past an edge: its depth there over edge_hard_m)
+    # within edge_hard_m of an edge: how far within, over edge_hard_m)
     accel_ref_mps2: float = 1.0  # m/s^2, the speed-up the cost to go assumes
     corner_cost: float = 200.0  # added to the cost to go of a node that, slower than 1 m/s and within 3 m of the
     # finish line, riding straight on would meet it with the front wheel at an edge (a wait there only puts off
@@ -338,9 +339,9 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     if e_w < edge_soft:
                         g += h * w_edge * (edge_soft - e_w) ** 2
                     if short:
-                        # past the edge, the deeper the worse (as for a pedestrian): a ride through the kerb
-                        # is not as cheap as one that grazes the margin
-                        g += h * coll * (1.0 + depth * max(-e_w, 0.0) / edge_hard)
+                        # the deeper into the margin, the worse (as for a pedestrian): a ride through the
+                        # kerb is not as cheap as one that grazes the margin
+                        g += h * coll * (1.0 + depth * max(edge_hard - e_w, 0.0) / edge_hard)
                     footing = v < foot_v
                     if footing:
                         e_f = np.inf

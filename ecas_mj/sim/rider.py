@@ -36,7 +36,7 @@ measured yaw rate): that is the part a foot has to carry.
   0.13 rad before it touched, too much for the rear foot to right without lifting the rear tyre. Braking
   so hard that the speed falls to ``v_foot_down`` within ``foot_ready_time``, the feet are held ready at
   once, whatever the speed: the legs take 0.3 s to reach the ready height (their extension's rate and the
-  servo's lag), and an emergency brake (3.5 m/s^2) from 1.9 m/s reaches ``v_foot_down`` 0.25 s after
+  servo's lag), and an emergency brake (3.5 m/s^2) from 1.9 m/s reaches ``v_foot_down`` 0.17 s after
   ``v_foot_ready``;
 - below ``v_foot_down`` (or at once, below ``v_foot_up``, when the roll runs away from its
   reference by ``rescue_roll``) the foot reaches for the ground: a real contact (normal force only:
