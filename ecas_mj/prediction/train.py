@@ -18,7 +18,7 @@ import torch
 from ecas_mj.data import split_test_dt
 from ecas_mj.prediction.windows import WindowBatch, load_split
 from ecas_mj.prediction.metrics import ade, fde
-from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig, SRLSTMPredictor
+from ecas_mj.prediction.sr_lstm import SRLSTM, SRLSTMConfig
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 MODELS = {"sr-lstm": 2, "lstm": 0}  # model name -> refinement passes
