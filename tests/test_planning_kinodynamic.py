@@ -206,3 +206,20 @@ def test_a_ride_through_the_kerb_costs_more_than_a_conflict_at_rest():
         xy = np.column_stack([ride.x + f * np.cos(ride.yaw), ride.y + f * np.sin(ride.yaw)])[live]
         assert geometry.edge_distances(xy, normals, offsets).min() > 0.0  # every wheel short of the kerb
     assert info["forbidden"]  # ... at the price of a predicted conflict (the pedestrians would walk into it)
+
+
+def test_the_cost_to_go_knows_a_scooter_cannot_turn_on_the_spot():
+    """The field of shortest forward rides to the line: along the axis about the distance left; facing a kerb
+    short of where the line meets it, none (students003@172.2s reacting stopped there until its time ran out)."""
+    bounds = np.array([[0.6, 1.1], [14.7, 1.1], [14.7, 13.0], [0.6, 13.0]])
+    goal, start = np.array([10.2, 11.1]), np.array([5.4, 3.1])
+    p = KinodynamicPlanner(KinodynamicConfig(), goal, goal - start, bounds)
+
+    def ride(x, y, yaw):
+        i, j = (int((v - o) / p.grid[2]) for v, o in ((x, p.grid[0]), (y, p.grid[1])))
+        return p.field[i, j, int(round(yaw / (2 * math.pi / p.field.shape[2]))) % p.field.shape[2]]
+
+    axis = math.atan2(*(goal - start)[::-1])
+    assert abs(ride(*start, axis) - float(np.hypot(*(goal - start)))) < 1.0
+    assert ride(5.8, 11.7, math.pi / 2) == math.inf  # facing the top kerb, 1.7 m short of the line
+    assert ride(5.8, 9.0, 0.5) < ride(5.8, 9.0, math.pi / 2) < math.inf  # turned towards the line: shorter

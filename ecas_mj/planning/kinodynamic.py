@@ -45,10 +45,13 @@ Beyond the horizon a cost to go::
 
     (w_time + w_progress r / 2) T
 
-with T the time to the line speeding up at ``accel_ref_mps2`` from the speed towards it, v cos(yaw -
-axis), to v_ref (the integral of r over T, were the speed constant, is r T / 2), plus ``corner_cost``
-where, slow and near the line, riding straight on would meet it with the front wheel at the area's edge
-(a scooter that cannot turn on the spot, stopped facing a kerb short of the line, is stuck there).
+with T the time to ride the shortest forward ride to the line from the node's pose, speeding up at
+``accel_ref_mps2`` from its speed to v_ref (the integral of r over T, were the speed constant, is r T / 2).
+The shortest rides are a field computed once per run (``_line_field``): over cells of ``field_cell_m`` and
+``field_headings`` heading bins, straight steps and full-lock arcs, both wheels kept inside the area's edges
+(``edge_hard_m``, ``edge_line_hard_m`` past the line), read bilinearly between cell centres. A pose from which
+no such ride exists (a scooter that cannot turn on the spot, facing a kerb short of the line where it meets
+that kerb) costs the time along the axis from the speed towards it plus ``corner_cost``.
 
 The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
 children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``; below
@@ -134,6 +137,8 @@ class KinodynamicConfig:
     corner_cost: float = 200.0  # added to the cost to go of a node that, slower than 1 m/s and within 3 m of the
     # finish line, riding straight on would meet it with the front wheel at an edge (a wait there only puts off
     # the kerb past the horizon)
+    field_cell_m: float = 0.25  # m, the cost to go's field of shortest rides to the line: its cells ...
+    field_headings: int = 32  # ... and heading bins (one full-lock arc turns one bin)
     # --- the drivable area's edges
     wheel_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the deck: rear and front tyre contacts
     edge_hard_m: float = 0.45  # m, a wheel closer than this to an edge is forbidden
@@ -240,34 +245,101 @@ def _edge_distance(px, py, normals, offsets):
 
 
 @njit(cache=True)
+def _line_field(normals, offsets, gx, gy, ax, ay, x0, y0, cell, nx, ny, nh, k_max, front, margin, margin_line):
+    """(nx, ny, nh) m: the shortest forward ride, of straight steps and full-lock arcs (one heading bin each),
+    from a cell's centre at a heading bin to across the finish line with both wheels inside the area's edges
+    (``margin``; ``margin_line`` for a wheel past the line); inf where there is none (cornered)."""
+    V = np.full((nx, ny, nh), np.inf)
+    dh = 2.0 * math.pi / nh
+    step = dh / k_max  # m: an arc at full lock turns one heading bin
+    ok = np.zeros((nx, ny, nh), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            cx, cy = x0 + (i + 0.5) * cell, y0 + (j + 0.5) * cell
+            past = (cx - gx) * ax + (cy - gy) * ay >= 0.0
+            for k in range(nh):
+                fx, fy = cx + front * math.cos(k * dh), cy + front * math.sin(k * dh)
+                e_r = _edge_distance(cx, cy, normals, offsets)
+                e_f = _edge_distance(fx, fy, normals, offsets)
+                f_past = (fx - gx) * ax + (fy - gy) * ay >= 0.0
+                if e_r >= (margin_line if past else margin) and e_f >= (margin_line if f_past else margin):
+                    ok[i, j, k] = True
+                    if past:
+                        V[i, j, k] = 0.0
+    # each primitive's displacement from heading bin k: straight on, or an arc's chord at the mean heading
+    chord = 2.0 / k_max * math.sin(0.5 * dh)
+    for sweep in range(400):
+        changed = False
+        for i in range(nx):
+            for j in range(ny):
+                cx, cy = x0 + (i + 0.5) * cell, y0 + (j + 0.5) * cell
+                for k in range(nh):
+                    if not ok[i, j, k] or V[i, j, k] == 0.0:
+                        continue
+                    best = V[i, j, k]
+                    for turn in (-1, 0, 1):
+                        if turn == 0:
+                            ex, ey = cx + step * math.cos(k * dh), cy + step * math.sin(k * dh)
+                        else:
+                            mid = (k + 0.5 * turn) * dh
+                            ex, ey = cx + chord * math.cos(mid), cy + chord * math.sin(mid)
+                        ie, je = int(math.floor((ex - x0) / cell)), int(math.floor((ey - y0) / cell))
+                        if ie < 0 or je < 0 or ie >= nx or je >= ny:
+                            continue
+                        ke = (k + turn) % nh
+                        if not ok[ie, je, ke]:
+                            continue
+                        cand = step + V[ie, je, ke]
+                        if cand < best - 1e-9:
+                            best = cand
+                    if best < V[i, j, k]:
+                        V[i, j, k] = best
+                        changed = True
+        if not changed:
+            break
+    return V
+
+
+@njit(cache=True)
 def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets, front, margin,
-                corner):
-    """The cost to go past the horizon: (w_time + w_progress r / 2) T, T the time to the line speeding up
-    at acc_ref to v_ref from the speed towards it, plus ``corner`` where riding on along the heading to the
-    line would put the front wheel within ``margin`` of an edge there (module docstring)."""
+                corner, field, grid):
+    """The cost to go past the horizon: (w_time + w_progress r / 2) T, T the time to ride the field's shortest
+    ride to the line (``_line_field``) speeding up at acc_ref to v_ref from the present speed; where the field
+    has none (cornered, or off its grid), the time along the axis from the speed towards it, plus ``corner``."""
     if done:
         return 0.0
     r = max((gx - x) * ax + (gy - y) * ay, 0.0)
-    cs, sn = math.cos(yaw), math.sin(yaw)
-    toward = cs * ax + sn * ay
-    v_eff = min(max(v * toward, 0.0), v_ref)
-    run_up = (v_ref * v_ref - v_eff * v_eff) / (2.0 * acc_ref)
-    if r >= run_up:
-        T = (v_ref - v_eff) / acc_ref + (r - run_up) / v_ref
+    nh = field.shape[2]
+    k = int(round(yaw / (2.0 * math.pi / nh))) % nh
+    # bilinear between the four nearest cell centres at the nearest heading bin (all four must have a ride)
+    u, w = (x - grid[0]) / grid[2] - 0.5, (y - grid[1]) / grid[2] - 0.5
+    i, j = int(math.floor(u)), int(math.floor(w))
+    dist = np.inf
+    if 0 <= i and 0 <= j and i + 1 < field.shape[0] and j + 1 < field.shape[1]:
+        fu, fw = u - i, w - j
+        dist = ((1.0 - fu) * (1.0 - fw) * field[i, j, k] + fu * (1.0 - fw) * field[i + 1, j, k]
+                + (1.0 - fu) * fw * field[i, j + 1, k] + fu * fw * field[i + 1, j + 1, k])
+    cornered = not dist < np.inf
+    if cornered:
+        cs, sn = math.cos(yaw), math.sin(yaw)
+        dist = r
+        v_eff = min(max(v * (cs * ax + sn * ay), 0.0), v_ref)
     else:
-        T = (math.sqrt(v_eff * v_eff + 2.0 * acc_ref * r) - v_eff) / acc_ref
+        v_eff = min(max(v, 0.0), v_ref)
+    run_up = (v_ref * v_ref - v_eff * v_eff) / (2.0 * acc_ref)
+    if dist >= run_up:
+        T = (v_ref - v_eff) / acc_ref + (dist - run_up) / v_ref
+    else:
+        T = (math.sqrt(v_eff * v_eff + 2.0 * acc_ref * dist) - v_eff) / acc_ref
     out = (w_time + 0.5 * w_prog * r) * T
-    if toward > 0.2 and v < 1.0 and r < 3.0 * toward:
-        # slow and near the line (no room to turn off): where is the front wheel as the rear axle crosses it?
-        ahead = r / toward + front
-        if _edge_distance(x + ahead * cs, y + ahead * sn, normals, offsets) < margin:
-            out += corner  # cornered: it would have to turn off first, or stop against the kerb
+    if cornered:
+        out += corner
     return out
 
 
 @njit(cache=True)
 def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, lim, disc_x, disc_h, foot, margin,
-            weights, goal, cells):
+            weights, goal, cells, field, grid):
     """The beam search (module docstring). P (N, K S + 1, 2): the pedestrians at every substep.
     Returns the best ride's input indices (K,), its cost and its smallest clearance to a pedestrian within the
     soft band (m; inf: nobody came that close)."""
@@ -379,7 +451,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                             g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
                 cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets,
-                                        wheel1, edge_line, corner)
+                                        wheel1, edge_line, corner, field, grid)
         # the next beam: the warm lineage first, then the best child of each cell
         order = np.argsort(cf[:n_child])
         table[:] = -1
@@ -423,7 +495,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     best, best_f = 0, np.inf
     for b in range(n_beam):
         f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time,
-                                normals, offsets, wheel1, edge_line, corner)
+                                normals, offsets, wheel1, edge_line, corner, field, grid)
         if f < best_f:
             best, best_f = b, f
     controls = np.empty(K, dtype=np.int64)
@@ -460,6 +532,15 @@ class KinodynamicPlanner:
         self.S = int(round(c.stage_s / c.substep_s))
         self.K = max(1, int(round(c.horizon_s / c.stage_s)))
         self.stay = int(np.argmin(np.abs(self.A))) * self.Q.size + int(np.argmin(np.abs(self.Q)))  # a = 0, q = 0
+        # the shortest forward ride to the line from every cell and heading (the cost to go's distance): the
+        # area and the line are fixed for a run
+        corners = np.asarray(bounds, dtype=np.float64).reshape(-1, 2)
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        n = np.maximum(np.ceil((hi - lo) / c.field_cell_m).astype(int), 1)
+        self.grid = np.array([lo[0], lo[1], c.field_cell_m])
+        self.field = _line_field(self.normals, self.offsets, self.goal[0], self.goal[1], self.axis[0], self.axis[1],
+                                 lo[0], lo[1], c.field_cell_m, int(n[0]), int(n[1]), int(c.field_headings),
+                                 c.max_curvature, c.wheel_points_m[-1], c.edge_hard_m, c.edge_line_hard_m)
         self._warm: tuple[float, np.ndarray] | None = None  # (run time, input indices) of the last plan
 
     def limits(self, v_top: float) -> np.ndarray:
@@ -502,7 +583,7 @@ class KinodynamicPlanner:
             float(position[0]), float(position[1]), float(yaw), v0, k0, P, self.normals, self.offsets, self.A, self.Q,
             K, S, h, int(c.beam), warm_idx, lim, np.asarray(c.disc_x_m, dtype=np.float64),
             np.asarray(c.disc_lean_height_m, dtype=np.float64), foot, margin, weights, goal,
-            np.array([c.cell_xy_m, c.cell_yaw_rad, c.cell_speed_mps]))
+            np.array([c.cell_xy_m, c.cell_yaw_rad, c.cell_speed_mps]), self.field, self.grid)
         rows, acc = _rollout(float(position[0]), float(position[1]), float(yaw), v0, k0, controls, self.A, self.Q, S, h, lim)
         self._warm = (float(t), controls.copy())
         ride = Ride(*rows.T, a=acc, controls=controls)
