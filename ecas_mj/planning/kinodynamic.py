@@ -134,9 +134,8 @@ class KinodynamicConfig:
     forbidden_depth_weight: float = 3.0  # ... times 1 + this x how deep inside (the deeper, the worse; a wheel
     # within edge_hard_m of an edge: how far within, over edge_hard_m)
     accel_ref_mps2: float = 1.0  # m/s^2, the speed-up the cost to go assumes
-    corner_cost: float = 200.0  # added to the cost to go of a node that, slower than 1 m/s and within 3 m of the
-    # finish line, riding straight on would meet it with the front wheel at an edge (a wait there only puts off
-    # the kerb past the horizon)
+    corner_cost: float = 200.0  # added to the cost to go of a node from which the field below has no forward ride
+    # to the line (cornered: facing a kerb short of it; a wait there only puts off the kerb past the horizon)
     field_cell_m: float = 0.25  # m, the cost to go's field of shortest rides to the line: its cells ...
     field_headings: int = 32  # ... and heading bins (one full-lock arc turns one bin)
     # --- the drivable area's edges
@@ -257,17 +256,23 @@ def _line_field(normals, offsets, gx, gy, ax, ay, x0, y0, cell, nx, ny, nh, k_ma
         for j in range(ny):
             cx, cy = x0 + (i + 0.5) * cell, y0 + (j + 0.5) * cell
             past = (cx - gx) * ax + (cy - gy) * ay >= 0.0
+            e_r = _edge_distance(cx, cy, normals, offsets)
             for k in range(nh):
                 fx, fy = cx + front * math.cos(k * dh), cy + front * math.sin(k * dh)
-                e_r = _edge_distance(cx, cy, normals, offsets)
                 e_f = _edge_distance(fx, fy, normals, offsets)
                 f_past = (fx - gx) * ax + (fy - gy) * ay >= 0.0
                 if e_r >= (margin_line if past else margin) and e_f >= (margin_line if f_past else margin):
                     ok[i, j, k] = True
                     if past:
                         V[i, j, k] = 0.0
-    # each primitive's displacement from heading bin k: straight on, or an arc's chord at the mean heading
+    # each primitive's displacement from heading bin k: an arc's chord at the mean heading (turn -1, +1), or
+    # straight on (turn 0)
     chord = 2.0 / k_max * math.sin(0.5 * dh)
+    move = np.empty((nh, 3, 2))
+    for k in range(nh):
+        for turn in (-1, 0, 1):
+            length, heading = (step, k * dh) if turn == 0 else (chord, (k + 0.5 * turn) * dh)
+            move[k, turn + 1, 0], move[k, turn + 1, 1] = length * math.cos(heading), length * math.sin(heading)
     for sweep in range(400):
         changed = False
         for i in range(nx):
@@ -278,11 +283,7 @@ def _line_field(normals, offsets, gx, gy, ax, ay, x0, y0, cell, nx, ny, nh, k_ma
                         continue
                     best = V[i, j, k]
                     for turn in (-1, 0, 1):
-                        if turn == 0:
-                            ex, ey = cx + step * math.cos(k * dh), cy + step * math.sin(k * dh)
-                        else:
-                            mid = (k + 0.5 * turn) * dh
-                            ex, ey = cx + chord * math.cos(mid), cy + chord * math.sin(mid)
+                        ex, ey = cx + move[k, turn + 1, 0], cy + move[k, turn + 1, 1]
                         ie, je = int(math.floor((ex - x0) / cell)), int(math.floor((ey - y0) / cell))
                         if ie < 0 or je < 0 or ie >= nx or je >= ny:
                             continue
@@ -301,8 +302,7 @@ def _line_field(normals, offsets, gx, gy, ax, ay, x0, y0, cell, nx, ny, nh, k_ma
 
 
 @njit(cache=True)
-def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets, front, margin,
-                corner, field, grid):
+def _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, corner, field, grid):
     """The cost to go past the horizon: (w_time + w_progress r / 2) T, T the time to ride the field's shortest
     ride to the line (``_line_field``) speeding up at acc_ref to v_ref from the present speed; where the field
     has none (cornered, or off its grid), the time along the axis from the speed towards it, plus ``corner``."""
@@ -450,8 +450,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         if d < hard:
                             g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
-                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, normals, offsets,
-                                        wheel1, edge_line, corner, field, grid)
+                cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, corner,
+                                        field, grid)
         # the next beam: the warm lineage first, then the best child of each cell
         order = np.argsort(cf[:n_child])
         table[:] = -1
@@ -495,7 +495,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     best, best_f = 0, np.inf
     for b in range(n_beam):
         f = bg[b] + _cost_to_go(bx[b], by[b], byaw[b], bv[b], bdone[b], gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time,
-                                normals, offsets, wheel1, edge_line, corner, field, grid)
+                                corner, field, grid)
         if f < best_f:
             best, best_f = b, f
     controls = np.empty(K, dtype=np.int64)
