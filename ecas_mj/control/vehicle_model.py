@@ -196,12 +196,12 @@ def save_vehicle_params(params: VehicleParams, record: dict, path: str | Path | 
 
 
 NTHETA = 8  # steering coefficients passed to the model functions: gain, wn, zeta, b1, b2, T, c, bias
-_STEER_FIELDS = ("steer_gain", "steer_wn", "steer_zeta", "steer_b1", "steer_b2", "steer_T", "steer_c")  # steer_theta's, less the bias
+_STEER_FIELDS = ("steer_gain", "steer_wn", "steer_zeta", "steer_b1", "steer_b2", "steer_T", "steer_c")  # the steering coefficients, in order
 
 
 def steer_theta(p: VehicleParams, bias: float = 0.0) -> np.ndarray:
     """The steering coefficients (NTHETA,) of ``p`` and a steering ``bias`` [rad], as the model functions take them."""
-    return np.array([p.steer_gain, p.steer_wn, p.steer_zeta, p.steer_b1, p.steer_b2, p.steer_T, p.steer_c, bias], dtype=float)
+    return np.array([getattr(p, name) for name in _STEER_FIELDS] + [bias], dtype=float)
 
 
 def _unpack(p: VehicleParams, theta):
