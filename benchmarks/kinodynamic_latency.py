@@ -4,7 +4,7 @@ older revision.
     ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/kinodynamic_latency.py [--windows students003@70.4s ...]
         [--old REV] [--repeats 3]
 
-Rides each window (``scene@t0`` of ``benchmark_windows(per_scene=10, seed=0)``) once with the default
+Rides each window of `path_latency.py` (``scene@t0`` of ``benchmark_windows(per_scene=10, seed=0)``) once with the default
 configuration (``planning.planner=kinodynamic``), recording the arguments of every ``KinodynamicPlanner.plan``
 call of the loop and the warm start it began from; then times ``plan`` on them, in this process and
 interleaved, as the code on the path has it ("new") and as ``ecas_mj/planning/kinodynamic.py`` was at git
@@ -20,22 +20,13 @@ import time
 
 import numpy as np
 
-from ecas_mj.config import RunConfig, with_overrides
-from ecas_mj.loop import run
 from ecas_mj.planning import kinodynamic
-from ecas_mj.scenarios import benchmark_windows
 from _table import module_at, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
-
-WINDOWS = ("students003@70.4s", "students003@24.7s", "crowds_zara02@8.3s", "biwi_eth@93.6s", "crowds_zara01@201.3s",
-           "biwi_hotel@138.2s", "students003@162.7s", "crowds_zara02@276.7s")
+from path_latency import WINDOWS, ride_windows  # noqa: E402  (the same windows, ridden the same way)
 
 
 def record(windows: list[str]) -> list[dict]:
     """Every plan call of the loop in each window: the planner's construction, its warm start and arguments."""
-    specs = {w.label(): w for w in benchmark_windows(per_scene=10, seed=0)}
-    missing = [w for w in windows if w not in specs]
-    if missing:
-        raise SystemExit(f"no window {missing} among the closed-loop benchmark's (seed 0, 10 a scene)")
     calls = []
     cls = kinodynamic.KinodynamicPlanner
     init, plan = cls.__init__, cls.plan
@@ -51,8 +42,7 @@ def record(windows: list[str]) -> list[dict]:
 
     cls.__init__, cls.plan = recording_init, recording_plan
     try:
-        for w in progress(windows, "recording rides"):
-            run(with_overrides(RunConfig(scenario=specs[w]), {"video.enabled": False, "planning.planner": "kinodynamic"}))
+        ride_windows(windows, "kinodynamic")
     finally:
         cls.__init__, cls.plan = init, plan
     return calls

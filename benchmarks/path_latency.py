@@ -30,12 +30,19 @@ WINDOWS = ("students003@70.4s", "students003@24.7s", "crowds_zara02@8.3s", "biwi
            "biwi_hotel@138.2s", "students003@162.7s", "crowds_zara02@276.7s")
 
 
-def record(windows: list[str]) -> list[tuple]:
-    """(start, goal, prediction, bounds, config, speed) of every planner call of the loop in each window."""
+def ride_windows(windows: list[str], planner: str) -> None:
+    """Ride each window (``scene@t0`` of ``benchmark_windows(per_scene=10, seed=0)``) once with the default
+    configuration and ``planner``, no video (the planner's calls are recorded by whoever wraps them)."""
     specs = {w.label(): w for w in benchmark_windows(per_scene=10, seed=0)}
     missing = [w for w in windows if w not in specs]
     if missing:
         raise SystemExit(f"no window {missing} among the closed-loop benchmark's (seed 0, 10 a scene)")
+    for w in progress(windows, "recording rides"):
+        run(with_overrides(RunConfig(scenario=specs[w]), {"video.enabled": False, "planning.planner": planner}))
+
+
+def record(windows: list[str]) -> list[tuple]:
+    """(start, goal, prediction, bounds, config, speed) of every planner call of the loop in each window."""
     calls, original = [], candidates.make_planner
 
     def recording(name, config=None):
@@ -51,8 +58,7 @@ def record(windows: list[str]) -> list[tuple]:
 
     candidates.make_planner = recording
     try:
-        for w in progress(windows, "recording rides"):
-            run(with_overrides(RunConfig(scenario=specs[w]), {"video.enabled": False, "planning.planner": "temporal"}))
+        ride_windows(windows, "temporal")
     finally:
         candidates.make_planner = original
     return calls
