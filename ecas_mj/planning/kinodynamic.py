@@ -54,9 +54,11 @@ no such ride exists (a scooter that cannot turn on the spot, facing a kerb short
 that kerb) costs the time along the axis from the speed towards it plus ``corner_cost``.
 
 The search is a beam search: every stage, each of ``beam`` nodes is expanded by every input, the
-children ranked by cost so far plus cost to go, one per cell of (x, y, yaw, v) kept (``cell_*``; below
-0.05 m/s a cell of its own: a start from rest is not merged into the rest),
-the best ``beam`` of those go on. The previous plan's inputs, shifted by the time since, are
+children ranked by cost so far plus cost to go (ties by the order of the nodes and inputs), one per cell of
+(x, y, yaw, v) kept (``cell_*``; below 0.05 m/s a cell of its own: a start from rest is not merged into the rest),
+the best ``beam`` of those go on. A node past the finish line costs nothing more: it has one child, straight on
+at its speed. Each pedestrian is checked only where some child of a node can reach the soft band (a shortlist
+per node and substep), and costs only within it. The previous plan's inputs, shifted by the time since, are
 replayed from the new state as one lineage that is always kept (the warm start). The best ride
 at the horizon is the plan; its first re-plan period is what gets ridden.
 
@@ -355,6 +357,15 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     foot_v, foot_x, foot_y, foot_r = foot[0], foot[1], foot[2], foot[3]
     disc_r = foot[4]
     N = P.shape[0]
+    stay = int(np.argmin(np.abs(A))) * nq + int(np.argmin(np.abs(Q)))  # a = 0, q = 0
+    # the widest reach of the footprint from the rear axle at any lean the model allows (|v^2 kappa| <= the
+    # lateral acceleration limit) with the foot down: the pedestrians' shortlist per parent below
+    shift_max = math.sin(math.atan(lim[5] / G)) + 1e-9
+    reach_max = math.hypot(foot_x, foot_y) + foot_r
+    for i in range(disc_x.size):
+        reach_max = max(reach_max, math.hypot(disc_x[i], disc_h[i] * shift_max) + disc_r)
+    near = np.empty((S, max(N, 1)), dtype=np.int64)
+    n_near = np.zeros(S, dtype=np.int64)
     # the beam: state and cost per node, and per stage each node's parent and input
     bx, by, byaw, bv, bk = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
     bg, bclr = np.empty(B), np.empty(B)
@@ -368,7 +379,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     cg, cf, cclr = np.empty(C), np.empty(C), np.empty(C)
     cdone = np.zeros(C, dtype=np.bool_)
     table_size = 1
-    while table_size < 4 * C:
+    while table_size < 4 * B:  # at most B keys go in
         table_size *= 2
     table = np.empty(table_size, dtype=np.int64)
     nx_, ny_, nyaw, nv_ = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
@@ -377,6 +388,31 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     for st in range(K):
         n_child = n_beam * U
         for b in range(n_beam):
+            if bdone[b]:
+                # past the line nothing costs any more: one child, straight on (stay), the others not offered
+                for u in range(U):
+                    c = b * U + u
+                    cf[c] = np.inf
+                c = b * U + stay
+                x, y, yaw, v, k = bx[b], by[b], byaw[b], bv[b], bk[b]
+                for _ in range(S):
+                    x, y, yaw, v, k, _a = _substep(x, y, yaw, v, k, A[stay // nq], Q[stay % nq], h, lim)
+                cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, bg[b], bclr[b], True
+                cf[c] = bg[b]
+                continue
+            # who can come within any child's reach this stage: a child's rear axle is at most (j + 1) h v_top
+            # from its parent's after substep j, so a pedestrian farther than that plus the widest reach from the
+            # parent is skipped by every child (the same sums, in the same order)
+            for j in range(S):
+                m = st * S + j + 1
+                bound = reach_max + ped_r + hard0 + soft0 + (hard_g + err_g) * (m * h) + (j + 1) * h * lim[0] + 1e-6
+                cnt = 0
+                for n in range(N):
+                    dx, dy = P[n, m, 0] - bx[b], P[n, m, 1] - by[b]
+                    if dx * dx + dy * dy <= bound * bound:
+                        near[j, cnt] = n
+                        cnt += 1
+                n_near[j] = cnt
             for u in range(U):
                 c = b * U + u
                 a, qf = A[u // nq], Q[u % nq]
@@ -423,27 +459,34 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         if e_f < foot_hard:
                             g += h * coll
                     # the pedestrians
-                    shift = math.sin(math.atan(v * v * k / G))
+                    if n_near[j] == 0:
+                        continue
                     hard = hard0 + hard_g * t
                     soft = hard + soft0 + err_g * t
-                    # farther from the rear axle than this, nobody is within the soft band (no cost)
-                    reach = 0.0
-                    for i in range(disc_x.size):
-                        reach = max(reach, math.hypot(disc_x[i], disc_h[i] * shift) + disc_r)
-                    if footing:
-                        reach = max(reach, math.hypot(foot_x, foot_y) + foot_r)
-                    reach += ped_r + soft + 1e-9
-                    for n in range(N):
+                    reach = reach_max + ped_r + soft  # farther from the rear axle: outside the soft band
+                    band_disc = (soft + ped_r + disc_r) ** 2  # a disc's centre farther than this: outside it
+                    band_foot = (soft + ped_r + foot_r) ** 2
+                    shift = np.nan  # sin(lean), once someone is within reach
+                    for i_near in range(n_near[j]):
+                        n = near[j, i_near]
                         dx, dy = P[n, m, 0] - x, P[n, m, 1] - y
                         if dx * dx + dy * dy > reach * reach:
                             continue
+                        if shift != shift:
+                            z = v * v * k / G
+                            shift = z / math.sqrt(1.0 + z * z)
                         fx, fy = cs * dx + sn * dy, -sn * dx + cs * dy
-                        d = np.inf
+                        sq = np.inf
                         for i in range(disc_x.size):
-                            d = min(d, math.hypot(fx - disc_x[i], fy - disc_h[i] * shift) - disc_r)
+                            ex, ey = fx - disc_x[i], fy - disc_h[i] * shift
+                            sq = min(sq, ex * ex + ey * ey)
+                        sq_f = np.inf
                         if footing:
-                            d = min(d, math.hypot(fx - foot_x, abs(fy) - foot_y) - foot_r)
-                        d -= ped_r
+                            ex, ey = fx - foot_x, abs(fy) - foot_y
+                            sq_f = ex * ex + ey * ey
+                        if sq >= band_disc and sq_f >= band_foot:
+                            continue
+                        d = min(math.sqrt(sq) - disc_r, math.sqrt(sq_f) - foot_r) - ped_r
                         clr_min = min(clr_min, d)
                         if d < soft:
                             g += h * w_clear * ((soft - d) / (soft - hard)) ** 2
@@ -453,12 +496,12 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                 cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, corner,
                                         field, grid)
         # the next beam: the warm lineage first, then the best child of each cell
-        order = np.argsort(cf[:n_child])
+        order = np.argsort(cf[:n_child], kind="mergesort")
         table[:] = -1
         taken = 0
         first = -1
         if warm[st] >= 0 and n_beam > 0:
-            first = warm[st]  # node 0 is the warm lineage
+            first = stay if bdone[0] else warm[st]  # node 0 is the warm lineage
         if first >= 0:
             c = first
             nx_[0], ny_[0], nyaw[0], nv_[0], nk[0], ng[0], nclr[0], ndone[0] = \
@@ -469,6 +512,8 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
             if taken >= B:
                 break
             c = order[o]
+            if cf[c] == np.inf:  # not offered (and all after it)
+                break
             if c == first:
                 continue
             iv = np.int64(math.floor(cv[c] / cells[2])) * 2 + np.int64(cv[c] < 0.05)  # at rest: a cell of its own
