@@ -10,7 +10,8 @@ call of the loop and the warm start it began from; then times ``plan`` on them, 
 interleaved, as the code on the path has it ("new") and as ``ecas_mj/planning/kinodynamic.py`` was at git
 revision ``--old`` ("old", loaded from ``git show``; the rest of the package is today's), each call from
 the recorded warm start. CPU time (``time.process_time``); median and p95 per call, by how many pedestrians
-were perceived, and whether the two versions' rides are equal to the bit.
+were perceived; and how the two versions' plans compare: equal to the bit, the same first re-plan period (what
+gets ridden before the next plan), the same cost.
 """
 
 from __future__ import annotations
@@ -73,12 +74,19 @@ def main() -> None:
         planner._warm = call["warm"]
         return planner.plan(*call["args"])
 
-    unequal = 0
+    unequal = first_unequal = cost_unequal = 0
+    cost_diff = 0.0
     for call in calls:  # compiled / warmed up, and the outputs compared
-        (a, _), (b, _) = plan("old", call), plan("new", call)
-        same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t", "x", "y", "yaw", "v", "kappa", "a",
-                                                                           "controls"))
-        unequal += not same
+        (a, info_a), (b, info_b) = plan("old", call), plan("new", call)
+        fields = ("t", "x", "y", "yaw", "v", "kappa")
+        unequal += not all(np.array_equal(getattr(a, f), getattr(b, f)) for f in fields + ("a", "controls"))
+        # what gets ridden: the first re-plan period (its substeps), the pose and speed the tracker follows
+        n = a.t.size // max(a.controls.size, 1) + 1
+        first_unequal += not all(np.allclose(getattr(a, f)[:n], getattr(b, f)[:n], rtol=0, atol=1e-9)
+                                 for f in ("x", "y", "yaw", "v"))
+        diff = abs(info_a["cost"] - info_b["cost"]) / max(abs(info_a["cost"]), 1e-9)
+        cost_unequal += diff > 1e-9
+        cost_diff = max(cost_diff, diff)
     times = {name: [] for name in classes}
     for _ in progress(range(args.repeats), "timing rounds"):
         for call in calls:
@@ -97,7 +105,9 @@ def main() -> None:
             print(f"| {label} ({sel.sum() // args.repeats}) | {peds[sel].mean():.0f} | {np.median(o[sel]):.2f} / "
                   f"{np.percentile(o[sel], 95):.2f} | **{np.median(n[sel]):.2f}** / {np.percentile(n[sel], 95):.2f} | "
                   f"{np.median(o[sel]) / np.median(n[sel]):.2f}x |")
-    print(f"\nrides different to the bit (old - new): {unequal} of {len(calls)}")
+    print(f"\nof {len(calls)} re-plans, old against new: rides different to the bit {unequal}; first re-plan period "
+          f"(pose and speed) different by more than 1e-9 {first_unequal}; cost different by more than 1e-9 (relative) "
+          f"{cost_unequal}, at most {cost_diff:.1e}")
 
 
 if __name__ == "__main__":
