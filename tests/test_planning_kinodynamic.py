@@ -223,3 +223,86 @@ def test_the_cost_to_go_knows_a_scooter_cannot_turn_on_the_spot():
     assert abs(ride(*start, axis) - float(np.hypot(*(goal - start)))) < 1.0
     assert ride(5.8, 11.7, math.pi / 2) == math.inf  # facing the top kerb, 1.7 m short of the line
     assert ride(5.8, 9.0, 0.5) < ride(5.8, 9.0, math.pi / 2) < math.inf  # turned towards the line: shorter
+
+
+def documented_cost(p: KinodynamicPlanner, ride: Ride, prediction: np.ndarray, v_top: float) -> float:
+    """The cost of ``ride`` as the module docstring writes it, summed plainly over every pedestrian and substep (no
+    shortlist, no early exit): what the search's pruned sums must equal."""
+    from ecas_mj.planning.kinodynamic import _cost_to_go, _q_max
+
+    c, h = p.config, p.config.substep_s
+    lim = p.limits(v_top)
+    peds = predicted_positions(prediction, ride.t, c.prediction_dt_s) if len(prediction) else np.zeros((0, ride.t.size, 2))
+    disc_x, disc_h = np.array(c.disc_x_m), np.array(c.disc_lean_height_m)
+
+    def edge(px, py):
+        return float(np.min(p.offsets - p.normals @ np.array([px, py])))
+
+    g, done = 0.0, False
+    for m in range(1, ride.t.size):
+        x, y, yaw, v, k, t = ride.x[m], ride.y[m], ride.yaw[m], ride.v[m], ride.kappa[m], ride.t[m]
+        r = (p.goal - [x, y]) @ p.axis
+        if done or r <= 0:
+            done = True
+            continue
+        qf = p.Q[ride.controls[(m - 1) // p.S] % p.Q.size]
+        a = ride.a[m - 1]
+        g += h * (c.w_time + c.w_progress * r + c.w_accel * a ** 2 + c.w_curvature_rate * (qf * _q_max(v, lim)) ** 2
+                  + c.w_lateral * (v * v * k) ** 2)
+        g += h * c.w_crawl * (1e-6 < v < c.crawl_speed_mps)
+        wheels = [(x + w * math.cos(yaw), y + w * math.sin(yaw)) for w in c.wheel_points_m]
+        e_w = min(edge(*q) for q in wheels)
+        short = any(edge(*q) < (c.edge_line_hard_m if (p.goal - q) @ p.axis < 0 else c.edge_hard_m) for q in wheels)
+        g += h * c.w_edge * max(0.0, c.edge_soft_m - e_w) ** 2
+        g += h * c.collision_cost * (1 + c.forbidden_depth_weight * max(c.edge_hard_m - e_w, 0) / c.edge_hard_m) * short
+        footing = v < c.foot_speed_mps
+        if footing:
+            feet = [(x + c.foot_x_m * math.cos(yaw) - s * c.foot_y_m * math.sin(yaw),
+                     y + c.foot_x_m * math.sin(yaw) + s * c.foot_y_m * math.cos(yaw)) for s in (-1, 1)]
+            g += h * c.collision_cost * (min(edge(*q) for q in feet) < c.foot_edge_hard_m)
+        shift = math.sin(math.atan(v * v * k / G))
+        hard = c.hard_clearance_m + c.hard_growth_mps * t
+        soft = hard + c.soft_clearance_m + c.error_growth_mps * t
+        for n in range(peds.shape[0]):
+            dx, dy = peds[n, m] - [x, y]
+            fx, fy = math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy
+            d = min(np.hypot(fx - disc_x, fy - disc_h * shift)) - c.disc_radius_m
+            if footing:
+                d = min(d, math.hypot(fx - c.foot_x_m, abs(fy) - c.foot_y_m) - c.foot_radius_m)
+            d -= PEDESTRIAN_RADIUS
+            if d < soft:
+                g += h * c.w_clear * ((soft - d) / (soft - hard)) ** 2
+            if d < hard:
+                g += h * c.collision_cost * math.exp(-t / c.forbidden_decay_s) * (1 + c.forbidden_depth_weight * (hard - d) / hard)
+    return g + _cost_to_go(ride.x[-1], ride.y[-1], ride.yaw[-1], ride.v[-1], done, p.goal[0], p.goal[1], p.axis[0],
+                           p.axis[1], max(v_top, 0.5), c.accel_ref_mps2, c.w_progress, c.w_time, c.corner_cost, p.field,
+                           p.grid)
+
+
+@pytest.mark.parametrize("case", ["stream", "crowd", "far", "none"])
+def test_the_search_sums_the_documented_cost_of_its_ride(case):
+    """The pedestrians' shortlist and early exits change no sum: the ride's cost as the search reports it is the
+    documented cost of that ride over every pedestrian (here with people close, in the soft band, far off)."""
+    rng = np.random.default_rng(3)
+    preds = {"stream": STREAM,
+             "crowd": np.concatenate([walking(*rng.uniform([2, -2.3, -1.2, -1.2], [16, 2.3, 1.2, 1.2])) for _ in range(25)]),
+             "far": np.concatenate([walking(5.0 * i, 40.0, 1.0, 0.0) for i in range(6)]),
+             "none": NONE}
+    pred = preds[case]
+    p = planner(bounds=NARROW)
+    ride, info = p.plan(np.array([0.0, -0.5]), 0.1, 1.2, 0.05, pred, 3.0)
+    assert info["cost"] == pytest.approx(documented_cost(p, ride, pred, 3.0), rel=1e-9, abs=1e-9)
+    if case in ("far", "none"):
+        assert info["clearance_m"] == np.inf
+
+
+def test_past_the_line_the_ride_goes_straight_on():
+    """Once across the finish line nothing costs any more: the ride's remaining stages are straight on at its speed."""
+    pred = standing(17.0, -1.2)  # someone to go round just before the line
+    p = planner()
+    ride, _ = p.plan(np.array([12.0, 0.0]), 0.0, 3.0, 0.0, pred, 3.0)
+    crossed = int(np.argmax(ride.x >= GOAL[0]))
+    assert 0 < crossed < ride.t.size - 2 * p.S
+    after = ride.controls[(crossed - 1) // p.S + 1:]
+    assert after.size and np.all(after == p.stay)
+    np.testing.assert_allclose(np.diff(ride.v[(crossed // p.S + 1) * p.S:]), 0.0, atol=1e-12)
