@@ -1,5 +1,6 @@
-"""Planning benchmark: the straight baseline, the paper's APF planner and the time-aware planner on
-seeded random sidewalks, plus plan time on the reference case and the vectorised vs loop field.
+"""Planning benchmark: the straight baseline, the paper's APF planner, the time-aware planner and the
+kinodynamic search (the loop's default) on seeded random sidewalks, plus plan time on the reference case
+and the vectorised vs loop field.
 
     python benchmarks/planning.py [--scenarios 200] [--first-seed 0] [--json results.json]
 
@@ -18,6 +19,11 @@ Measures per planner:
   length ratio     path length / straight start-goal distance (median)
   time median/p95  plan() wall-clock time in ms, input checks included (the reference case also
                    gives the process's CPU time, less sensitive to other jobs on a shared machine)
+The kinodynamic search plans a timed ride of its 6 s horizon from the start (heading along start -> goal, at
+the reference speed), not a path to the goal: it has no "goal %" (a 30 m sidewalk is not crossed in 6 s), its
+clearances are those of the ride at its own times (the rear axle; "whole ride" = its 6 s, against the
+truth), and it has no length ratio or escapes. Its planner is built per scenario (the cost to go's field of
+the area, once per run in the loop) outside the timing.
 Reference case: 30 m x 6 m at 0.1 m, 10 pedestrians x 12 predicted steps; the plan times of the
 planners (median, p95 over 50 scenarios) and the paper's grid field built vectorised vs with
 plain Python loops over cells and points (same numbers, checked).
@@ -38,6 +44,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ecas_mj.planning import make_planner, potential  # noqa: E402
+from ecas_mj.planning.kinodynamic import KinodynamicConfig, KinodynamicPlanner  # noqa: E402
 from ecas_mj.planning.base import check_inputs, timed_clearance  # noqa: E402
 from ecas_mj.planning.descent import APFConfig, make_grid, paper_field  # noqa: E402
 from ecas_mj.planning.evaluate import CLEARANCE_TARGET, path_length  # noqa: E402
@@ -47,10 +54,32 @@ from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python 
 
 PLANNERS = ("straight", "paper", "temporal")
 HORIZON = DT * PRED_LEN  # s, 4.8
+SEARCH = "kinodynamic"
+
+
+def search_ride(sc, pred: np.ndarray):
+    """The kinodynamic search's ride from the scenario's start (module docstring): the ride, its info, CPU ms."""
+    axis = (sc.goal - sc.start) / float(np.hypot(*(sc.goal - sc.start)))
+    planner = KinodynamicPlanner(KinodynamicConfig(), sc.goal, axis, sc.bounds)
+    c0 = time.process_time()
+    ride, info = planner.plan(sc.start, math.atan2(axis[1], axis[0]), sc.speed, 0.0, pred, sc.speed)
+    return ride, info, (time.process_time() - c0) * 1e3
+
+
+def ride_clearance(ride, positions_at, until: float = np.inf) -> float:
+    """The smallest distance (m) between the ride's rear axle at its own times (every 0.02 s) and any pedestrian
+    then, up to ``until`` s; inf when nobody is present."""
+    t = np.arange(0.0, min(float(ride.t[-1]), until) + 1e-9, 0.02)
+    xy = np.column_stack([np.interp(t, ride.t, ride.x), np.interp(t, ride.t, ride.y)])
+    peds = positions_at(t)
+    if peds.size == 0:
+        return float("inf")
+    d = np.hypot(peds[..., 0] - xy[:, None, 0], peds[..., 1] - xy[:, None, 1])
+    return float(np.nanmin(d)) if np.isfinite(d).any() else float("inf")
 
 
 def run_random(n: int, first_seed: int) -> dict[str, dict[str, float]]:
-    rows: dict[str, list[tuple[float, ...]]] = {p: [] for p in PLANNERS}
+    rows: dict[str, list[tuple[float, ...]]] = {p: [] for p in PLANNERS + (SEARCH,)}
     planners = {p: make_planner(p) for p in PLANNERS}
     for seed in progress(range(first_seed, first_seed + n), "random sidewalks"):
         sc = random_sidewalk(np.random.default_rng(seed))
@@ -67,20 +96,24 @@ def run_random(n: int, first_seed: int) -> dict[str, dict[str, float]]:
             full = timed_clearance(r.path, sc.speed, sc.positions_at)
             horizon = timed_clearance(r.path, sc.speed, within_horizon)
             rows[name].append((r.reached_goal, full, horizon, path_length(r.path) / straight, r.plan_time_ms, r.escapes))
+        ride, info, _ = search_ride(sc, pred)
+        rows[SEARCH].append((np.nan, ride_clearance(ride, sc.positions_at), ride_clearance(ride, sc.positions_at, HORIZON),
+                             np.nan, info["plan_time_ms"], np.nan))
     out = {}
     for name, data in rows.items():
         a = np.array(data, dtype=float)
         reached, full, horizon = a[:, 0] > 0, a[:, 1], a[:, 2]
+        has_goal = bool(np.isfinite(a[:, 0]).all())
         out[name] = {
-            "goal_pct": 100 * reached.mean(),
+            "goal_pct": 100 * reached.mean() if has_goal else None,
             "clear_pct": 100 * np.mean(full > CLEARANCE_TARGET),
             "clear_horizon_pct": 100 * np.mean(horizon > CLEARANCE_TARGET),
-            "goal_and_clear_pct": 100 * np.mean(reached & (full > CLEARANCE_TARGET)),
+            "goal_and_clear_pct": 100 * np.mean(reached & (full > CLEARANCE_TARGET)) if has_goal else None,
             "median_clearance_m": float(np.median(full)),
-            "length_ratio_median": float(np.median(a[:, 3])),
+            "length_ratio_median": float(np.median(a[:, 3])) if np.isfinite(a[:, 3]).all() else None,
             "time_ms_median": float(np.median(a[:, 4])),
             "time_ms_p95": float(np.percentile(a[:, 4], 95)),
-            "escapes_mean": float(a[:, 5].mean()),
+            "escapes_mean": float(a[:, 5].mean()) if np.isfinite(a[:, 5]).all() else None,
         }
     return out
 
@@ -118,8 +151,8 @@ def field_loop(inp, cfg: APFConfig, grid: potential.Grid) -> np.ndarray:
 def run_reference_case(n: int = 50) -> dict[str, object]:
     """30 m x 6 m at 0.1 m, 10 pedestrians x 12 steps."""
     scenarios = [random_sidewalk(np.random.default_rng(10_000 + k), n_pedestrians=(10, 10)) for k in range(n)]
-    times: dict[str, list[float]] = {p: [] for p in PLANNERS}
-    cpu: dict[str, list[float]] = {p: [] for p in PLANNERS}
+    times: dict[str, list[float]] = {p: [] for p in PLANNERS + (SEARCH,)}
+    cpu: dict[str, list[float]] = {p: [] for p in PLANNERS + (SEARCH,)}
     for name in PLANNERS:
         plan = make_planner(name)
         for k, sc in enumerate(scenarios):
@@ -128,6 +161,10 @@ def run_reference_case(n: int = 50) -> dict[str, object]:
             r = plan(sc.start, sc.goal, pred, sc.bounds, rng=np.random.default_rng(k), speed=sc.speed)
             cpu[name].append((time.process_time() - c0) * 1e3)
             times[name].append(r.plan_time_ms)
+    for sc in scenarios:
+        _, info, cpu_ms = search_ride(sc, sc.prediction(0.0, PRED_LEN, DT))
+        times[SEARCH].append(info["plan_time_ms"])
+        cpu[SEARCH].append(cpu_ms)
     cfg = APFConfig()
     sc = scenarios[0]
     inp = check_inputs(sc.start, sc.goal, sc.prediction(0.0, PRED_LEN, DT), sc.bounds)
@@ -176,9 +213,12 @@ def main() -> int:
           "| length / straight | plan ms median | plan ms p95 | escapes / plan |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name, r in random_result.items():
-        print(f"| {name} | {r['goal_pct']:.1f} | {r['clear_pct']:.1f} | {r['clear_horizon_pct']:.1f} | "
-              f"{r['goal_and_clear_pct']:.1f} | {r['median_clearance_m']:.2f} | {r['length_ratio_median']:.2f} | "
-              f"{r['time_ms_median']:.1f} | {r['time_ms_p95']:.1f} | {r['escapes_mean']:.2f} |")
+        def cell(key, fmt):
+            return "-" if r[key] is None else format(r[key], fmt)
+
+        print(f"| {name} | {cell('goal_pct', '.1f')} | {r['clear_pct']:.1f} | {r['clear_horizon_pct']:.1f} | "
+              f"{cell('goal_and_clear_pct', '.1f')} | {r['median_clearance_m']:.2f} | {cell('length_ratio_median', '.2f')} | "
+              f"{r['time_ms_median']:.1f} | {r['time_ms_p95']:.1f} | {cell('escapes_mean', '.2f')} |")
     print(f"\nReference case ({ref['grid']}, 10 pedestrians x 12 steps, 50 scenarios):\n")
     print("| planner | plan ms median (wall) | p95 (wall) | median (CPU time) | p95 (CPU time) |")
     print("| --- | ---: | ---: | ---: | ---: |")
