@@ -198,10 +198,24 @@ def _q_max(v, lim):
 
 
 @njit(cache=True, inline="always")
-def _substep(x, y, yaw, v, k, a, qf, h, lim):
-    """One substep of the model (module docstring): the new (x, y, yaw, v, kappa) and the applied acceleration.
-    lim: v_top, max curvature, curvature rate per m, at rest, at most, lateral acceleration, the lean braking's
-    lateral acceleration and braking, the push-off's speed and acceleration, the lateral jerk."""
+def _turn(cy, sy, angle):
+    """The cosine and sine of a heading whose cosine and sine are (cy, sy), turned by ``angle`` rad. A substep's turn
+    is small: below 0.05 rad the turn's cosine and sine come from their series (to 1e-19, no libm call; the
+    search's trigonometry was a third of its time without pedestrians)."""
+    if abs(angle) < 0.05:
+        a2 = angle * angle
+        c = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0)))
+        s = angle * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0))))
+    else:
+        c, s = math.cos(angle), math.sin(angle)
+    return cy * c - sy * s, sy * c + cy * s
+
+
+@njit(cache=True, inline="always")
+def _substep(x, y, yaw, cy, sy, v, k, a, qf, h, lim):
+    """One substep of the model (module docstring): the new (x, y, yaw, cos yaw, sin yaw, v, kappa) and the applied
+    acceleration. lim: v_top, max curvature, curvature rate per m, at rest, at most, lateral acceleration, the lean
+    braking's lateral acceleration and braking, the push-off's speed and acceleration, the lateral jerk."""
     if v * v * abs(k) > lim[6] and a < -lim[7]:
         a = -lim[7]
     if v < lim[8] and a > lim[9]:
@@ -212,8 +226,9 @@ def _substep(x, y, yaw, v, k, a, qf, h, lim):
     k1 = min(max(k1, -k_lim), k_lim)
     vm = 0.5 * (v + v1)
     dyaw = vm * k1 * h
-    mid = yaw + 0.5 * dyaw
-    return x + vm * h * math.cos(mid), y + vm * h * math.sin(mid), yaw + dyaw, v1, k1, a
+    cm, sm = _turn(cy, sy, 0.5 * dyaw)  # the mean heading
+    cy1, sy1 = _turn(cm, sm, 0.5 * dyaw)
+    return x + vm * h * cm, y + vm * h * sm, yaw + dyaw, cy1, sy1, v1, k1, a
 
 
 @njit(cache=True)
@@ -224,12 +239,13 @@ def _rollout(x, y, yaw, v, k, controls, A, Q, S, h, lim):
     out = np.empty((K * S + 1, 6))
     acc = np.empty(K * S)
     out[0] = (0.0, x, y, yaw, v, k)
+    cy, sy = math.cos(yaw), math.sin(yaw)
     nq = Q.size
     m = 0
     for st in range(K):
         a, qf = A[controls[st] // nq], Q[controls[st] % nq]
         for _ in range(S):
-            x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim)
+            x, y, yaw, cy, sy, v, k, a_eff = _substep(x, y, yaw, cy, sy, v, k, a, qf, h, lim)
             acc[m] = a_eff
             m += 1
             out[m] = (m * h, x, y, yaw, v, k)
@@ -368,14 +384,17 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     n_near = np.zeros(S, dtype=np.int64)
     # the beam: state and cost per node, and per stage each node's parent and input
     bx, by, byaw, bv, bk = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    bcy, bsy = np.empty(B), np.empty(B)  # cos and sin of the heading, carried
     bg, bclr = np.empty(B), np.empty(B)
     bdone = np.zeros(B, dtype=np.bool_)
     bx[0], by[0], byaw[0], bv[0], bk[0], bg[0], bclr[0] = x0, y0, yaw0, v0, k0, 0.0, np.inf
+    bcy[0], bsy[0] = math.cos(yaw0), math.sin(yaw0)
     n_beam = 1
     parent = np.zeros((K, B), dtype=np.int64)
     ctrl = np.zeros((K, B), dtype=np.int64)
     C = B * U
     cx, cy, cyaw, cv, ck = np.empty(C), np.empty(C), np.empty(C), np.empty(C), np.empty(C)
+    ccy, csy = np.empty(C), np.empty(C)
     cg, cf, cclr = np.empty(C), np.empty(C), np.empty(C)
     cdone = np.zeros(C, dtype=np.bool_)
     table_size = 1
@@ -383,6 +402,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
         table_size *= 2
     table = np.empty(table_size, dtype=np.int64)
     nx_, ny_, nyaw, nv_ = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    ncy, nsy = np.empty(B), np.empty(B)
     nk, ng, nclr = np.empty(B), np.empty(B), np.empty(B)
     ndone = np.zeros(B, dtype=np.bool_)
     for st in range(K):
@@ -394,10 +414,11 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     c = b * U + u
                     cf[c] = np.inf
                 c = b * U + stay
-                x, y, yaw, v, k = bx[b], by[b], byaw[b], bv[b], bk[b]
+                x, y, yaw, cs, sn, v, k = bx[b], by[b], byaw[b], bcy[b], bsy[b], bv[b], bk[b]
                 for _ in range(S):
-                    x, y, yaw, v, k, _a = _substep(x, y, yaw, v, k, A[stay // nq], Q[stay % nq], h, lim)
+                    x, y, yaw, cs, sn, v, k, _a = _substep(x, y, yaw, cs, sn, v, k, A[stay // nq], Q[stay % nq], h, lim)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, bg[b], bclr[b], True
+                ccy[c], csy[c] = cs, sn
                 cf[c] = bg[b]
                 continue
             # who can come within any child's reach this stage: a child's rear axle is at most (j + 1) h v_top
@@ -416,10 +437,10 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
             for u in range(U):
                 c = b * U + u
                 a, qf = A[u // nq], Q[u % nq]
-                x, y, yaw, v, k = bx[b], by[b], byaw[b], bv[b], bk[b]
+                x, y, yaw, cs, sn, v, k = bx[b], by[b], byaw[b], bcy[b], bsy[b], bv[b], bk[b]
                 g, clr_min, done = bg[b], bclr[b], bdone[b]
                 for j in range(S):
-                    x, y, yaw, v, k, a_eff = _substep(x, y, yaw, v, k, a, qf, h, lim)
+                    x, y, yaw, cs, sn, v, k, a_eff = _substep(x, y, yaw, cs, sn, v, k, a, qf, h, lim)
                     if done:
                         continue
                     m = st * S + j + 1
@@ -433,7 +454,6 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate + w_lat * lat_acc * lat_acc)
                     if 1e-6 < v < crawl_v:
                         g += h * w_crawl
-                    cs, sn = math.cos(yaw), math.sin(yaw)
                     # the edges: the wheels, and the foot when it is down
                     e_w = np.inf
                     short = False  # a wheel short of its margin
@@ -493,6 +513,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                         if d < hard:
                             g += h * coll * math.exp(-t / decay) * (1.0 + depth * (hard - d) / hard)
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, g, clr_min, done
+                ccy[c], csy[c] = cs, sn
                 cf[c] = g + _cost_to_go(x, y, yaw, v, done, gx, gy, ax, ay, v_ref, acc_ref, w_prog, w_time, corner,
                                         field, grid)
         # the next beam: the warm lineage first, then the best child of each cell
@@ -506,6 +527,7 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
             c = first
             nx_[0], ny_[0], nyaw[0], nv_[0], nk[0], ng[0], nclr[0], ndone[0] = \
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c]
+            ncy[0], nsy[0] = ccy[c], csy[c]
             parent[st, 0], ctrl[st, 0] = c // U, c % U
             taken = 1
         for o in range(n_child):
@@ -531,11 +553,13 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
             table[slot] = key
             nx_[taken], ny_[taken], nyaw[taken], nv_[taken], nk[taken], ng[taken], nclr[taken], ndone[taken] = \
                 cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c]
+            ncy[taken], nsy[taken] = ccy[c], csy[c]
             parent[st, taken], ctrl[st, taken] = c // U, c % U
             taken += 1
         n_beam = taken
         bx[:n_beam], by[:n_beam], byaw[:n_beam], bv[:n_beam], bk[:n_beam] = \
             nx_[:n_beam], ny_[:n_beam], nyaw[:n_beam], nv_[:n_beam], nk[:n_beam]
+        bcy[:n_beam], bsy[:n_beam] = ncy[:n_beam], nsy[:n_beam]
         bg[:n_beam], bclr[:n_beam], bdone[:n_beam] = ng[:n_beam], nclr[:n_beam], ndone[:n_beam]
     best, best_f = 0, np.inf
     for b in range(n_beam):
