@@ -40,7 +40,9 @@ class RenderConfig:
     follow_distance: float = 4.5  # m, "follow" camera distance from the rider
     follow_elevation: float = -22.0  # deg, "follow" camera elevation (negative = looking down)
     follow_height: float = 0.9  # m, "follow" camera look-at height above the rear axle point
-    crf: int = 23  # H.264 quality (lower = better, bigger file)
+    crf: int = 20  # H.264 quality (lower = better, bigger file)
+    preset: str = "veryfast"  # x264's speed preset: "veryfast" at crf 20 has the PSNR of "medium" (x264's own
+    # default) at crf 23 at half ffmpeg's CPU a frame (a third larger file; BENCHMARKS.md, "Video speed")
 
 
 @dataclass
@@ -266,13 +268,15 @@ def _use_bundled_ffmpeg() -> None:
 class VideoWriter:
     """Streams RGB frames to an H.264 MP4 (context manager)."""
 
-    def __init__(self, path: str | os.PathLike, width: int, height: int, fps: float, crf: int = 23):
+    def __init__(self, path: str | os.PathLike, width: int, height: int, fps: float, crf: int = RenderConfig.crf,
+                 preset: str = RenderConfig.preset):
         import mediapy
 
         _use_bundled_ffmpeg()
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = mediapy.VideoWriter(self.path, shape=(height, width), fps=fps, crf=crf)
+        self._writer = mediapy.VideoWriter(self.path, shape=(height, width), fps=fps, crf=crf,
+                                           ffmpeg_args=["-preset", preset])
         self.frames = 0
 
     def __enter__(self) -> "VideoWriter":
@@ -294,7 +298,7 @@ class VideoRecorder:
     def __init__(self, model, config: RenderConfig, path: str | os.PathLike):
         self.renderer = SceneRenderer(model, config)
         width, height = self.renderer.frame_size()
-        self.writer = VideoWriter(path, width, height, config.fps, config.crf)
+        self.writer = VideoWriter(path, width, height, config.fps, config.crf, config.preset)
         self.writer.__enter__()
         self.path = self.writer.path
         self.wall_s = self.cpu_s = 0.0
@@ -325,13 +329,14 @@ class VideoRecorder:
         self.close()
 
 
-def write_video(path: str | os.PathLike, frames, fps: float, crf: int = 23) -> Path:
+def write_video(path: str | os.PathLike, frames, fps: float, crf: int = RenderConfig.crf,
+                preset: str = RenderConfig.preset) -> Path:
     """Write a list of (H, W, 3) uint8 frames to MP4."""
     frames = list(frames)
     if not frames:
         raise ValueError(f"{path}: no frames to write")
     h, w = frames[0].shape[:2]
-    with VideoWriter(path, w, h, fps, crf) as out:
+    with VideoWriter(path, w, h, fps, crf, preset) as out:
         for f in frames:
             out.add(f)
     return Path(path)
