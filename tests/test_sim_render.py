@@ -45,6 +45,22 @@ def test_a_frame_of_several_views_is_the_views_side_by_side(world, cameras):
             np.testing.assert_array_equal(both, np.concatenate(alone, axis=1))
 
 
+def test_a_view_leaves_out_only_markers_it_cannot_see(world):
+    """The first view draws only the markers inside its frustum: the same pixels as with every marker drawn."""
+    from ecas_mj.sim.render import draw_overlay
+
+    xy = np.stack(np.meshgrid(np.linspace(-10, 10, 21), np.linspace(-8, 8, 17)), axis=-1).reshape(-1, 2)
+    overlay = Overlay().add_points(xy).add_path([[-2, -2], [-1, -2.5], [9, 2]]).add_goal([-1.5, 2.5])
+    with SceneRenderer(world.model, RenderConfig(width=160, height=120, camera="follow")) as r:
+        ego = world.ego_state()
+        culled = r.render(world.data, overlay=overlay, ego=ego)
+        drawn = r.scene.ngeom
+        r._renderer.update_scene(world.data, camera=r._camera(world.data, "follow", ego))
+        every = r.scene.ngeom + draw_overlay(r.scene, overlay)
+        assert drawn < every - 100  # the markers behind the rider and beside the view are left out
+        np.testing.assert_array_equal(culled, r._renderer.render())
+
+
 def test_overlay_markers_are_drawn(world):
     overlay = Overlay().add_path([[0, 0], [3, 1], [6, 0]]).add_points([[2, -1], [2.5, -1], [np.nan, np.nan]]).add_goal([8, 0])
     with SceneRenderer(world.model, RenderConfig(width=320, height=240, camera="top")) as r:

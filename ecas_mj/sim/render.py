@@ -6,7 +6,7 @@ Markers (a predicted trajectory, a planned path, a goal) are extra geoms appende
 renderer's ``mjvScene`` after ``update_scene``; they are drawn only, never simulated. Paths and dots are
 opaque by default: on llvmpipe a translucent geom goes through the sorted blending pass, about 1.6x the
 cost, and a crowd's predictions are a thousand dots. A frame of several views updates the scene and adds
-the markers once, then only moves the camera for each view.
+the markers once, then only moves the camera for each view; the first view leaves out the markers outside it.
 ``VideoWriter`` streams frames to MP4 through mediapy with imageio-ffmpeg's ffmpeg binary.
 Set ``MUJOCO_GL=egl`` before MuJoCo is first imported (the CLI and tests do).
 """
@@ -80,41 +80,75 @@ def _lift(points: np.ndarray, z: float) -> np.ndarray:
     return points
 
 
-def draw_overlay(scene: mujoco.MjvScene, overlay: Overlay, z: float = 0.03) -> int:
-    """Append the overlay's markers to an mjvScene; returns how many geoms were added (until the scene is full)."""
-    start = scene.ngeom
-    zero = np.zeros(3)
+def overlay_geoms(overlay: Overlay, z: float = 0.03) -> tuple[list, np.ndarray, np.ndarray]:
+    """The overlay's geoms in drawing order, each (type, size, pos, rgba, connector ends or None), and a bounding
+    sphere of each: centres (K, 3) [m] and radii (K,) [m]."""
     capsule, sphere, cylinder = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CYLINDER
-
-    def add(kind, size, pos, rgba) -> mujoco.MjvGeom | None:
-        if scene.ngeom >= scene.maxgeom:
-            return None
-        g = scene.geoms[scene.ngeom]
-        scene.ngeom += 1
-        mujoco.mjv_initGeom(g, kind, size, pos, _IDENTITY, rgba)
-        return g
-
+    zero = np.zeros(3)
+    geoms, centres, radii = [], [np.zeros((0, 3))], [np.zeros(0)]
     for pts, rgba, width in overlay.paths:
         p = _lift(pts, z)
         colour = np.asarray(rgba, np.float32)
         ok = np.isfinite(p[:-1]).all(axis=1) & np.isfinite(p[1:]).all(axis=1) & (np.abs(p[1:] - p[:-1]).max(axis=1) > 1e-8)
-        for i in np.flatnonzero(ok):
-            g = add(capsule, zero, zero, colour)
-            if g is None:
-                return scene.ngeom - start
-            mujoco.mjv_connector(g, capsule, width / 2, p[i], p[i + 1])
+        a, b = p[:-1][ok], p[1:][ok]
+        geoms += [(capsule, zero, zero, colour, (width / 2, a[i], b[i])) for i in range(len(a))]
+        centres.append((a + b) / 2)
+        radii.append(np.linalg.norm(b - a, axis=1) / 2 + width / 2)
     for pts, rgba, radius in overlay.points:
         p = _lift(pts, z + radius)
+        p = p[np.isfinite(p).all(axis=1)]
         colour, size = np.asarray(rgba, np.float32), np.array([radius, 0.0, 0.0])
-        for q in p[np.isfinite(p).all(axis=1)]:
-            if add(sphere, size, q, colour) is None:
-                return scene.ngeom - start
+        geoms += [(sphere, size, q, colour, None) for q in p]
+        centres.append(p)
+        radii.append(np.full(len(p), radius))
     for xy, rgba, radius in overlay.goals:
         colour = np.asarray(rgba, np.float32)
-        if (add(cylinder, np.array([radius, radius, 0.01]), np.array([xy[0], xy[1], 0.01]), colour) is None
-                or add(cylinder, np.array([0.03, 0.03, 0.75]), np.array([xy[0], xy[1], 0.75]), colour) is None):
-            return scene.ngeom - start
+        disc, pole = np.array([xy[0], xy[1], 0.01]), np.array([xy[0], xy[1], 0.75])
+        geoms += [(cylinder, np.array([radius, radius, 0.01]), disc, colour, None),
+                  (cylinder, np.array([0.03, 0.03, 0.75]), pole, colour, None)]
+        centres.append(np.array([disc, pole]))
+        radii.append(np.array([radius + 0.01, 0.76]))
+    return geoms, np.concatenate(centres), np.concatenate(radii)
+
+
+def in_view(camera: mujoco.MjvGLCamera, aspect: float, centres: np.ndarray, radii: np.ndarray,
+            margin: float = 0.05) -> np.ndarray:
+    """(K,) bool: which spheres may show in a perspective GL camera's view (width / height ``aspect``), with
+    ``margin`` [m] to spare; an orthographic camera sees them all (not tested)."""
+    if camera.orthographic or not len(centres):
+        return np.ones(len(centres), bool)
+    forward, up = np.asarray(camera.forward, float), np.asarray(camera.up, float)
+    right = np.cross(forward, up)
+    rel = centres - np.asarray(camera.pos, float)
+    depth, across, height = rel @ forward, rel @ right, rel @ up
+    near = camera.frustum_near
+    half_w = camera.frustum_width if camera.frustum_width > 0 else 0.5 * aspect * (camera.frustum_top - camera.frustum_bottom)
+    slope_x = (abs(camera.frustum_center) + half_w) / near  # half the view's width (height) a metre ahead
+    slope_y = max(abs(camera.frustum_bottom), abs(camera.frustum_top)) / near
+    reach = radii + margin
+    return ((depth > near - reach) & (np.abs(across) - slope_x * depth <= reach * math.hypot(1.0, slope_x))
+            & (np.abs(height) - slope_y * depth <= reach * math.hypot(1.0, slope_y)))
+
+
+def add_geoms(scene: mujoco.MjvScene, geoms: list, which=None) -> int:
+    """Append ``geoms`` (``overlay_geoms``; with ``which``, those of its indices) to an mjvScene, in order, until
+    the scene is full; returns how many were added."""
+    start = scene.ngeom
+    for i in range(len(geoms)) if which is None else which:
+        if scene.ngeom >= scene.maxgeom:
+            break
+        kind, size, pos, rgba, ends = geoms[i]
+        g = scene.geoms[scene.ngeom]
+        scene.ngeom += 1
+        mujoco.mjv_initGeom(g, kind, size, pos, _IDENTITY, rgba)
+        if ends is not None:
+            mujoco.mjv_connector(g, kind, *ends)
     return scene.ngeom - start
+
+
+def draw_overlay(scene: mujoco.MjvScene, overlay: Overlay, z: float = 0.03) -> int:
+    """Append the overlay's markers to an mjvScene; returns how many geoms were added (until the scene is full)."""
+    return add_geoms(scene, overlay_geoms(overlay, z)[0])
 
 
 class SceneRenderer:
@@ -171,17 +205,29 @@ class SceneRenderer:
 
     def render(self, data: mujoco.MjData, camera: str | None = None, overlay: Overlay | None = None, ego=None) -> np.ndarray:
         """One frame (H, W, 3) uint8 from ``camera`` (default: the config's) with the overlay's markers drawn in.
-        Several views ("a+b"): the scene and its markers are built once, each view only moves the camera."""
+        Several views ("a+b"): the scene and its markers are built once, each view only moves the camera. The
+        first view leaves out the markers wholly outside it (the follow view of a crowd sees a fifth of its
+        predicted dots; llvmpipe's cost is per geom drawn): the same pixels."""
         views = []
-        for k, name in enumerate((camera or self.config.camera).split("+")):
+        names = (camera or self.config.camera).split("+")
+        scene = self._renderer.scene
+        for k, name in enumerate(names):
             cam = self._camera(data, name, ego)
             if k == 0:
                 self._renderer.update_scene(data, camera=cam)
-                if overlay is not None:
-                    draw_overlay(self._renderer.scene, overlay)
+                if overlay is not None:  # the first view's markers first; the others' after, left out of its view
+                    geoms, centres, radii = overlay_geoms(overlay)
+                    seen = in_view(scene.camera[0], self.config.width / self.config.height, centres, radii)
+                    add_geoms(scene, geoms, np.flatnonzero(seen))
+                    first = scene.ngeom
+                    if len(names) > 1:
+                        add_geoms(scene, geoms, np.flatnonzero(~seen))
+                    every, scene.ngeom = scene.ngeom, first
             else:
-                mujoco.mjv_updateCamera(self.model, data, cam, self._renderer.scene)
-                mujoco.mjv_makeLights(self.model, data, self._renderer.scene)  # the headlight follows the camera
+                if overlay is not None:
+                    scene.ngeom = every
+                mujoco.mjv_updateCamera(self.model, data, cam, scene)
+                mujoco.mjv_makeLights(self.model, data, scene)  # the headlight follows the camera
             views.append(self._renderer.render())
         return views[0] if len(views) == 1 else np.concatenate(views, axis=1)
 
