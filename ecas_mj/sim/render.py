@@ -114,7 +114,7 @@ def overlay_geoms(overlay: Overlay, z: float = 0.03) -> tuple[list, np.ndarray, 
 def in_view(camera: mujoco.MjvGLCamera, aspect: float, centres: np.ndarray, radii: np.ndarray,
             margin: float = 0.05) -> np.ndarray:
     """(K,) bool: which spheres may show in a perspective GL camera's view (width / height ``aspect``), with
-    ``margin`` [m] to spare; an orthographic camera sees them all (not tested)."""
+    ``margin`` [m] to spare (an orthographic camera: all of them)."""
     if camera.orthographic or not len(centres):
         return np.ones(len(centres), bool)
     forward, up = np.asarray(camera.forward, float), np.asarray(camera.up, float)

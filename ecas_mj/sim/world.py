@@ -142,8 +142,8 @@ def build_mjcf(area, n_pedestrians: int, config: WorldConfig = WorldConfig(), to
     half = (hi - lo) / 2 + cfg.ground_margin
     world_bits = dict(contype=C.BIT_GROUND, conaffinity=C.BIT_GROUND)
     arena.worldbody.add("light", name="sun", pos=[centre[0], centre[1], 20.0], dir=[0.2, 0.3, -1.0], directional=True)
-    # a plane's third size is its grid for rendering only: 2 m quads look the same as 0.05 m ones (a few pixels
-    # off by one level) and take a CPU renderer about 8 ms less a view (benchmarks/render_floor.py)
+    # a plane's third size is its grid for rendering only: 2 m quads look the same as 0.05 m ones (a few scattered
+    # pixels of a frame differ) and take a CPU renderer 8-10 ms less a view (benchmarks/render_floor.py)
     arena.worldbody.add("geom", name="floor", type="plane", pos=[centre[0], centre[1], 0.0],
                         size=[half[0], half[1], 2.0], material="paving", friction=[0.8, 0.005, 0.0001], **world_bits)
     # kerbs: one box outside each edge, long enough to close the corners
