@@ -3,20 +3,21 @@
     ECAS_MJ_DATA=../shared/datasets/eth_ucy python benchmarks/render_floor.py [--threads unset 0 1 2] [--rounds 3]
         [--ride students003@80.4s] [--frame 50] [--frames 20] [--size 480 360] [--json runs/render_floor.json]
 
-Three scenes, each at ``--size`` per view: "empty" (a model of one plane and one box), "arena" (a ride's world,
-scooter and rider, without its pedestrians or overlay) and "crowd" (the same frame of the ride with its
-pedestrians and the loop's overlay: plan, predicted dots, footprint, goal). The ride runs with its video to frame
-``--frame`` and its state is kept (``copy.copy`` of MjData, the loop's Overlay). Each scene is timed per view as
-``mjr_render`` + reading the pixels, ``--frames`` times (median), in two ways: ``mujoco.Renderer.render`` (which
-also flips the image) and a raw ``MjrContext`` (``mjr_render`` + ``mjr_readPixels`` into a kept buffer, no flip),
-and the two views of a frame (follow + top) as the loop renders them today (two ``Renderer.render`` calls) and
-as one pass (two viewports of one 2w x h buffer, one read of the pixels). ``LP_NUM_THREADS`` (llvmpipe's
-rasteriser threads, read when the GL context is made) is set per child process: "unset" leaves llvmpipe's
-default (one per core), 0 rasterises in the calling thread; the settings alternate, ``--rounds`` children each,
-and a cell is the median / the fastest of all their frames. Last, the loop's whole video path on the crowd
-frame (``VideoRecorder.frame``: the views, the HUD, the frame written to ffmpeg) and ffmpeg's CPU a frame. The scene update (``mjv_updateScene`` and the
-overlay's geoms) is timed apart; "arena, floor grid 0.05 m" is the arena with the floor's render grid as it was
-before (``sim/world.py``).
+Three scenes, each at ``--size`` a view: "empty" (a model of one plane and one box), "arena" (a ride's world,
+scooter and rider, without its pedestrians or overlay; also "arena, floor grid 0.05 m", its floor's render grid
+as it was before, ``sim/world.py``) and "crowd" (the same frame of the ride with its pedestrians and the loop's
+overlay: plan, predicted dots, footprint, goal). The ride runs with its video to frame ``--frame`` (the frames
+before are neither rendered nor written) and its state is kept (``copy.copy`` of MjData, the loop's Overlay).
+Each view is timed as ``mjr_render`` + reading the pixels, ``--frames`` times, in two ways:
+``mujoco.Renderer.render`` (which also flips the image into a new array) and a raw ``MjrContext``
+(``mjr_render`` + ``mjr_readPixels`` into a kept buffer); the scene's update (``mjv_updateScene`` and the
+overlay's geoms) apart; and the frame of two views (follow + top) as the loop renders it
+(``SceneRenderer.render``) and in one pass (two viewports of one 2w x h buffer, one read of the pixels). Last,
+the loop's whole video path on the crowd frame (``VideoRecorder.frame``: the views, the HUD, the frame written
+to ffmpeg) and ffmpeg's CPU a frame. ``LP_NUM_THREADS`` (llvmpipe's rasteriser threads, read when the first GL
+display is made) is set per child process: "unset" leaves llvmpipe's default (one per core), 0 rasterises in
+the calling thread; the settings alternate, ``--rounds`` children each, and a cell is the median / the fastest
+of all their frames.
 """
 
 from __future__ import annotations
