@@ -4,6 +4,7 @@ The optimal control problem (states and inputs as in ``vehicle_model``), over st
 
     min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k - kappa_k d_k))
                        + w_speed (v_k - v_here,k)^2 + w_underspeed min(0, v_k - v_here,k)^2
+                       + w_overrun [v_ref,k < overrun_speed] max(0, e_lon,k)^2
                        + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
         + sum_k  c_k [ w_steer_rate s_k u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
     s.t.  z_0 = z_measured,   z_{k+1} = F_k(z_k, u_k)                 (RK4 of the identified model)
@@ -58,7 +59,7 @@ from ecas_mj.types import Command, EgoState
 SOLVERS = ("fatrop", "ipopt", "sqp-qrqp", "sqp-osqp", "sqp-hpipm")
 _NREF = 6  # reference values per stage: x, y, yaw, v, and the curvature [1/m] and speed slope dv/ds [1/s] there
 _WEIGHTS = ("w_lateral", "w_longitudinal", "w_heading", "w_speed", "w_steer", "w_accel", "w_steer_rate", "w_jerk",
-            "w_underspeed")
+            "w_underspeed", "w_overrun")
 
 
 _BUILT: dict[str, dict] = {}  # the problems built in this process, by what they depend on (MPCController._build)
@@ -106,6 +107,11 @@ class MPCConfig:
     # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
     # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
+    w_overrun: float = 2000.0  # 1/m^2, extra weight of being past a stage's reference point where the reference is
+    # at rest (slower than overrun_speed): the plan's stop is a line not to cross. Issue #22: the along-track weight is
+    # weak (w_longitudinal), and against w_jerk the MPC braked at 0.3 m/s^2 for a stop planned 0.1 m ahead at
+    # 0.5 m/s, ran 0.3 m past it into the kerb's margin, and the re-plans from there went along the kerb (a fall)
+    overrun_speed: float = 0.1  # m/s, a reference slower than this is at rest (w_overrun)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     contour_reach: float = 1.0  # m, how far along an untimed path from a stage's reference point (its e_lon,
     # smoothly saturated) the cost follows the path's bend and speed profile to first order: a stage ahead of
@@ -272,7 +278,7 @@ class MPCController:
         ref = ca.SX.sym("ref", _NREF, n + 1)
         wts = ca.SX.sym("weights", len(_WEIGHTS) + 1)
         theta = ca.SX.sym("theta", NTHETA)  # steering coefficients at the current speed
-        w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_under, w_term = ca.vertsplit(wts)
+        w_lat, w_lon, w_head, w_speed, w_steer, w_accel, w_rate, w_jerk, w_under, w_over, w_term = ca.vertsplit(wts)
         X = [w[self._xi[k]] for k in range(n + 1)]
         U = [w[self._ui[k]] for k in range(n)]
 
@@ -303,6 +309,8 @@ class MPCController:
             th, vr_here = th + kr * d, vr + dvr * d
             track = (w_lat * e_lat**2 + w_lon * e_lon**2 + w_head * 2 * (1 - ca.cos(X[k][IYAW] - th))
                      + w_speed * (X[k][IV] - vr_here) ** 2 + w_under * _below(X[k][IV], vr_here) ** 2)
+            # a stage whose reference is at rest: past its point is past where the plan stops (one-sided)
+            track += ca.if_else(vr < cfg.overrun_speed, w_over, 0.0) * _below(0.0, e_lon) ** 2
             if k > 0:
                 cost += c * (1 + (w_term if k == n else 0)) * track
                 cost += c * (w_steer * lat_scale(k) * X[k][IDCMD] ** 2 + w_accel * X[k][IACMD] ** 2)
