@@ -62,10 +62,14 @@ class Reference:
     curvature: np.ndarray  # (M,) 1/m, signed (positive = turning left)
     start_time: float = math.nan  # s of run time at which t = 0: a timed plan (a wait is a wait) that
     # a tracker follows by the clock where it lags behind; NaN: follow the timing from where it is
+    hold_stops: bool = False  # its stops are where the plan must stop (the kinodynamic search's, which checked the
+    # kerbs and the pedestrians up to there): the MPC costs riding past them (MPCConfig.w_overrun); False: a stop
+    # at the path's end (the speed plan's at the goal) the ride may run through
 
     def __post_init__(self) -> None:
         # own read-only float copies: a reference handed to a tracker cannot change under it
         object.__setattr__(self, "start_time", float(self.start_time))
+        object.__setattr__(self, "hold_stops", bool(self.hold_stops))
         for name in ("xy", "yaw", "speed", "t", "s", "curvature"):
             value = np.array(getattr(self, name), dtype=np.float64)
             value.setflags(write=False)

@@ -4,7 +4,7 @@ The optimal control problem (states and inputs as in ``vehicle_model``), over st
 
     min   sum_k  c_k [ w_lat e_lat,k^2 + w_lon e_lon,k^2 + w_head 2 (1 - cos(yaw_k - yaw_ref,k - kappa_k d_k))
                        + w_speed (v_k - v_here,k)^2 + w_underspeed min(0, v_k - v_here,k)^2
-                       + w_overrun [v_ref,k < overrun_speed] max(0, e_lon,k)^2
+                       + w_overrun [v_ref,k < overrun_speed] max(0, e_lon,k)^2   (a reference that holds its stops)
                        + w_steer s_k dcmd_k^2 + w_accel acmd_k^2 ]
         + sum_k  c_k [ w_steer_rate s_k u_k,0^2 + w_jerk u_k,1^2 ]          (input smoothness)
     s.t.  z_0 = z_measured,   z_{k+1} = F_k(z_k, u_k)                 (RK4 of the identified model)
@@ -107,10 +107,12 @@ class MPCConfig:
     # turns the other way is cheapest stopped (the lateral weight dwarfs the speed's): the MPC braked to a
     # stop where the plan rode on (benchmarks/closed_loop.py, temporal+sr-lstm+mpc: 81% success without, 85%
     # with; circle at 5 m/s in benchmarks/tracking.py: cross-track RMS 0.029 -> 0.046 m, it slows less there)
-    w_overrun: float = 2000.0  # 1/m^2, extra weight of being past a stage's reference point where the reference is
-    # at rest (slower than overrun_speed): the plan's stop is a line not to cross. Issue #22: the along-track weight is
-    # weak (w_longitudinal), and against w_jerk the MPC braked at 0.3 m/s^2 for a stop planned 0.1 m ahead at
-    # 0.5 m/s, ran 0.3 m past it into the kerb's margin, and the re-plans from there went along the kerb (a fall)
+    w_overrun: float = 500.0  # 1/m^2, extra weight of being past a stage's reference point where the reference is
+    # at rest (slower than overrun_speed) and holds its stops (Reference.hold_stops): the plan's stop is a line not to
+    # cross. Issue #22: the along-track weight is
+    # weak (w_longitudinal), and against w_jerk the MPC braked at 0.1-0.3 m/s^2 for a stop planned 0.1 m ahead at
+    # 0.5 m/s, ran 0.3 m past it into the kerb's margin, and the re-plans from there went along the kerb (a fall).
+    # 2000 kept the stops closer but stopped more rides short of the line (BENCHMARKS "Tried and not kept")
     overrun_speed: float = 0.1  # m/s, a reference slower than this is at rest (w_overrun)
     terminal_factor: float = 0.30  # -, extra weight of the last stage's tracking terms
     contour_reach: float = 1.0  # m, how far along an untimed path from a stage's reference point (its e_lon,
@@ -251,6 +253,8 @@ class MPCController:
         bounds = self._solver_numeric.args
         bounds["lbx"][:], bounds["ubx"][:], bounds["lbg"][:], bounds["ubg"][:] = self._lbw, self._ubw, self._lbg, self._ubg
         self._weights = config.weights()  # (the config is frozen)
+        self._weights_no_hold = self._weights.copy()  # for a reference whose stops may be run through (hold_stops)
+        self._weights_no_hold[_WEIGHTS.index("w_overrun")] = 0.0
         self._soon = self.stage_times <= 1.0  # the stages of the next second (the operating point's lateral acceleration)
         self._xi_speed = self._xi[:, IV]  # the speed of every stage in w
         self._tolerated = (self._lbw - 1e-6, self._ubw + 1e-6, self._lbg - 1e-4, self._ubg + 1e-4)  # (_check_solution)
@@ -523,7 +527,8 @@ class MPCController:
             return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
         window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        p = np.concatenate([z0, window.T.ravel(), self._weights, self._theta])
+        weights = self._weights if getattr(reference, "hold_stops", False) else self._weights_no_hold
+        p = np.concatenate([z0, window.T.ravel(), weights, self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
         sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
         solver_status = str(stats.get("return_status", ""))

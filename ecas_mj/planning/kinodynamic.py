@@ -640,7 +640,7 @@ def ride_reference(ride: Ride, spacing: float, extend_m: float) -> Reference:
         v = np.concatenate([v, np.full(n, v_end)])
         kappa = np.concatenate([kappa, np.zeros(n)])
     t = np.maximum.accumulate(t) + 1e-6 * np.arange(t.size)  # strictly increasing for the trackers
-    return Reference(xy=np.column_stack([x, y]), yaw=yaw, speed=v, t=t, s=s, curvature=kappa)
+    return Reference(xy=np.column_stack([x, y]), yaw=yaw, speed=v, t=t, s=s, curvature=kappa, hold_stops=True)
 
 
 def plan_result(ride: Ride, info: dict, crossed: bool) -> PlanResult:
