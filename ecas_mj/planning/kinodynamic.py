@@ -408,23 +408,10 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
     for st in range(K):
         n_child = n_beam * U
         for b in range(n_beam):
-            if bdone[b]:
-                # past the line nothing costs any more: one child, straight on (stay), the others not offered
-                for u in range(U):
-                    c = b * U + u
-                    cf[c] = np.inf
-                c = b * U + stay
-                x, y, yaw, cs, sn, v, k = bx[b], by[b], byaw[b], bcy[b], bsy[b], bv[b], bk[b]
-                for _ in range(S):
-                    x, y, yaw, cs, sn, v, k, _a = _substep(x, y, yaw, cs, sn, v, k, A[stay // nq], Q[stay % nq], h, lim)
-                cx[c], cy[c], cyaw[c], cv[c], ck[c], cg[c], cclr[c], cdone[c] = x, y, yaw, v, k, bg[b], bclr[b], True
-                ccy[c], csy[c] = cs, sn
-                cf[c] = bg[b]
-                continue
             # who can come within any child's reach this stage: a child's rear axle is at most (j + 1) h v_top
             # from its parent's after substep j, so a pedestrian farther than that plus the widest reach from the
-            # parent is skipped by every child (the same sums, in the same order)
-            for j in range(S):
+            # parent is skipped by every child (the same sums, in the same order); a node past the line checks nobody
+            for j in range(S if not bdone[b] else 0):
                 m = st * S + j + 1
                 bound = reach_max + ped_r + hard0 + soft0 + (hard_g + err_g) * (m * h) + (j + 1) * h * lim[0] + 1e-6
                 cnt = 0
@@ -436,6 +423,9 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                 n_near[j] = cnt
             for u in range(U):
                 c = b * U + u
+                if bdone[b] and u != stay:  # past the line nothing costs any more: one child, straight on
+                    cf[c] = np.inf
+                    continue
                 a, qf = A[u // nq], Q[u % nq]
                 x, y, yaw, cs, sn, v, k = bx[b], by[b], byaw[b], bcy[b], bsy[b], bv[b], bk[b]
                 g, clr_min, done = bg[b], bclr[b], bdone[b]
