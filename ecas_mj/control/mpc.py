@@ -527,7 +527,7 @@ class MPCController:
             return self._fallback(ego, "non-finite model state", "", 0, float("nan"))
         window[2] += 2 * math.pi * round((z0[IYAW] - window[2, 0]) / (2 * math.pi))
         self.last_window = window
-        weights = self._weights if getattr(reference, "hold_stops", False) else self._weights_no_hold
+        weights = self._weights if reference.hold_stops else self._weights_no_hold
         p = np.concatenate([z0, window.T.ravel(), weights, self._theta])
         x0 = self._initial_guess(z0, window, ego.t)
         sol, error, stats, solve_ms = self._solve(x0, p, warm=True)
