@@ -17,8 +17,15 @@ Kalman filter per pedestrian id, state (x, y, vx, vy), independent per axis:
 
 A pedestrian detected now is reported at the filtered position; one missed now but seen within
 ``coast_s`` is reported where the filter predicts them (coasted), once detected ``confirm_hits``
-times; older (or unconfirmed) tracks are dropped. A new track starts at its first detection at rest
-with a velocity uncertainty of ``initial_speed_std``.
+times (before that, kept but not reported); older tracks are dropped. A new track starts at its first
+detection at rest with a velocity uncertainty of ``initial_speed_std``.
+
+With tracks on, the history the predictor reads is each track smoothed over its detections of the last
+3.2 s (``TrackFilter.smoothed``, the Rauch-Tung-Striebel smoother over the filter's kept updates): the
+filter's estimate now, and before it where the track was given everything seen since. A filtered history
+jitters with each detection as it comes, and the predictors read the jitter as motion; smoothed, their
+error under 0.1 m of noise is about a quarter lower (``benchmarks/prediction_noise.py``), and a missed
+step is filled in.
 """
 
 from __future__ import annotations
@@ -63,15 +70,20 @@ class TrackFilterConfig:
 class TrackFilter:
     """Per-id constant-velocity Kalman filters (module docstring); ``update`` once per perception step."""
 
-    def __init__(self, config: TrackFilterConfig | None = None, measurement_std: float = 0.1):
+    def __init__(self, config: TrackFilterConfig | None = None, measurement_std: float = 0.1, keep: int = OBS_LEN):
         self.config = config or TrackFilterConfig()
         self.measurement_std = measurement_std if self.config.measurement_std is None else self.config.measurement_std
         self._ids = np.zeros(0, np.int64)
+        self._life = np.zeros(0, np.int64)  # a serial number per track (an id dropped and seen again is a new life)
         self._x = np.zeros((0, 2, 2))  # (tracks, axis, [position, velocity])
         self._P = np.zeros((0, 2, 2))  # (tracks, 2, 2) covariance of [position, velocity], the same for both axes
         self._seen = np.zeros(0)  # s, time of the last detection
         self._hits = np.zeros(0, np.int64)  # detections so far
         self._t: float | None = None
+        self._lives = 0
+        # the last ``keep`` updates, for the smoother: (dt since the one before, F, lives, predicted x and P, updated
+        # x and P), the rows of every live track then
+        self._steps: deque = deque(maxlen=max(1, int(keep)))
 
     def update(self, t: float, ids: np.ndarray, xy: np.ndarray, ahead: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Detections (ids (M,), positions (M, 2) m) at time ``t`` s -> (ids, positions) of every live
@@ -86,12 +98,13 @@ class TrackFilter:
         cfg = self.config
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
+        F = np.array([[1.0, dt], [0.0, 1.0]])
         if dt > 0 and self._ids.size:  # predict every track to now
-            F = np.array([[1.0, dt], [0.0, 1.0]])
             q = cfg.accel_std ** 2
             Q = q * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
             self._x = self._x @ F.T
             self._P = F @ self._P @ F.T + Q
+        prior = {int(life): r for r, life in enumerate(self._life)}, self._x.copy(), self._P.copy()
         # detections of known tracks: the Kalman update (position measured, both axes alike)
         index = {int(i): r for r, i in enumerate(self._ids)}
         rows_of = np.array([index.get(int(i), -1) for i in ids], np.intp)
@@ -114,16 +127,70 @@ class TrackFilter:
             x[:, :, 0] = xy[new]
             P = np.tile(np.diag([self.measurement_std ** 2, cfg.initial_speed_std ** 2]), (n, 1, 1))
             self._ids = np.concatenate([self._ids, ids[new]])
+            self._life = np.concatenate([self._life, self._lives + np.arange(n)])
+            self._lives += n
             self._x = np.concatenate([self._x, x])
             self._P = np.concatenate([self._P, P])
             self._seen = np.concatenate([self._seen, np.full(n, t)])
             self._hits = np.concatenate([self._hits, np.ones(n, np.int64)])
-        # a track lives coast_s past its last detection, once confirmed; a tentative one only while detected
-        alive = (t - self._seen <= cfg.coast_s + 1e-9) & ((self._hits >= cfg.confirm_hits) | (self._seen == t))
+        # a track lives coast_s past its last detection; it is reported where detected now or, once confirmed,
+        # coasted. A tentative one missed is kept unreported, so that its next detection is an update (the
+        # velocity from the two) and not a new track at rest again: with 20% misses, a walker who appears at a
+        # re-plan was otherwise restarted at rest at every miss and predicted standing until the second hit
+        alive = t - self._seen <= cfg.coast_s + 1e-9
         self._ids, self._x, self._P = self._ids[alive], self._x[alive], self._P[alive]
-        self._seen, self._hits = self._seen[alive], self._hits[alive]
-        out = np.argsort(self._ids)
+        self._seen, self._hits, self._life = self._seen[alive], self._hits[alive], self._life[alive]
+        rows, x_prior, P_prior = prior
+        at = np.array([rows.get(int(life), -1) for life in self._life], np.intp)
+        predicted = at >= 0  # (a new track has no prediction into this update)
+        xp, Pp = np.full_like(self._x, np.nan), np.full_like(self._P, np.nan)
+        xp[predicted], Pp[predicted] = x_prior[at[predicted]], P_prior[at[predicted]]
+        self._steps.append((F, self._life.copy(), xp, Pp, self._x.copy(), self._P.copy()))
+        reported = (self._hits >= cfg.confirm_hits) | (self._seen == t)
+        out = np.flatnonzero(reported)[np.argsort(self._ids[reported], kind="stable")]
         return self._ids[out].copy(), self._x[out, :, 0] + ahead * self._x[out, :, 1]
+
+    def smoothed(self, ids: np.ndarray, count: int, every: int = 1, ahead: float = 0.0) -> np.ndarray:
+        """(len(ids), count, 2) m: where the live tracks ``ids`` were at every ``every``-th of the kept updates back
+        from the latest (the last column), smoothed over every detection kept up to the latest (the
+        Rauch-Tung-Striebel smoother; the latest column is the filter's own estimate), each predicted ``ahead``
+        s on; NaN before a track began (and for an id with no live track).
+
+        A filtered history reacts to each noisy detection as it comes; the smoothed one knows what came after:
+        offline, on the ETH/UCY test windows with 0.1 m of noise, the predictors' ADE drops by a quarter
+        against the filtered history (BENCHMARKS "Prediction under perception noise")."""
+        ids = np.asarray(ids, np.int64).reshape(-1)
+        out = np.full((ids.size, count, 2), np.nan)
+        if not self._steps or not ids.size:
+            return out
+        index = {int(i): r for r, i in enumerate(self._ids)}
+        lives = np.array([self._life[index[int(i)]] if int(i) in index else -1 for i in ids], np.int64)
+        steps = list(self._steps)
+
+        def rows_of(step_lives: np.ndarray) -> np.ndarray:  # each id's row at an update, -1: not a track then
+            where = {int(life): r for r, life in enumerate(step_lives)}
+            return np.array([where.get(int(life), -1) for life in lives], np.intp)
+
+        here = rows_of(steps[-1][1])
+        x = np.full((ids.size, 2, 2), np.nan)  # the smoothed state at the update looked at, going back
+        x[here >= 0] = steps[-1][4][here[here >= 0]]
+        for back in range(min(len(steps), (count - 1) * every + 1)):
+            j = len(steps) - 1 - back  # x is the smoothed state at update j
+            if back % every == 0:
+                out[:, count - 1 - back // every] = x[:, :, 0] + ahead * x[:, :, 1]
+            if j == 0 or back == (count - 1) * every:
+                break
+            F, _, x_prior, P_prior, _, _ = steps[j]  # the prediction into update j ...
+            nxt, here = here, rows_of(steps[j - 1][1])  # ... from update j - 1
+            _, _, _, _, x_post, P_post = steps[j - 1]
+            ok = (here >= 0) & (nxt >= 0) & np.isfinite(x[:, 0, 0])
+            x[~ok] = np.nan  # (a track that began at update j)
+            if ok.any():
+                a, b = here[ok], nxt[ok]
+                # C = P F^T P_prior^-1 (both symmetric): the gain of the Rauch-Tung-Striebel smoother
+                gain = np.swapaxes(np.linalg.solve(P_prior[b] + 1e-12 * np.eye(2), F @ P_post[a]), 1, 2)
+                x[ok] = x_post[a] + np.einsum("nap,nqp->naq", x[ok] - x_prior[b], gain)
+        return out
 
 
 # --- the loop's perception stage ----------------------------------------------------------------
@@ -188,7 +255,7 @@ class Perception:
         self.frames: deque = deque(maxlen=(OBS_LEN - 1) * self.every + 1)
         tracks = config.tracks
         on = tracks.enabled if tracks.enabled is not None else not config.perfect
-        self.filter = TrackFilter(tracks, measurement_std=config.noise_std) if on else None
+        self.filter = TrackFilter(tracks, measurement_std=config.noise_std, keep=self.frames.maxlen) if on else None
         self.occluded_until: dict[int, float] = {}  # pedestrian id -> run time [s] their occlusion ends
 
     def detect(self, crowd: Observable, t: float, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -228,7 +295,10 @@ class Perception:
         self.frames.append({int(i): p for i, p in zip(ids, xy)})
 
     def history(self, ids: np.ndarray) -> np.ndarray:
-        """(len(ids), OBS_LEN, 2) [m] at the data's steps back from now, NaN where not observed."""
+        """(len(ids), OBS_LEN, 2) [m] at the data's steps back from now, NaN where not observed; with tracks, the
+        smoothed track (``TrackFilter.smoothed``: every step since the track began, a missed one too)."""
+        if self.filter is not None:
+            return self.filter.smoothed(ids, OBS_LEN, self.every, ahead=self.config.latency_s)
         out = np.full((len(ids), OBS_LEN, 2), np.nan)
         picked = list(self.frames)[::-1][::self.every][::-1]
         offset = OBS_LEN - len(picked)
