@@ -24,8 +24,8 @@ With tracks on, the history the predictor reads is each track smoothed over its 
 3.2 s (``TrackFilter.smoothed``, the Rauch-Tung-Striebel smoother over the filter's kept updates): the
 filter's estimate now, and before it where the track was given everything seen since. A filtered history
 jitters with each detection as it comes, and the predictors read the jitter as motion; smoothed, their
-error under 0.1 m of noise is about a quarter lower (``benchmarks/prediction_noise.py``), and a missed
-step is filled in.
+error is a fifth lower under 0.1 m of noise and a third under 0.2 m (``benchmarks/prediction_noise.py``),
+and a missed step is filled in.
 """
 
 from __future__ import annotations
@@ -157,8 +157,8 @@ class TrackFilter:
         s on; NaN before a track began (and for an id with no live track).
 
         A filtered history reacts to each noisy detection as it comes; the smoothed one knows what came after:
-        offline, on the ETH/UCY test windows with 0.1 m of noise, the predictors' ADE drops by a quarter
-        against the filtered history (BENCHMARKS "Prediction under perception noise")."""
+        offline, on the ETH/UCY test windows with 0.1 m of noise, the predictors' ADE is 22% lower than from
+        the filtered history (BENCHMARKS "Prediction under perception noise")."""
         ids = np.asarray(ids, np.int64).reshape(-1)
         out = np.full((ids.size, count, 2), np.nan)
         if not self._steps or not ids.size:
