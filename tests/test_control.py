@@ -307,3 +307,20 @@ def test_mpc_does_not_plan_past_a_planned_stop():
         overrun[weight] = float(mpc.plan.z[:, IX].max()) - s_stop
     assert overrun[0.0] > 0.3  # the pathology: the stop is only a weak pull on the along-track error
     assert overrun[MPCConfig().w_overrun] < 0.12
+
+
+def test_a_small_initial_barrier_takes_fewer_iterations_to_the_same_ride():
+    """Warm solves start next to the last solution: fatrop's default barrier (0.1) pushes them back into the
+    interior first; MPCConfig.barrier_init (1e-3) does not. Fewer iterations, the same tracking."""
+    runs = {}
+    for barrier in (1e-3, 0.1):
+        tracker = load_tracker("mpc", PARAMS, MPCConfig(barrier_init=barrier))
+        iterations = []
+        result = run_tracking(tracker, KinematicSim(PARAMS), builtin_path("s-curve", 3.0), "s-curve", "kinematic",
+                              TrackingConfig(), on_control_step=lambda *_: iterations.append(tracker.status.iterations))
+        assert result.completed and tracker.status.mode == "ok"
+        runs[barrier] = (np.mean(iterations), result.cross_track_rms_m)
+    assert runs[1e-3][0] < 0.85 * runs[0.1][0]
+    assert runs[1e-3][1] == pytest.approx(runs[0.1][1], abs=2e-4)
+    with pytest.raises(ValueError, match="barrier_init"):
+        MPCConfig(barrier_init=0.0)

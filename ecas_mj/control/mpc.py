@@ -86,6 +86,10 @@ class MPCConfig:
     substeps: int = 1  # RK4 sub-steps per stage, at least (more when the model's filters need them to stay stable)
     max_iter: int = 100  # optimiser iterations per solve (warm solves take 3-15; the timeout guards real time)
     tol: float = 1e-4  # optimiser tolerance
+    barrier_init: float = 1e-3  # fatrop's initial barrier parameter (its mu_init; fatrop's own default is 0.1): a
+    # warm solve starts next to the last solution, and a small barrier does not push it back into the interior
+    # first (3-4 iterations instead of 4-6 on the tracking paths, the same cross-track errors to 0.1 mm;
+    # BENCHMARKS "Where the loop's time goes")
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
     timeout_clock: str = "none"  # what the timeout measures: "none" (no deadline: max_iter alone bounds a
     # solve; the simulation waits, and its decisions do not depend on how loaded the machine is), "wall"
@@ -137,6 +141,8 @@ class MPCConfig:
             raise ValueError(f"MPCConfig.stop_decel must be in (0, {self.limits.max_decel}] m/s^2, got {self.stop_decel}")
         if not self.contour_reach > 0:
             raise ValueError(f"MPCConfig.contour_reach must be > 0 m, got {self.contour_reach}")
+        if not 0 < self.barrier_init <= 1:
+            raise ValueError(f"MPCConfig.barrier_init must be in (0, 1], got {self.barrier_init}")
         for name in _WEIGHTS + ("terminal_factor",):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"MPCConfig.{name} must be >= 0, got {getattr(self, name)}")
@@ -371,7 +377,7 @@ class MPCController:
         cfg = self.config
         if cfg.solver == "fatrop":
             opts = {**common, "structure_detection": "auto", "debug": False, "equality": [bool(e) for e in self._equality],
-                    "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol}}
+                    "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol, "mu_init": cfg.barrier_init}}
             return ca.nlpsol("mpc", "fatrop", nlp, opts)
         if cfg.solver == "ipopt":
             opts = {**common, "ipopt": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.tol,
