@@ -174,10 +174,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_solvers:
         print(f"\nSolvers: the MPC at its default horizon ({mpc_config.horizon} x {mpc_config.dt} s) on the {args.plant} plant, "
               "same problem, warm-started; solve time is the wall time of the solver call.\n")
-        print("| solver | path | speed [m/s] | wall ms median / p95 / max | CPU ms median / p95 / max | failed / over 50 ms wall / solves | cross-track RMS [m] | build [s] |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| solver | path | speed [m/s] | wall ms median / p95 / max | CPU ms median / p95 / max | iterations mean / max | failed / over 50 ms wall / solves | cross-track RMS [m] | build [s] |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         # a generous timeout here, so that slow solves are measured rather than cut off
         variants = [(s, replace(mpc_config, solver=s, timeout=1.0)) for s in SOLVERS]
+        # fatrop from its own initial barrier (0.1) beside the MPC's (MPCConfig.barrier_init)
+        variants.insert(1, ("fatrop, initial barrier 0.1", replace(mpc_config, solver="fatrop", barrier_init=0.1, timeout=1.0)))
         if args.jit:
             variants.insert(1, ("fatrop (jit)", replace(mpc_config, solver="fatrop", jit=True, timeout=1.0)))
         for solver, cfg in variants:
@@ -186,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
                 records.append({**r.summary(), "solver": solver, "wall_s": wall})
                 s = r.solve_ms
                 over = int(np.sum(np.array(r.trajectory["solve_ms"]) > 50.0))  # missed the 20 Hz period
-                print(f"| {solver} | {path} | {speed:.0f} | {_ms(r)} | {r.fallback_steps} / {over} / {s['n']} | "
+                print(f"| {solver} | {path} | {speed:.0f} | {_ms(r)} | {s['iterations_mean']:.2f} / {s['iterations_max']} | "
+                      f"{r.fallback_steps} / {over} / {s['n']} | "
                       f"{r.cross_track_rms_m:.4f}{'' if r.completed else ' (NOT completed: ' + r.reason + ')'} | {r.build_s:.1f} |", flush=True)
         print(f"\nload average at the end {_load()}")
     if args.plot:

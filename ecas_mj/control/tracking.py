@@ -70,7 +70,8 @@ class TrackingResult:
     completed: bool
     duration_s: float  # s, simulated time until completion or abort
     reason: str  # why the run ended
-    solve_ms: dict | None  # {"median", "p95", "max", "n"} wall ms (and "cpu_*": thread CPU ms), or None for a tracker without a solver
+    solve_ms: dict | None  # {"median", "p95", "max", "n"} wall ms (and "cpu_*": thread CPU ms; "iterations_mean",
+    # "iterations_max": the optimiser's iterations a step), or None for a tracker without a solver
     fallback_steps: int  # control steps in a fallback mode (MPC)
     steps: int  # control steps
     effort: dict = field(default_factory=dict)  # rms steering rate [rad/s], rms jerk [m/s^3] of the demands
@@ -107,7 +108,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     t_limit = 1.5 * float(finite_t[-1]) + config.time_margin
 
     rows: list[tuple] = []
-    lat, head, spd, solve, solve_cpu, steers, accels = [], [], [], [], [], [], []
+    lat, head, spd, solve, solve_cpu, steers, accels, iterations = [], [], [], [], [], [], [], []
     fallback = 0
     s_hint = None
     reason = "time limit"
@@ -144,6 +145,7 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
         if math.isfinite(status.solve_ms):
             solve.append(status.solve_ms)
             solve_cpu.append(status.solve_cpu_ms)
+            iterations.append(status.iterations)
         if status.mode != "ok":
             fallback += 1
         steers.append(command.steer)
@@ -162,7 +164,8 @@ def run_tracking(tracker: Tracker, plant: Plant, reference, path_name: str = "cu
     solve_ms = None
     if solve:
         sa = np.array(solve)
-        solve_ms = {"median": float(np.median(sa)), "p95": float(np.percentile(sa, 95)), "max": float(sa.max()), "n": int(sa.size)}
+        solve_ms = {"median": float(np.median(sa)), "p95": float(np.percentile(sa, 95)), "max": float(sa.max()), "n": int(sa.size),
+                    "iterations_mean": float(np.mean(iterations)), "iterations_max": int(np.max(iterations))}
         ca_ = np.array(solve_cpu)
         if np.isfinite(ca_).all():
             solve_ms.update({"cpu_median": float(np.median(ca_)), "cpu_p95": float(np.percentile(ca_, 95)), "cpu_max": float(ca_.max())})
