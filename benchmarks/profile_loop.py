@@ -67,6 +67,7 @@ def ride(cfg: RunConfig) -> dict:
         "physics_steps": int(round(result.sim_time / cfg.rates.physics_dt)),
         "perceived_mean": float(np.mean(seen)) if seen else 0.0, "perceived_max": int(max(seen, default=0)),
         "timings": {key: list(map(float, result.timings[key])) for _, key, _ in STAGES + (("", "solve_cpu_ms", ""),)},
+        "solve_iterations": list(map(int, result.timings["solve_iterations"])),
     }
 
 
@@ -93,6 +94,10 @@ def stage_table(rides: list[dict]) -> str:
     rows.append(f"| metrics | ride | {len(rides)} | {np.median(metrics):.1f} | {np.percentile(metrics, 95):.1f} | "
                 f"{sum(metrics) / 1e3:.1f} | {100 * sum(metrics) / 1e3 / total:.1f}% |")
     rows.append(f"| **all** | | | | | **{total:.1f}** | 100% |")
+    iterations = np.concatenate([r["solve_iterations"] for r in rides]) if rides else np.zeros(0)
+    if iterations.size:
+        rows.append(f"\nMPC iterations a solve: mean {iterations.mean():.2f}, median {np.median(iterations):.0f}, "
+                    f"p95 {np.percentile(iterations, 95):.0f}, max {iterations.max():.0f}")
     return "\n".join(rows)
 
 

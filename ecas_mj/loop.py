@@ -56,6 +56,7 @@ TIMINGS = ("predict_ms", "plan_ms", "speed_ms", "solve_ms", "solve_cpu_ms", "con
 # The rest of the loop's CPU time (RunResult.cpu_time) is the physics, the pedestrians' poses and contacts, and
 # the loop itself (benchmarks/profile_loop.py); the metrics once per run (RunResult.metrics_cpu_s).
 CPU_TIMINGS = ("perception_cpu_ms", "predict_cpu_ms", "path_cpu_ms", "speed_cpu_ms", "control_cpu_ms", "record_cpu_ms")
+COUNTS = ("solve_iterations",)  # per solve (beside solve_ms): the optimiser's iterations (ControlStatus.iterations)
 
 
 @dataclass
@@ -67,7 +68,7 @@ class RunResult:
     records: dict  # name (RECORDED) -> np.ndarray, per control step
     contacts: list  # per contact event: {"t", "slot", "speed_mps", "moving"}
     perception: list  # per re-plan: {"t", "ids", "history", "prediction", "path", "candidate", ...}
-    timings: dict  # stage (TIMINGS, CPU_TIMINGS) -> list of ms
+    timings: dict  # stage (TIMINGS, CPU_TIMINGS) -> list of ms; COUNTS -> list of counts
     outcome: str  # "goal", "fallen", "time limit"
     sim_time: float  # s
     wall_time: float  # s, the loop without video
@@ -108,7 +109,7 @@ class Episode:
         self.perception = Perception(cfg.perception, self.rng, rates.replans_per_step)
         self.emergency = EmergencyBrake(cfg.control.emergency)
         self.lean_limits = cfg.control.tracker_config().limits  # the braking a lean allows, after every layer
-        self.timings: dict = {name: [] for name in TIMINGS + CPU_TIMINGS}
+        self.timings: dict = {name: [] for name in TIMINGS + CPU_TIMINGS + COUNTS}
         self.log: list = []
         self.faults: list = []  # every stage failure (injected or its own) and the response (ecas_mj.faults)
         self._delivered = None  # (t, ids, prediction) of the last prediction made (a late one arrives a re-plan on)
@@ -243,6 +244,7 @@ class Episode:
         if np.isfinite(status.solve_ms):
             self.timings["solve_ms"].append(float(status.solve_ms))
             self.timings["solve_cpu_ms"].append(float(status.solve_cpu_ms))
+            self.timings["solve_iterations"].append(int(status.iterations))
         return command
 
     def at_goal(self, ego: EgoState) -> bool:

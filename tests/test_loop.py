@@ -74,6 +74,9 @@ def test_metrics_agree_with_the_trajectory(tmp_path):
     assert from_dict(saved) == result.config
     assert m["predict_ms"]["median"] is not None and m["plan_ms"]["median"] is not None
     assert m["realtime_factor"] > 0
+    iterations = result.timings["solve_iterations"]  # the MPC's, one count per solve
+    assert len(iterations) == m["solves"] > 0 and min(iterations) >= 1
+    assert m["solve_iterations_mean"] == pytest.approx(np.mean(iterations))
 
 
 def test_the_first_distance_sample_sees_the_pedestrians_where_they_stand(tmp_path):

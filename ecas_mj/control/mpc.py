@@ -89,7 +89,7 @@ class MPCConfig:
     barrier_init: float = 1e-3  # fatrop's initial barrier parameter (its mu_init; fatrop's own default is 0.1): a
     # warm solve starts next to the last solution, and a small barrier does not push it back into the interior
     # first (3-4 iterations instead of 4-6 on the tracking paths, the same cross-track errors to 0.1 mm; in the
-    # closed loop about 5% fewer of its 8 a solve; BENCHMARKS "Path tracking", "Where the loop's time goes")
+    # closed loop about 8% fewer of its 7-8 a solve; BENCHMARKS "Path tracking", "Where the loop's time goes")
     timeout: float = 0.04  # s, a solve longer than this counts as failed (a 20 Hz loop has 0.05 s)
     timeout_clock: str = "none"  # what the timeout measures: "none" (no deadline: max_iter alone bounds a
     # solve; the simulation waits, and its decisions do not depend on how loaded the machine is), "wall"
