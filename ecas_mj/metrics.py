@@ -286,7 +286,7 @@ def compute_metrics(result) -> dict:
         "solves_over_deadline_cpu": int(np.sum(np.asarray(result.timings["solve_cpu_ms"], float) > 40.0)),
         "solves": len(result.timings["solve_ms"]),
         "solve_iterations_mean": (float(np.mean(result.timings["solve_iterations"]))
-                                  if result.timings.get("solve_iterations") else None),  # the optimiser's, a solve
+                                  if result.timings["solve_iterations"] else None),  # the optimiser's, a solve
         "control_ms": _stats(result.timings["control_ms"]),
         "fallbacks": int(sum(m != "ok" for m in r["tracker_mode"])),
         "sim_time_s": result.sim_time,

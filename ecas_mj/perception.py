@@ -81,8 +81,8 @@ class TrackFilter:
         self._hits = np.zeros(0, np.int64)  # detections so far
         self._t: float | None = None
         self._lives = 0
-        # the last ``keep`` updates, for the smoother: (dt since the one before, F, lives, predicted x and P, updated
-        # x and P), the rows of every live track then
+        # the last ``keep`` updates, for the smoother: (F of the prediction into it, the lives, their predicted x
+        # and P (NaN for a track begun there), their updated x and P), one row per track live after it
         self._steps: deque = deque(maxlen=max(1, int(keep)))
 
     def update(self, t: float, ids: np.ndarray, xy: np.ndarray, ahead: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -292,7 +292,9 @@ class Perception:
         return visible
 
     def add(self, ids: np.ndarray, xy: np.ndarray) -> None:
-        self.frames.append({int(i): p for i, p in zip(ids, xy)})
+        """Keep this step's detections for ``history`` (with tracks, the filter keeps its own updates instead)."""
+        if self.filter is None:
+            self.frames.append({int(i): p for i, p in zip(ids, xy)})
 
     def history(self, ids: np.ndarray) -> np.ndarray:
         """(len(ids), OBS_LEN, 2) [m] at the data's steps back from now, NaN where not observed; with tracks, the
