@@ -80,7 +80,7 @@ def _every_pedestrian_ttc(rear, yaw, speed, xy, velocity, horizon_s, touching_ah
     peds = xy[:, None, :] + velocity[:, None, :] * taus[None, :, None]
     overlap = segment_distance(peds, (axle + FOOTPRINT_EXTENT_M[0] * h)[None],
                                (axle + FOOTPRINT_EXTENT_M[1] * h)[None]) < FOOTPRINT_RADIUS_M + PEDESTRIAN_RADIUS
-    if touching_ahead and (overlap[:, 0] & ((xy - rear) @ h > 0.0)).any():
+    if touching_ahead and (overlap[:, 0] & ((xy - rear) @ h > FOOTPRINT_EXTENT_M[1])).any():
         return 0.0
     overlap = overlap[~overlap[:, 0]]
     hits = overlap.any(axis=1)
@@ -151,3 +151,22 @@ def test_side_flips_count_plans_that_turn_to_the_other_side():
     log = [{"path": path(s)} for s in (1, 1, 0, 1, -1, -1, 0, 1)] + [{"path": None}]
     assert side_flips(log, start, goal) == 2  # left -> right, right -> (straight) -> left
     assert side_flips([{"path": path(1)}, {"path": path(0.05)}], start, goal) == 0  # a small move is straight on
+
+
+def test_the_emergency_brake_holds_a_stop_for_someone_ahead_but_not_for_someone_walking_into_its_side():
+    """At rest, someone touching the capsule ahead of its front end keeps the brake on (riding on would push into
+    them); someone walking into its side does not (riding on is the way out of their path: crossing seed 1 with
+    0.1 m noise and 20% misses, the brake held the stopped scooter 11 s while a walker pushed it 1 m aside)."""
+    from ecas_mj.control.emergency import EmergencyBrake, EmergencyConfig
+    from ecas_mj.types import Command, EgoState
+
+    def held(xy, velocity):
+        brake = EmergencyBrake(EmergencyConfig())
+        brake.see(0.0, np.array([xy]), np.array([velocity]))  # seen at walking pace, then at rest
+        brake.step(EgoState(t=0.0, x=0.0, y=0.0, yaw=0.0, speed=0.6), Command(accel=0.0, steer=0.0))
+        out = brake.step(EgoState(t=0.05, x=0.0, y=0.0, yaw=0.0, speed=0.0), Command(accel=1.0, steer=0.0))
+        return out.accel < 0.0
+
+    assert held([1.4, 0.0], [0.0, 0.0])  # standing just ahead of the front, touching it
+    assert not held([0.5, 0.55], [0.0, -1.0])  # touching the deck's side, walking into it
+    assert not held([0.5, 3.0], [0.0, 0.0])  # nobody near

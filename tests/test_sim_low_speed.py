@@ -117,7 +117,11 @@ FOOT_CHANGE_REPLAYS = Path(__file__).parent / "data" / "foot_change_replays.npz"
 # family): the deck tipped away from the one foot held ready and the other reached the ground too late. A
 # seventh (ob_s03_24.7: students003 at 24.7 s, the oracle predictor, the kinodynamic planner, blind replay)
 # stopped from an emergency brake at 1.9 m/s in a right turn: the rear foot landed at 0.11 rad, the rear
-# tyre lifted and the scooter tipped over the foot and the front tyre at rest.
+# tyre lifted and the scooter tipped over the foot and the front tyre at rest. An eighth (cr_nm_1: the crossing
+# scenario, seed 1, 0.1 m noise and 20% misses) was pushing off the right foot at 1.25 m/s, the deck leaning
+# 0.03 rad left, when the emergency brake fired: the left foot, not held ready (the lean was short of stand_lean),
+# travelled 0.25 m, landed at 0.13 rad, and its leg's push lifted the front tyre; the scooter pivoted over the
+# foot and the rear tyre and fell at rest.
 # Start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
 
 

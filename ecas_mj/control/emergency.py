@@ -3,7 +3,7 @@
 Every control step it projects the scooter's footprint capsule (``types.FOOTPRINT_*``) along its heading at
 its present speed, and every perceived pedestrian at the velocity of their last two observations, in 0.1 s
 steps; where a pedestrian would touch the footprint within ``ttc_s`` (the time to collision, one touching
-it ahead now: 0) while the scooter rides faster than ``min_speed_mps``, it overrides the tracker's
+it ahead of its front now: 0; one touching its side rides on: that is the way out) while the scooter rides faster than ``min_speed_mps``, it overrides the tracker's
 acceleration with a brake of ``decel_mps2`` to rest (the steering stays the tracker's), and holds the
 brake, the scooter at rest included, until the threat has been gone for ``hold_s`` (moving off at
 ``min_speed_mps`` would not touch anyone sooner than ``ttc_s``). It reads only the perception, never the plan or the prediction. ``triggers`` logs when it fired.
@@ -35,7 +35,9 @@ def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray
     """s until the footprint capsule (rear axle at ``rear``, heading ``yaw``, riding on at ``speed``) first
     touches one of the pedestrians ``xy`` (N, 2) m walking on at ``velocity`` (N, 2) m/s, in ``step_s``
     steps up to ``horizon_s``; those touching it already are left out (nuPlan's reading), unless
-    ``touching_ahead``: then one touching it now ahead of the rear axle is a collision now (0). inf: none."""
+    ``touching_ahead``: then one touching it now ahead of its front end (``FOOTPRINT_EXTENT_M[1]`` along the
+    heading: whom riding on would push into) is a collision now (0); one touching its side is not (riding on
+    does not bring them closer: it is the way out of a walker walking into a stopped scooter). inf: none."""
     xy = np.asarray(xy, float).reshape(-1, 2)
     if not len(xy):
         return math.inf
@@ -44,7 +46,7 @@ def time_to_collision(rear: np.ndarray, yaw: float, speed: float, xy: np.ndarray
     h = np.array([math.cos(yaw), math.sin(yaw)])
     now, first = _projection(np.ascontiguousarray(xy), np.ascontiguousarray(velocity), float(rear[0]), float(rear[1]),
                              float(h[0]), float(h[1]), float(speed), taus)
-    if touching_ahead and now.any() and ((xy[now] - rear) @ h > 0.0).any():
+    if touching_ahead and now.any() and ((xy[now] - rear) @ h > FOOTPRINT_EXTENT_M[1]).any():
         return 0.0
     return float(taus[first]) if first >= 0 else math.inf
 

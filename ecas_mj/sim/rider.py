@@ -418,8 +418,7 @@ class LowLevelController:
         # below v_foot_down, or pushing off with the support foot unloaded and the lean beyond stand_lean
         other_ext = 0.0
         if self.phase != RIDE and self.side * (roll + cfg.side_preview * roll_rate) < 0.0 and (
-                self.phase == DOWN or v < cfg.v_foot_down
-                or (self.side * roll < -cfg.stand_lean and not self._foot_loaded())):
+                self.phase == DOWN or v < cfg.v_foot_down or self.side * roll < -cfg.switch_roll):
             other_ext = self._held_ready(world, self.lean_cmd, roll, -self.side)
         elif self.ready:  # slowing down: both feet held ready (the lean may go either way in a stop)
             other_ext = self._held_ready(world, qpos[self._q_lean].item(), roll, -self.side)
