@@ -48,9 +48,12 @@ measured yaw rate): that is the part a foot has to carry.
   foot goes down. While the deck leans toward the other side, that foot is held ready
   ``foot_clearance`` above the ground, so that the change of feet is a short step: on a foot going
   down or standing, below ``v_foot_down`` (no steering balance left), and in the push-off once the
-  support foot feels no load (its leg pushes less than ``foot_load_felt``) and the deck leans more
-  than ``stand_lean`` the other way (not at every small lean of a push-off: a leg swung out then
-  disturbs the hand-over to the roll loop). Issue #7: at crawl speed in a tight turn the support
+  deck leans more than ``switch_roll`` the other way (not at every small lean of a push-off: a leg
+  swung out then disturbs the hand-over to the roll loop, and a start from rest strays 0.34 m off its
+  line instead of 0.12 m). Issue #22: held ready only once the support foot felt no load and the lean
+  passed ``stand_lean``, the other foot was 0.25 m off the ground when an emergency brake came in a
+  push-off at 1.25 m/s with the deck 0.03 rad over; it landed at 0.13 rad, its leg's push lifted the
+  front tyre and the scooter fell over the foot and the rear tyre at rest. Issue #7: at crawl speed in a tight turn the support
   foot hung unloaded on the outside of the turn, the deck leaning into it; as the speed fell the
   turn stopped holding the lean, and the inner foot, reached for from the deck only then (a leg's
   travel and the servo's lag, 0.4 s), touched down at 7-12 deg and 15-25 deg/s. The rear (right)
@@ -160,7 +163,6 @@ class LowLevelConfig:
     #   (beyond the turn's lean while the support foot is on the ground, the whole lean once it is off it)
     upright_roll: float = 0.06  # rad, on a planted foot, the deck leaning onto it beyond this (and the turn's lean) ...
     upright_lean_max: float = 0.04  # rad ... the rider leans the body back by the excess on the deck, up to this
-    foot_load_felt: float = 20.0  # N, a support leg pushing less than this feels its foot unloaded (standing: ~90 N)
     stand_tau: float = 0.35  # s, time constant of the leg's moves of the deck's lean; a foot only pushes, so
     #   this is no faster than the inverted pendulum's own sqrt(h / g) = 0.32 s (the deck never runs ahead)
     stand_tau_start: float = 0.1  # s, a first lag before it, so that each move starts at zero rate
@@ -216,7 +218,6 @@ class LowLevelController:
         self._world = world
         # looked up once: MjData's arrays (views that stay valid), element ids, the timestep
         self._qpos, self._qvel, self._ctrl, self._geom_xpos = d.qpos, d.qvel, d.ctrl, d.geom_xpos
-        self._act_force = d.actuator_force
         self._dt = float(world.model.opt.timestep)
         self._q, self._v0 = world.qadr_root, world.vadr_root
         self._v_rear, self._v_front, self._q_lean = world.v_rear, world.v_front, world.q_lean
@@ -477,11 +478,6 @@ class LowLevelController:
             self.foot_cmd_left += min(max(left - self.foot_cmd_left, -fmax), fmax)
         ctrl[act_foot] = self.foot_cmd
         ctrl[act_foot_left] = self.foot_cmd_left
-
-    def _foot_loaded(self) -> bool:
-        """True if the support foot bears weight: its leg pushes with more than foot_load_felt."""
-        act = self._acts[6] if self.side > 0 else self._acts[5]
-        return self._act_force[act] > self.config.foot_load_felt
 
     def _tipping_away(self, roll: float, roll_e: float, roll_rate: float) -> bool:
         """True if the deck leans to the other side of the support foot and, beyond the turn's lean,
