@@ -121,11 +121,7 @@ FOOT_CHANGE_REPLAYS = Path(__file__).parent / "data" / "foot_change_replays.npz"
 # scenario, seed 1, 0.1 m noise and 20% misses) was pushing off the right foot at 1.25 m/s, the deck leaning
 # 0.03 rad left, when the emergency brake fired: the left foot, not held ready (the lean was short of stand_lean),
 # travelled 0.25 m, landed at 0.13 rad, and its leg's push lifted the front tyre; the scooter pivoted over the
-# foot and the rear tyre and fell at rest. A ninth (ol_s03_24.7: students003 at 24.7 s, SR-LSTM arriving a re-plan
-# late, blind replay) braked at 1.42 m/s with the handlebar turned right, the deck leaning 0.05 rad right: both
-# feet were readied only from the brake's onset, the right one landed at 0.13 rad after its 0.26 m travel, the
-# rear tyre lifted and the scooter fell over the foot and the front tyre at rest. The leg moving at 2 m/s
-# instead of 1 m/s lands it 0.06 s sooner, at 0.105 rad, and the scooter stands.
+# foot and the rear tyre and fell at rest.
 # Start (x, y, yaw, speed) and drivable area (xmin, ymin, xmax, ymax) as in REPLAYS
 
 

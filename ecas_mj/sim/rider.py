@@ -171,7 +171,7 @@ class LowLevelConfig:
     foot_reach: float = 0.01  # m, how far past the ground a foot going down reaches for it
     foot_touch: float = 0.001  # m, a foot this close to the ground has touched it
     lean_rate_max: float = 0.5  # rad/s, how fast the rider shifts the lean
-    foot_rate_max: float = 2.0  # m/s, how fast the support leg extends or retracts (0.25 m in 0.125 s)
+    foot_rate_max: float = 1.0  # m/s, how fast the support leg extends or retracts (0.25 m in 0.25 s)
     handover_omega: float = 8.0  # rad/s, decay of the roll reference from the lift-off roll to phi_d
     handover_ramp: float = 0.15  # s, time for the roll feedback's share to go from 0 to 1 (or back)
 
