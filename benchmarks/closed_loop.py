@@ -38,8 +38,8 @@ DEFAULT_CONFIGS = (
 
 
 def metres(value) -> str:
-    """A distance for a table: two decimals, "-" where there is none (a ride that met nobody)."""
-    return "-" if value is None else f"{value:.2f}"
+    """A distance for a table: two decimals, "-" where there is none (a ride that met nobody, no timed plan)."""
+    return "-" if value is None or value != value else f"{value:.2f}"
 
 
 def main() -> None:
@@ -193,15 +193,15 @@ def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> t
     lines.append("| configuration (planner+predictor+controller+speed) | runs | success [95% interval] | success, contacts while standing forgiven | collision [95%] | collisions moving/standing "
           "| at fault [95%] | success, no at-fault contact | TTC < 0.95 s | TTC p5 [s] | within 0.5 m mean [s] | uncomfortable mean [s] "
           "| falls (without a contact) | kerb touched | min distance mean [m] | min distance p5 [m] | time to goal mean [s] "
-          "| real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
+          "| plan-vs-ride error mean / p95 [m] | real-time factor median / min (wall) | median / min (CPU) | MPC solves > 40 ms CPU "
           "| time limit | pedestrians' lost time mean [s] |")
-    lines.append("|" + " --- |" * 22)
+    lines.append("|" + " --- |" * 23)
     table = {}
     for combo in configs:
         s = summarise([m for m, k in zip(metrics, keys) if k == combo])
         table[combo] = s
         if "success_rate" not in s:
-            lines.append(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 20)
+            lines.append(f"| {combo} | {s['runs']} | all {s['errors']} runs failed |" + " |" * 21)
             continue
         lines.append(f"| {combo} | {s['runs']}{' (' + str(s['errors']) + ' errors)' if s['errors'] else ''} | "
               f"{_rate(s['success_rate'], s['success_interval'])} | {100 * s['success_moving_rate']:.0f}% | "
@@ -212,6 +212,7 @@ def summary_table(metrics: list[dict], keys: list[str], configs: list[str]) -> t
               f"{s['uncomfortable_mean_s']:.1f} | {100 * s['fall_rate']:.0f}% ({s.get('falls_without_contact', '-')}) | "
               f"{100 * s['kerb_rate']:.0f}% | "
               f"{s['min_distance_mean_m']:.2f} | {s['min_distance_p5_m']:.2f} | {s['time_to_goal_mean_s']:.1f} | "
+              f"{metres(s.get('plan_error_mean_m'))} / {metres(s.get('plan_error_p95_m'))} | "
               f"{s['realtime_factor_median']:.1f} / {s['realtime_factor_min']:.1f} | "
               f"{s['realtime_factor_cpu_median']:.1f} / {s['realtime_factor_cpu_min']:.1f} | "
               f"{s['solves_over_deadline_cpu']} of {s['solves']} | {100 * s['time_limit_rate']:.0f}% | "

@@ -420,6 +420,12 @@ def summarise(metrics: list[dict]) -> dict:
         "realtime_factor_cpu_min": float(np.min(rtf_cpu)) if rtf_cpu else math.nan,
         "success_moving_rate": float(np.mean([m["outcome"] == "goal" and m["n_collisions_moving"] == 0 for m in ok])),
         "kerb_rate": float(np.mean([m.get("n_kerb_contacts", 0) > 0 for m in ok])),
+        # the ride against its timed plan at the re-plans (metrics plan_error_*): the mean of the rides' means, the
+        # median of their p95s (NaN: no timed plans)
+        "plan_error_mean_m": (float(np.mean(pe)) if (pe := [m["plan_error_mean_m"] for m in ok
+                                                            if m.get("plan_error_mean_m") is not None]) else math.nan),
+        "plan_error_p95_m": (float(np.median(pe)) if (pe := [m["plan_error_p95_m"] for m in ok
+                                                            if m.get("plan_error_p95_m") is not None]) else math.nan),
         "solves": int(sum(m.get("solves", 0) for m in ok)),
         "solves_over_deadline_cpu": int(sum(m.get("solves_over_deadline_cpu", 0) for m in ok)),
         "solve_cpu_p95_ms_max": float(max((m.get("solve_cpu_ms") or {}).get("p95") or 0.0 for m in ok)),

@@ -76,6 +76,8 @@ class RunResult:
     kerb_contacts: list = field(default_factory=list)  # per contact event with a kerb: {"t", "speed_mps"}
     emergency: list = field(default_factory=list)  # per emergency-brake onset: {"t", "speed_mps", "ttc_s"}
     faults: list = field(default_factory=list)  # per stage failure: {"t", "stage", "fault", "response", "reason"}
+    plan_errors: list = field(default_factory=list)  # per re-plan after a timed plan: where the ride is against where
+    # that plan put it now, {"t", "error_m", "along_m" (+: ahead of it), "across_m" (+: left of it)} (plan_error)
     cpu_time: float = math.nan  # s, the process's CPU time in the loop without video (what load does not inflate)
     metrics_cpu_s: float = math.nan  # s, CPU time of compute_metrics (after the loop)
     metrics: dict = field(default_factory=dict)
@@ -112,6 +114,7 @@ class Episode:
         self.timings: dict = {name: [] for name in TIMINGS + CPU_TIMINGS + COUNTS}
         self.log: list = []
         self.faults: list = []  # every stage failure (injected or its own) and the response (ecas_mj.faults)
+        self.plan_errors: list = []  # the plan against the ride at every re-plan (plan_error)
         self._delivered = None  # (t, ids, prediction) of the last prediction made (a late one arrives a re-plan on)
         self._plan_failed_since: float | None = None
         self.stopping = False  # the planner has failed for longer than faults.hold_s: a controlled stop
@@ -276,6 +279,9 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
         if k % every_ped == 0:
             plant.pose_pedestrians(t, first=k == 0)
         if plan_step:
+            error = plan_error(reference, ego)
+            if error is not None:
+                ep.plan_errors.append(error)
             new_reference, prediction = ep.replan(t, ego)
             reference = new_reference or reference
             recorder.overlay(prediction, reference)
@@ -300,11 +306,30 @@ def run(cfg: RunConfig, video_path: str | Path | None = None, progress=None) -> 
     result = RunResult(cfg, ep.setup, recorder.arrays(), plant.contacts, ep.log, ep.timings, outcome,
                        sim_time=plant.time, wall_time=wall, video_time=recorder.video_time,
                        kerb_contacts=plant.kerb_contacts, emergency=ep.emergency.triggers, faults=ep.faults,
-                       cpu_time=cpu)
+                       plan_errors=ep.plan_errors, cpu_time=cpu)
     cpu = time.process_time()
     result.metrics = compute_metrics(result)
     result.metrics_cpu_s = time.process_time() - cpu
     return result
+
+
+def plan_error(reference, ego: EgoState) -> dict | None:
+    """Where the scooter's rear axle is against where the timed plan being followed put it at this time (the
+    plan's point at run time minus its start time, between its points): {"t", "error_m", "along_m" (+: ahead of
+    the plan), "across_m" (+: left of it)}; None for no plan, an untimed one (``start_time`` NaN), or a time past
+    the plan's end. Read at every re-plan, before the next plan replaces it: the tracker's error
+    over one re-plan period, what the search did not plan for."""
+    if reference is None or not math.isfinite(reference.start_time):
+        return None
+    tau = ego.t - reference.start_time
+    if not 0.0 <= tau <= reference.t[-1]:
+        return None
+    x, y = np.interp(tau, reference.t, reference.xy[:, 0]), np.interp(tau, reference.t, reference.xy[:, 1])
+    yaw = float(np.interp(tau, reference.t, reference.yaw))
+    dx, dy = ego.x - x, ego.y - y
+    c, s = math.cos(yaw), math.sin(yaw)
+    return {"t": round(float(ego.t), 4), "error_m": float(math.hypot(dx, dy)), "along_m": float(c * dx + s * dy),
+            "across_m": float(-s * dx + c * dy)}
 
 
 def footprint_outline(ego: EgoState, n: int = 24) -> np.ndarray:

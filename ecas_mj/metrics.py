@@ -222,6 +222,7 @@ def compute_metrics(result) -> dict:
     reached = result.outcome == "goal"
     ct = np.asarray(r["cross_track"], float)
     ct = ct[np.isfinite(ct)]
+    plan_err = np.array([e["error_m"] for e in getattr(result, "plan_errors", [])], float)
     return {
         "scenario": result.setup.label,
         "predictor": cfg.prediction.model,
@@ -272,6 +273,11 @@ def compute_metrics(result) -> dict:
         "time_to_goal_s": float(r["t"][-1]) if reached else None,
         "path_length_ratio": driven / straight if straight > 0 else None,
         "cross_track_rms_m": float(np.sqrt(np.mean(ct**2))) if ct.size else None,
+        # the ride against the timed plan it followed, at every re-plan (loop.plan_error; None: no timed plan)
+        "plan_error_mean_m": float(np.mean(plan_err)) if plan_err.size else None,
+        "plan_error_p95_m": float(np.percentile(plan_err, 95)) if plan_err.size else None,
+        "plan_error_max_m": float(plan_err.max()) if plan_err.size else None,
+        "plan_along_mean_m": float(np.mean([e["along_m"] for e in result.plan_errors])) if plan_err.size else None,
         "max_decel_mps2": ride_comfort["max_decel_mps2"],
         "jerk_rms": ride_comfort["jerk_rms"],
         "comfort": ride_comfort,  # maxima and the time over the COMFORT limits of a standing rider

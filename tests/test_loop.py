@@ -10,8 +10,9 @@ import pytest
 
 from ecas_mj.config import RunConfig, from_dict, to_dict, with_overrides
 from ecas_mj.evaluation import run_to_dir
-from ecas_mj.loop import Episode, run
+from ecas_mj.loop import Episode, plan_error, run
 from ecas_mj.perception import Perception, PerceptionConfig
+from ecas_mj.types import EgoState, Reference
 from ecas_mj.data import SceneTracks
 from ecas_mj.scenarios import ScenarioSpec, build_setup
 from ecas_mj.sim.crowd import ReplayCrowd
@@ -48,6 +49,29 @@ def test_empty_sidewalk_reaches_the_goal(tmp_path, start_speed, fastest, slowest
     assert m["path_length_ratio"] >= 0.85
     assert m["cross_track_rms_m"] < 0.1
     assert result.records["speed"].max() < 2.5 * 1.25  # the reference speed, give or take the tracker's overshoot
+
+
+def test_plan_error_is_the_ride_against_the_timed_plan_at_this_time():
+    # a plan along +x at 2 m/s started at run time 1 s: at 2 s it is at x = 2
+    s = np.linspace(0.0, 10.0, 41)
+    ref = Reference(xy=np.c_[s, np.zeros_like(s)], yaw=np.zeros_like(s), speed=np.full_like(s, 2.0), t=s / 2.0, s=s,
+                    curvature=np.zeros_like(s), start_time=1.0)
+    e = plan_error(ref, EgoState(t=2.0, x=2.3, y=-0.4, yaw=0.0, speed=2.0))
+    assert e["along_m"] == pytest.approx(0.3) and e["across_m"] == pytest.approx(-0.4)
+    assert e["error_m"] == pytest.approx(0.5)
+    # an untimed plan, no plan, or past the plan's end: nothing to compare
+    untimed = Reference(xy=ref.xy, yaw=ref.yaw, speed=ref.speed, t=ref.t, s=ref.s, curvature=ref.curvature)
+    assert plan_error(untimed, EgoState(t=2.0, x=2.0, y=0.0, yaw=0.0, speed=2.0)) is None
+    assert plan_error(None, EgoState(t=2.0, x=2.0, y=0.0, yaw=0.0, speed=2.0)) is None
+    assert plan_error(ref, EgoState(t=7.0, x=2.0, y=0.0, yaw=0.0, speed=2.0)) is None
+
+
+def test_the_kinodynamic_plan_is_ridden_as_timed_on_an_empty_sidewalk(tmp_path):
+    result = run(small_config(tmp_path, [[[0.0, 30.0, 30.0], [1.0, 30.0, 30.5]]], planner="kinodynamic"))
+    m = result.metrics
+    assert m["success"] and len(result.plan_errors) >= 5  # one a re-plan (0.4 s) after the first
+    assert max(e["error_m"] for e in result.plan_errors[:4]) < 0.01  # straight on at the speed ridden in: to the cm
+    assert m["plan_error_max_m"] < 0.3 and m["plan_error_mean_m"] <= m["plan_error_p95_m"] <= m["plan_error_max_m"]
 
 
 def test_metrics_agree_with_the_trajectory(tmp_path):
