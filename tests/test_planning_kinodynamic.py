@@ -242,9 +242,13 @@ def documented_cost(p: KinodynamicPlanner, ride: Ride, prediction: np.ndarray, v
     for m in range(1, ride.t.size):
         x, y, yaw, v, k, t = ride.x[m], ride.y[m], ride.yaw[m], ride.v[m], ride.kappa[m], ride.t[m]
         r = (p.goal - [x, y]) @ p.axis
-        if done or r <= 0:
-            done = True
+        if done:
             continue
+        if r <= 0:  # over the line: the ride is over if both wheels are inside the area by edge_line_hard_m
+            if min(edge(x + w * math.cos(yaw), y + w * math.sin(yaw)) for w in c.wheel_points_m) >= c.edge_line_hard_m:
+                done = True
+                continue
+            r = 0.0
         qf = p.Q[ride.controls[(m - 1) // p.S] % p.Q.size]
         a = ride.a[m - 1]
         g += h * (c.w_time + c.w_progress * r + c.w_accel * a ** 2 + c.w_curvature_rate * (qf * _q_max(v, lim)) ** 2
@@ -306,3 +310,27 @@ def test_past_the_line_the_ride_goes_straight_on():
     after = ride.controls[(crossed - 1) // p.S + 1:]
     assert after.size and np.all(after == p.stay)
     np.testing.assert_allclose(np.diff(ride.v[(crossed // p.S + 1) * p.S:]), 0.0, atol=1e-12)
+
+
+
+LINE_AT_KERB = Path(__file__).parent / "data" / "line_at_kerb_plan.npz"
+
+
+def test_a_ride_is_over_at_the_line_only_with_its_wheels_inside_the_area():
+    """A diagonal window of students003 (wide family, window seed 1, 10.3 s, 7.2 s in; the re-plan's inputs saved):
+    its finish line meets the area's top edge at a slant, and with walkers all round, the ride that crossed the line
+    with the rear axle, the front wheel 0.6 m through the kerb (where nothing cost any more), was the cheapest: on the
+    MuJoCo scooter the kerb stopped the front wheel short of the line, and the scooter fell against it. A ride is
+    over only with both wheels inside the area: every wheel stays inside until then."""
+    with np.load(LINE_AT_KERB) as d:
+        case = {k: d[k] for k in d.files}
+    cfg = KinodynamicConfig()
+    p = KinodynamicPlanner(cfg, case["goal"], case["axis"], case["area"])
+    ride, info = p.plan(case["position"], float(case["yaw"]), float(case["speed"]), float(case["curvature"]),
+                        case["prediction"], float(case["v_ref"]))
+    wheels = np.min([geometry.edge_distances(np.column_stack([ride.x + f * np.cos(ride.yaw), ride.y + f * np.sin(ride.yaw)]),
+                                             p.normals, p.offsets).min(axis=1) for f in cfg.wheel_points_m], axis=0)
+    r = (case["goal"][0] - ride.x) * case["axis"][0] + (case["goal"][1] - ride.y) * case["axis"][1]
+    over = (r <= 0.0) & (wheels >= cfg.edge_line_hard_m)
+    end = int(np.argmax(over)) if over.any() else ride.t.size - 1
+    assert wheels[:end + 1].min() >= 0.0  # no wheel in the kerb before the ride is over

@@ -20,7 +20,8 @@ search, over what the scooter can ride:
             (``ecas_mj.planning.rideable``'s limits: curvature, curvature per metre, lateral acceleration)
 
 The cost of a ride is, per substep at t s ahead (nothing once the rear axle has crossed the finish
-line: the ride is over there)::
+line with both wheels inside the area, ``edge_line_hard_m`` from its edges: the ride is over there; a ride whose
+front wheel is in the kerb as the rear axle crosses the line goes on, r = 0)::
 
     h [ w_time + w_progress r                             r: m still to the finish line
       + w_accel a^2 + w_curvature_rate q^2 + w_lateral (v^2 kappa)^2 + w_crawl [0 < v < crawl_speed]
@@ -437,8 +438,14 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     t = m * h
                     r = (gx - x) * ax + (gy - y) * ay
                     if r <= 0.0:
-                        done = True
-                        continue
+                        # over the line with both wheels inside the area (edge_line_hard_m): the ride is over. A
+                        # wheel short of that margin is in (or through) the kerb, where the rear axle does not get
+                        # to the line: the ride goes on, and costs
+                        if min(_edge_distance(x + wheel0 * cs, y + wheel0 * sn, normals, offsets),
+                               _edge_distance(x + wheel1 * cs, y + wheel1 * sn, normals, offsets)) >= edge_line:
+                            done = True
+                            continue
+                        r = 0.0
                     q_rate = qf * _q_max(v, lim)
                     lat_acc = v * v * k
                     g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate + w_lat * lat_acc * lat_acc)
