@@ -58,3 +58,25 @@ def percent(rate: float, interval) -> str:
         whole = f"{100 * x:.0f}"
         return f"{100 * x:.1f}" if (whole in ("0", "100") and 0.0 < x < 1.0) else whole
     return f"{cell(rate)}% [{cell(interval[0])}-{cell(interval[1])}]"
+
+
+def environment() -> str:
+    """What a closed-loop number depends on besides the code: the CPU and the versions of the packages that compute
+    the rides (the same code rode some held-out rides differently on another session's install, BENCHMARKS
+    "Held-out sets"). One line, for a benchmark's header and its JSON."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    cpu = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    found = []
+    for name in ("mujoco", "numpy", "numba", "casadi", "torch", "scipy", "pyrvo", "pysocialforce"):
+        try:
+            found.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            pass
+    return f"{cpu}; Python {platform.python_version()}; " + ", ".join(found)

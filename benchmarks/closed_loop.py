@@ -20,7 +20,7 @@ from pathlib import Path
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.evaluation import config_key, format_pairing, pair_runs, plot_batch, run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
-from _table import percent, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import environment, percent, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 DEFAULT_CONFIGS = (
     "straight+cv+mpc+constant",  # no avoidance at all: what is avoided
@@ -131,7 +131,7 @@ def main() -> None:
             keys.append(combo)
     n_paper = len(scenarios) - len(windows)
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "
-          f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}", flush=True)
+          f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}\n{environment()}", flush=True)
     t0 = time.perf_counter()
     done = [0]
 
@@ -160,7 +160,7 @@ def main() -> None:
         _plot(metrics, keys, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"summary": table, "runs": metrics, "windows": [w.__dict__ for w in windows],
+        args.json.write_text(json.dumps({"summary": table, "environment": environment(), "runs": metrics, "windows": [w.__dict__ for w in windows],
                                          "bounds": bounds}, indent=2, default=str) + "\n")
 
 

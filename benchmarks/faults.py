@@ -27,7 +27,7 @@ from pathlib import Path
 from ecas_mj.config import RunConfig, with_overrides
 from ecas_mj.evaluation import run_many, summarise
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows
-from _table import percent  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import environment, percent  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 ONE_CROSSER = {"name": "one crosser", "bounds": {"x": [0, 30], "y": [0, 6]}, "start": [1.5, 3], "goal": [28.5, 3],
                "speed": 4.0, "pedestrians": [[[0, 12, 0.5], [4.8, 12, 5.3]]]}  # README "Scenario files"
@@ -120,14 +120,14 @@ def main(argv=None) -> int:
             for spec in scenarios:
                 configs.append(with_overrides(RunConfig(scenario=spec), {**CONDITIONS[name], "video.enabled": False}))
                 keys.append(name)
-    print(f"{len(configs)} rides on {args.workers} workers; date {time.strftime('%Y-%m-%d %H:%M')}", flush=True)
+    print(f"{len(configs)} rides on {args.workers} workers; date {time.strftime('%Y-%m-%d %H:%M')}\n{environment()}", flush=True)
     t0 = time.perf_counter()
     metrics = run_many(configs, workers=args.workers, results_path=args.results)
     print(f"all rides: {time.perf_counter() - t0:.0f} s\n")
     print(table(metrics, keys, list(dict.fromkeys(keys))))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"keys": keys, "runs": metrics}, default=str) + "\n")
+        args.json.write_text(json.dumps({"keys": keys, "environment": environment(), "runs": metrics}, default=str) + "\n")
     return 0
 
 

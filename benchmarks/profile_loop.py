@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 
@@ -30,7 +29,7 @@ import numpy as np
 from ecas_mj.config import RunConfig, parse_assignments, with_overrides
 from ecas_mj.loop import run
 from ecas_mj.scenarios import ScenarioSpec, benchmark_windows, build_setup
-from _table import progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
+from _table import environment, progress  # noqa: E402  (benchmarks/_table.py; run as python benchmarks/NAME.py)
 
 # (label, timings key, what one call is)
 STAGES = (
@@ -137,7 +136,7 @@ def main() -> None:
     cfg0 = config(ScenarioSpec(name="crossing"))
     print(f"{len(specs)} rides + {len(dense)} dense students003 windows, one after another, no video; "
           f"planner {cfg0.planning.planner}, predictor {cfg0.prediction.model}, tracker {cfg0.control.tracker}; "
-          f"{platform.processor() or platform.machine()}, date {time.strftime('%Y-%m-%d %H:%M')} UTC", flush=True)
+          f"date {time.strftime('%Y-%m-%d %H:%M')} UTC\n{environment()}", flush=True)
     run(config(ScenarioSpec(name="crossing"), **{"episode.time_limit": 2.0}))  # warm-up: compiled code loaded
     rides = {"rides": [], "dense": []}
     done = {}
