@@ -162,7 +162,8 @@ def _run(args: argparse.Namespace) -> int:
         return str(v)
 
     for key in ("outcome", "success", "n_collisions", "n_centre_overlaps", "min_distance_m", "intrusion_s",
-                "time_to_goal_s", "path_length_ratio", "cross_track_rms_m", "max_decel_mps2", "jerk_rms",
+                "time_to_goal_s", "path_length_ratio", "cross_track_rms_m", "plan_error_mean_m", "plan_error_max_m",
+                "max_decel_mps2", "jerk_rms",
                 "predict_ms", "plan_ms", "solve_ms", "realtime_factor", "pedestrians_stepped_aside",
                 "pedestrians_waited", "pedestrian_delay_s", "pedestrian_deviation_mean_m", "pedestrian_deviation_max_m"):
         if m[key] is None and key.startswith("pedestrian"):
