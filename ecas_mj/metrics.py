@@ -222,7 +222,8 @@ def compute_metrics(result) -> dict:
     reached = result.outcome == "goal"
     ct = np.asarray(r["cross_track"], float)
     ct = ct[np.isfinite(ct)]
-    plan_err = np.array([e["error_m"] for e in getattr(result, "plan_errors", [])], float)
+    plan_err = np.array([e["error_m"] for e in result.plan_errors], float)
+    plan_along = np.array([e["along_m"] for e in result.plan_errors], float)
     return {
         "scenario": result.setup.label,
         "predictor": cfg.prediction.model,
@@ -277,7 +278,7 @@ def compute_metrics(result) -> dict:
         "plan_error_mean_m": float(np.mean(plan_err)) if plan_err.size else None,
         "plan_error_p95_m": float(np.percentile(plan_err, 95)) if plan_err.size else None,
         "plan_error_max_m": float(plan_err.max()) if plan_err.size else None,
-        "plan_along_mean_m": float(np.mean([e["along_m"] for e in result.plan_errors])) if plan_err.size else None,
+        "plan_along_mean_m": float(np.mean(plan_along)) if plan_along.size else None,
         "max_decel_mps2": ride_comfort["max_decel_mps2"],
         "jerk_rms": ride_comfort["jerk_rms"],
         "comfort": ride_comfort,  # maxima and the time over the COMFORT limits of a standing rider

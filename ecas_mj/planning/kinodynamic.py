@@ -437,12 +437,16 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     m = st * S + j + 1
                     t = m * h
                     r = (gx - x) * ax + (gy - y) * ay
+                    # the wheels' distances to the area's edges: where the ride ends, and what it costs
+                    rx, ry, fx_w, fy_w = x + wheel0 * cs, y + wheel0 * sn, x + wheel1 * cs, y + wheel1 * sn
+                    e_rear = _edge_distance(rx, ry, normals, offsets)
+                    e_front = _edge_distance(fx_w, fy_w, normals, offsets)
+                    e_w = min(e_rear, e_front)
                     if r <= 0.0:
                         # over the line with both wheels inside the area (edge_line_hard_m): the ride is over. A
                         # wheel short of that margin is in (or through) the kerb, where the rear axle does not get
                         # to the line: the ride goes on, and costs
-                        if min(_edge_distance(x + wheel0 * cs, y + wheel0 * sn, normals, offsets),
-                               _edge_distance(x + wheel1 * cs, y + wheel1 * sn, normals, offsets)) >= edge_line:
+                        if e_w >= edge_line:
                             done = True
                             continue
                         r = 0.0
@@ -451,16 +455,10 @@ def _search(x0, y0, yaw0, v0, k0, P, normals, offsets, A, Q, K, S, h, B, warm, l
                     g += h * (w_time + w_prog * r + w_acc * a_eff * a_eff + w_q * q_rate * q_rate + w_lat * lat_acc * lat_acc)
                     if 1e-6 < v < crawl_v:
                         g += h * w_crawl
-                    # the edges: the wheels, and the foot when it is down
-                    e_w = np.inf
-                    short = False  # a wheel short of its margin
-                    for wpt in (wheel0, wheel1):
-                        px, py = x + wpt * cs, y + wpt * sn
-                        e_p = _edge_distance(px, py, normals, offsets)
-                        e_w = min(e_w, e_p)
-                        # past the finish line (the front wheel as the rear crosses) a smaller margin: the line
-                        # may meet the area's edge at a slant
-                        short = short or e_p < (edge_line if (gx - px) * ax + (gy - py) * ay < 0.0 else edge_hard)
+                    # the edges: the wheels short of their margin (past the finish line, the front wheel as the rear
+                    # crosses, a smaller one: the line may meet the area's edge at a slant), and the foot when down
+                    short = (e_rear < (edge_line if (gx - rx) * ax + (gy - ry) * ay < 0.0 else edge_hard)
+                             or e_front < (edge_line if (gx - fx_w) * ax + (gy - fy_w) * ay < 0.0 else edge_hard))
                     if e_w < edge_soft:
                         g += h * w_edge * (edge_soft - e_w) ** 2
                     if short:

@@ -416,7 +416,7 @@ class LowLevelController:
             foot_ext = self._held_ready(world, qpos[self._q_lean].item(), roll, self.side)
         # while the deck leans toward the other side, the other foot is held ready just above the
         # ground (a change of feet is then a short step, not the leg's travel): going down or standing,
-        # below v_foot_down, or pushing off with the support foot unloaded and the lean beyond stand_lean
+        # below v_foot_down, or pushing off with the deck leaning beyond switch_roll toward the other side
         other_ext = 0.0
         if self.phase != RIDE and self.side * (roll + cfg.side_preview * roll_rate) < 0.0 and (
                 self.phase == DOWN or v < cfg.v_foot_down or self.side * roll < -cfg.switch_roll):
