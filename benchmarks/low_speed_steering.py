@@ -16,7 +16,7 @@ the feet put down on the way over in a fall). The baseline is the same script on
 ``ecas_mj`` of git revision ``--baseline`` (extracted with ``git archive``, run in a subprocess).
 
 Run: ``python benchmarks/low_speed_steering.py [--baseline REV | --no-baseline] [--straight-below V] [--json FILE]``
-(about 1 min; prints the markdown tables of BENCHMARKS.md, "Walking-pace transitions").
+(about 1 min; prints the markdown tables of BENCHMARKS.md, "Crawl speed on the foot with full steering").
 """
 
 from __future__ import annotations

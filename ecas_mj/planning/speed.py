@@ -95,8 +95,8 @@ class SpeedPlanConfig:
     # not walk into a scooter standing still (true of RunConfig.yielding's pedestrians, not of a pure replay,
     # whose pedestrians walk through it). Where no ride keeps clear, the plan then stops instead of riding
     # into the least bad conflict. With those pedestrians (and 0.7 m, no foot margin, stops held): no contact
-    # in 154 rides (4 rides in 200 on the tuning set), 5-10% of them out of time in dense flows (BENCHMARKS.md,
-    # Closed loop, "late night")
+    # in 154 rides (4 rides in 200 on the tuning set), 5-10% of them out of time in dense flows (measured
+    # 2026-12-17 with the time-aware planner; git history of BENCHMARKS.md)
     prediction_dt_s: float = DT  # s between predicted steps, step j at (j + 1) dt (the data step)
     # the drivable area's edges (kerbs): the wheels' points, rear axle to front tyre, must keep clear
     edge_points_m: tuple[float, ...] = (0.0, 0.98)  # m along the path ahead of the rear axle

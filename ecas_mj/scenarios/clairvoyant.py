@@ -342,7 +342,7 @@ class MujocoClearance:
 class RideLimits:
     """The scooter's limits in the ride model (the module docstring); SI units."""
 
-    accel_min: float = -3.5  # m/s^2, hardest braking (BENCHMARKS "Braking": the MuJoCo scooter's 3.5)
+    accel_min: float = -3.5  # m/s^2, hardest braking (BENCHMARKS "Manoeuvres and physics speed": the MuJoCo scooter's 3.5)
     accel_max: float = 1.5  # m/s^2
     curv_rate_max: float = 0.9  # 1/(m s)
     kappa_max: float = 0.42  # 1/m, full lock (2.4 m radius)
