@@ -36,3 +36,30 @@ def test_a_wheel_installed_outside_the_checkout_runs_and_tracks(tmp_path):
     tracked = ecas_mj("track", "--path", "lane-change", "--json", "t.json")
     assert tracked.returncode == 0, tracked.stderr[-2000:]
     assert json.loads((work / "t.json").read_text())["cross_track_rms_m"] < 0.05
+
+
+def test_the_benchmarks_constraints_pin_every_dependency_inside_its_range():
+    """benchmarks/constraints.txt (the versions BENCHMARKS.md was measured with) pins every runtime and dev
+    dependency of pyproject.toml to one version its range admits: a dependency added without a pin, or a pin
+    the range no longer allows, fails here."""
+    import tomllib
+
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+    from packaging.version import Version
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    required = [Requirement(r) for r in project["dependencies"]]
+    required += [Requirement(r) for group in project["optional-dependencies"].values() for r in group]
+    pins = {}
+    for line in (ROOT / "benchmarks" / "constraints.txt").read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            name, _, version = line.partition("==")
+            assert version, f"constraints.txt: {line!r} is not name==version"
+            pins[canonicalize_name(name)] = Version(version)
+    for req in required:
+        name = canonicalize_name(req.name)
+        assert name in pins, f"benchmarks/constraints.txt pins no version of {req.name}"
+        assert req.specifier.contains(pins[name], prereleases=True), \
+            f"benchmarks/constraints.txt pins {req.name}=={pins[name]}, outside pyproject's {req.specifier}"
