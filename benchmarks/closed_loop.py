@@ -130,8 +130,9 @@ def main() -> None:
                 "planning.reference.speed_mode": speed_mode, "video.enabled": False, **overrides}))
             keys.append(combo)
     n_paper = len(scenarios) - len(windows)
+    env = environment()  # the CPU and package versions: printed and written with the rides
     print(f"{len(scenarios)} scenarios ({len(windows)} replay windows + {n_paper} paper scenarios) x {len(args.configs)} "
-          f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}\n{environment()}", flush=True)
+          f"configurations = {len(configs)} runs on {args.workers} workers; date {time.strftime('%Y-%m-%d')}\n{env}", flush=True)
     t0 = time.perf_counter()
     done = [0]
 
@@ -160,7 +161,7 @@ def main() -> None:
         _plot(metrics, keys, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"summary": table, "environment": environment(), "runs": metrics, "windows": [w.__dict__ for w in windows],
+        args.json.write_text(json.dumps({"summary": table, "environment": env, "runs": metrics, "windows": [w.__dict__ for w in windows],
                                          "bounds": bounds}, indent=2, default=str) + "\n")
 
 

@@ -120,14 +120,15 @@ def main(argv=None) -> int:
             for spec in scenarios:
                 configs.append(with_overrides(RunConfig(scenario=spec), {**CONDITIONS[name], "video.enabled": False}))
                 keys.append(name)
-    print(f"{len(configs)} rides on {args.workers} workers; date {time.strftime('%Y-%m-%d %H:%M')}\n{environment()}", flush=True)
+    env = environment()  # the CPU and package versions: printed and written with the rides
+    print(f"{len(configs)} rides on {args.workers} workers; date {time.strftime('%Y-%m-%d %H:%M')}\n{env}", flush=True)
     t0 = time.perf_counter()
     metrics = run_many(configs, workers=args.workers, results_path=args.results)
     print(f"all rides: {time.perf_counter() - t0:.0f} s\n")
     print(table(metrics, keys, list(dict.fromkeys(keys))))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"keys": keys, "environment": environment(), "runs": metrics}, default=str) + "\n")
+        args.json.write_text(json.dumps({"keys": keys, "environment": env, "runs": metrics}, default=str) + "\n")
     return 0
 
 

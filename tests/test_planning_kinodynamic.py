@@ -312,7 +312,6 @@ def test_past_the_line_the_ride_goes_straight_on():
     np.testing.assert_allclose(np.diff(ride.v[(crossed // p.S + 1) * p.S:]), 0.0, atol=1e-12)
 
 
-
 LINE_AT_KERB = Path(__file__).parent / "data" / "line_at_kerb_plan.npz"
 
 
